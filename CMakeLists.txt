@@ -1,0 +1,76 @@
+cmake_minimum_required(VERSION 3.25)
+project(direx VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
+endif()
+# Binaries side by side, so the launcher and tests find each other.
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+
+find_package(Protobuf REQUIRED)
+find_package(fastcdr REQUIRED)
+find_package(fastrtps 2.9 REQUIRED)
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(Simbody 3.7 REQUIRED CONFIG)
+find_package(GTest REQUIRED)
+find_package(benchmark REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(spdlog REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+
+enable_testing()
+
+# Warnings for our own code, fatal.
+set(DIREX_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor
+    -Wold-style-cast -Wcast-align -Woverloaded-virtual -Wnull-dereference -Werror)
+
+# direx_library(NAME SOURCES a.cc ... [DEPS lib ...] [TESTS a_test.cc ...]
+#               [TEST_DEPS lib ...] [SIMBODY])
+# Declares a static library of this folder and one GoogleTest executable per
+# test source; test sources live in tests/<folder>/ (e.g. tests/learner/).
+# SIMBODY marks code that includes Simbody headers: Debian's libsimbody is
+# built without NDEBUG and its inline layout depends on it (specs/simbody.md).
+function(direx_library name)
+  cmake_parse_arguments(A "SIMBODY" "" "SOURCES;DEPS;TESTS;TEST_DEPS;LABELS" ${ARGN})
+  add_library(${name} STATIC ${A_SOURCES})
+  target_include_directories(${name} PUBLIC ${PROJECT_SOURCE_DIR})
+  target_compile_options(${name} PRIVATE ${DIREX_WARNINGS})
+  target_link_libraries(${name} PUBLIC ${A_DEPS})
+  if(A_SIMBODY)
+    target_compile_options(${name} PUBLIC -UNDEBUG)
+    target_link_libraries(${name} PUBLIC SimTKsimbody SimTKmath SimTKcommon)
+  endif()
+  file(RELATIVE_PATH area ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_SOURCE_DIR})
+  foreach(test_src ${A_TESTS})
+    get_filename_component(test_name ${test_src} NAME_WE)
+    direx_test(${test_name} ${PROJECT_SOURCE_DIR}/tests/${area}/${test_src}
+               DEPS ${name} ${A_TEST_DEPS} LABELS ${A_LABELS})
+  endforeach()
+endfunction()
+
+# direx_test(NAME SOURCE [DEPS lib ...] [LABELS label ...])
+# One GoogleTest executable registered with CTest, test by test.
+function(direx_test name source)
+  cmake_parse_arguments(A "" "" "DEPS;LABELS" ${ARGN})
+  add_executable(${name} ${source})
+  target_compile_options(${name} PRIVATE ${DIREX_WARNINGS})
+  target_link_libraries(${name} PRIVATE ${A_DEPS} GTest::gtest GTest::gmock GTest::gtest_main)
+  set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 30
+                       PROPERTIES LABELS "${A_LABELS}"
+                       ENVIRONMENT "DIREX_BIN_DIR=${CMAKE_BINARY_DIR}/bin;DIREX_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+endfunction()
+
+include(GoogleTest)
+
+add_subdirectory(idl)
+add_subdirectory(services)
+add_subdirectory(sim_server)
+add_subdirectory(learner)
+add_subdirectory(monitor)
+add_subdirectory(deploy)
+add_subdirectory(tests)
