@@ -34,6 +34,8 @@ set(DIREX_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor
 # test source; test sources live in tests/<folder>/ (e.g. tests/learner/).
 # SIMBODY marks code that includes Simbody headers: Debian's libsimbody is
 # built without NDEBUG and its inline layout depends on it (specs/simbody.md).
+# Such a library compiles, and its tests compile, with -UNDEBUG; its public
+# headers must not include Simbody (pimpl), so that its users keep NDEBUG.
 function(direx_library name)
   cmake_parse_arguments(A "SIMBODY" "" "SOURCES;DEPS;TESTS;TEST_DEPS;LABELS" ${ARGN})
   add_library(${name} STATIC ${A_SOURCES})
@@ -41,14 +43,18 @@ function(direx_library name)
   target_compile_options(${name} PRIVATE ${DIREX_WARNINGS})
   target_link_libraries(${name} PUBLIC ${A_DEPS})
   if(A_SIMBODY)
-    target_compile_options(${name} PUBLIC -UNDEBUG)
-    target_link_libraries(${name} PUBLIC SimTKsimbody SimTKmath SimTKcommon)
+    target_compile_options(${name} PRIVATE -UNDEBUG)
+    target_link_libraries(${name} PRIVATE SimTKsimbody SimTKmath SimTKcommon)
   endif()
   file(RELATIVE_PATH area ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_SOURCE_DIR})
   foreach(test_src ${A_TESTS})
     get_filename_component(test_name ${test_src} NAME_WE)
     direx_test(${test_name} ${PROJECT_SOURCE_DIR}/tests/${area}/${test_src}
                DEPS ${name} ${A_TEST_DEPS} LABELS ${A_LABELS})
+    if(A_SIMBODY)
+      target_compile_options(${test_name} PRIVATE -UNDEBUG)
+      target_link_libraries(${test_name} PRIVATE SimTKsimbody SimTKmath SimTKcommon)
+    endif()
   endforeach()
 endfunction()
 
