@@ -1,1 +1,6 @@
 # See the top-level CMakeLists.txt for direx_library().
+# The homeokinetic controller as a library without DDS (specs/homeokinesis.md §1–2).
+direx_library(direx_homeokinesis
+  SOURCES homeokinesis.cc sensor_noise.cc
+  DEPS Eigen3::Eigen
+  TESTS homeokinesis_test.cc homeokinesis_alloc_test.cc sensor_noise_test.cc)
