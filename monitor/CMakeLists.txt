@@ -6,3 +6,14 @@ direx_library(direx_mcap
   SOURCES mcap_writer.cc mcap_reader.cc
   DEPS ZLIB::ZLIB
   TESTS mcap_test.cc)
+
+# Schemas without generated code: descriptor sets and a JSON decoder.
+direx_library(direx_proto_schema
+  SOURCES proto_schema.cc
+  DEPS protobuf::libprotobuf
+  TESTS proto_schema_test.cc
+  TEST_DEPS direx_idl)
+add_dependencies(proto_schema_test direx_descriptor_set)  # reads direx.desc
+# Paths for tests, compiled in (the ctest ENVIRONMENT is not relied on).
+target_compile_definitions(proto_schema_test PRIVATE
+  DIREX_DESCRIPTOR_SET="${CMAKE_BINARY_DIR}/direx.desc")
