@@ -136,14 +136,16 @@ void RunningMean::Clear() {
 // for square M with λ = 0. Falls back to the fallback λ only if the result is not finite.
 
 Homeokinesis::PseudoInverse::PseudoInverse(int rows, int cols)
-    : gram_(std::min(rows, cols), std::min(rows, cols)), lu_(std::min(rows, cols)) {}
+    : gram_(std::min(rows, cols), std::min(rows, cols)),
+      identity_(Eigen::MatrixXd::Identity(rows, rows)),
+      lu_(std::min(rows, cols)) {}
 
 bool Homeokinesis::PseudoInverse::Solve(const Eigen::Ref<const Eigen::MatrixXd>& M,
                                         double lambda, Eigen::MatrixXd* out) {
-  const int k = static_cast<int>(gram_.rows());
   if (M.rows() == M.cols() && lambda == 0.0) {
+    // Solving against a stored identity avoids the temporary that lu_.inverse() allocates.
     lu_.compute(M);
-    out->noalias() = lu_.inverse();
+    out->noalias() = lu_.solve(identity_);
   } else if (M.rows() >= M.cols()) {
     gram_.noalias() = M.transpose() * M;
     gram_.diagonal().array() += lambda;
@@ -156,7 +158,6 @@ bool Homeokinesis::PseudoInverse::Solve(const Eigen::Ref<const Eigen::MatrixXd>&
     // Mᵀ G⁻¹ = (G⁻ᵀ M)ᵀ and G is symmetric.
     out->transpose().noalias() = lu_.solve(M);
   }
-  (void)k;
   return out->allFinite();
 }
 

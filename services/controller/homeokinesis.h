@@ -266,6 +266,7 @@ class Homeokinesis {
     bool Solve(const Eigen::Ref<const Eigen::MatrixXd>& M, double lambda,
                Eigen::MatrixXd* out);
     Eigen::MatrixXd gram_;
+    Eigen::MatrixXd identity_;
     Eigen::PartialPivLU<Eigen::MatrixXd> lu_;
   };
 

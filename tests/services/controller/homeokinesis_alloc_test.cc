@@ -10,12 +10,49 @@
 #include "services/controller/homeokinesis.h"
 #include "services/controller/sensor_noise.h"
 
+// Eigen allocates with malloc, not operator new, so the counter sits in malloc itself
+// (glibc supports replacing malloc; the originals stay reachable as __libc_*).
+extern "C" {
+void* __libc_malloc(std::size_t);
+void* __libc_calloc(std::size_t, std::size_t);
+void* __libc_realloc(void*, std::size_t);
+void* __libc_memalign(std::size_t, std::size_t);
+void __libc_free(void*);
+}
+
 namespace {
 std::atomic<long> g_allocations{0};
 }  // namespace
 
+extern "C" {
+void* malloc(std::size_t size) {
+  g_allocations.fetch_add(1, std::memory_order_relaxed);
+  return __libc_malloc(size);
+}
+void* calloc(std::size_t count, std::size_t size) {
+  g_allocations.fetch_add(1, std::memory_order_relaxed);
+  return __libc_calloc(count, size);
+}
+void* realloc(void* p, std::size_t size) {
+  g_allocations.fetch_add(1, std::memory_order_relaxed);
+  return __libc_realloc(p, size);
+}
+void* memalign(std::size_t alignment, std::size_t size) {
+  g_allocations.fetch_add(1, std::memory_order_relaxed);
+  return __libc_memalign(alignment, size);
+}
+void* aligned_alloc(std::size_t alignment, std::size_t size) {
+  return memalign(alignment, size);
+}
+int posix_memalign(void** out, std::size_t alignment, std::size_t size) {
+  *out = memalign(alignment, size);
+  return *out == nullptr ? 12 /* ENOMEM */ : 0;
+}
+void free(void* p) { __libc_free(p); }
+}
+
+// operator new also ends in malloc above; replaced too so that nothing bypasses it.
 void* operator new(std::size_t size) {
-  ++g_allocations;
   if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
   throw std::bad_alloc();
 }
@@ -102,6 +139,8 @@ TEST(Allocation, CounterSeesAllocations) {
   const long before = g_allocations.load();
   Eigen::VectorXd v(1000);
   v.setZero();
+  auto* boxed = new std::vector<int>(10);
+  delete boxed;
   EXPECT_GT(g_allocations.load() - before, 0);
 }
 
