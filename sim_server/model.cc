@@ -1,0 +1,383 @@
+#include "sim_server/model.h"
+
+#include <algorithm>
+#include <cmath>
+#include <utility>
+
+#include "sim_server/random.h"
+
+namespace direx::sim::detail {
+
+using SimTK::Inertia;
+using SimTK::MassProperties;
+using SimTK::MobilizedBody;
+using SimTK::MobilizedBodyIndex;
+using SimTK::Rotation;
+using SimTK::State;
+using SimTK::Transform;
+using SimTK::UnitInertia;
+using SimTK::UnitVec3;
+using SimTK::Vec3;
+
+namespace {
+
+double clip(double v, double bound) { return std::max(-bound, std::min(bound, v)); }
+
+ContactPoint makeContact(MobilizedBodyIndex body, const Vec3& station, double radius,
+                         const ContactParams& c) {
+  ContactPoint p;
+  p.body = body;
+  p.station = station;
+  p.radius = radius;
+  p.k = 4.0 / 3.0 * c.stiffness * std::sqrt(radius);
+  p.c = c.dissipation;
+  p.mu = c.friction;
+  p.vt = c.transition_velocity;
+  return p;
+}
+
+// Static Hertz penetration of a sphere carrying `weight` newtons.
+double restingDepth(double weight, double radius, const ContactParams& c) {
+  const double k = 4.0 / 3.0 * c.stiffness * std::sqrt(radius);
+  return std::pow(weight / k, 2.0 / 3.0);
+}
+
+// Mass properties about the body origin of a uniform cylinder of length `length`
+// from `start` along unit direction `axis` (both in the body frame).
+MassProperties cylinder(double mass, double radius, double length, const Vec3& start,
+                        const UnitVec3& axis, double armature) {
+  const Vec3 com = start + 0.5 * length * axis;
+  // Central inertia in a frame Z with z along the axis, re-expressed in the body frame B.
+  const Rotation R_BZ(axis, SimTK::ZAxis);
+  const Inertia central_Z = mass * UnitInertia::cylinderAlongZ(radius, 0.5 * length);
+  const Inertia central_B = central_Z.reexpress(~R_BZ);
+  Inertia about_origin = central_B.shiftFromMassCenter(com, mass);
+  if (armature > 0) about_origin += Inertia(armature);
+  return MassProperties(mass, com, about_origin);
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------- ServoBank
+
+ServoBank::ServoBank(const SimTK::SimbodyMatterSubsystem& matter,
+                     const SimTK::GeneralForceSubsystem& forces, std::vector<ServoSpec> servos)
+    : matter_(matter), forces_(forces), servos_(std::move(servos)) {}
+
+void ServoBank::realizeTopology(State& s) const {
+  const int n = static_cast<int>(servos_.size());
+  slots_ = forces_.allocateDiscreteVariable(s, SimTK::Stage::Dynamics,
+                                            new SimTK::Value<SimTK::Vector>(SimTK::Vector(2 * n, 0.0)));
+}
+
+const SimTK::Vector& ServoBank::slots(const State& s) const {
+  return SimTK::Value<SimTK::Vector>::downcast(forces_.getDiscreteVariable(s, slots_)).get();
+}
+
+double ServoBank::position(const State& s, int i) const {
+  const ServoSpec& sv = servos_[static_cast<std::size_t>(i)];
+  return matter_.getMobilizedBody(sv.body).getOneQ(s, sv.q);
+}
+
+void ServoBank::applyCommands(State& s, const double* commands, double dt) const {
+  SimTK::Vector& v = SimTK::Value<SimTK::Vector>::updDowncast(forces_.updDiscreteVariable(s, slots_)).upd();
+  const int n = static_cast<int>(servos_.size());
+  for (int i = 0; i < n; ++i) {
+    const ServoSpec& sv = servos_[static_cast<std::size_t>(i)];
+    const double target = commands[i] * sv.scale;
+    v[i] = target;
+    if (sv.law == ServoSpec::Law::kPid && sv.ki > 0) {
+      const double e = target - matter_.getMobilizedBody(sv.body).getOneQ(s, sv.q);
+      v[n + i] = clip(v[n + i] + dt * e * sv.ki, sv.i_clip);
+    }
+  }
+}
+
+void ServoBank::calcForce(const State& s, SimTK::Vector_<SimTK::SpatialVec>&,
+                          SimTK::Vector_<SimTK::Vec3>&, SimTK::Vector& mobility_forces) const {
+  const SimTK::Vector& v = slots(s);
+  const int n = static_cast<int>(servos_.size());
+  for (int i = 0; i < n; ++i) {
+    const ServoSpec& sv = servos_[static_cast<std::size_t>(i)];
+    const MobilizedBody& mb = matter_.getMobilizedBody(sv.body);
+    const double q = mb.getOneQ(s, sv.q);
+    const double u = mb.getOneU(s, sv.q);
+    const double e = v[i] - q;
+    double f = 0;
+    if (sv.law == ServoSpec::Law::kPid) {
+      // Derivative on the measurement: no kick when the target steps.
+      f = clip(sv.kp * (e + v[n + i] - clip(sv.kd * u, sv.d_clip)), sv.force_limit);
+    } else {
+      const double bound =
+          ((1.0 - sv.damp) * std::tanh(std::fabs(e) / sv.limit) + sv.damp) * sv.power;
+      f = clip(sv.gain * (sv.speed * e - u), bound);
+    }
+    mb.applyOneMobilityForce(s, sv.q, f, mobility_forces);
+  }
+}
+
+// ------------------------------------------------------------ GroundContact
+
+void GroundContact::calcForce(const State& s, SimTK::Vector_<SimTK::SpatialVec>& body_forces,
+                              SimTK::Vector_<SimTK::Vec3>&, SimTK::Vector&) const {
+  for (const ContactPoint& cp : points_) {
+    const MobilizedBody& mb = matter_.getMobilizedBody(cp.body);
+    const Transform& X_GB = mb.getBodyTransform(s);
+    const Vec3 centre = X_GB * cp.station;
+    const double depth = cp.radius - centre[2];
+    if (depth <= 0) continue;
+    // Material velocity of the body point at the contact (on the plane).
+    const Vec3 contact(centre[0], centre[1], 0.0);
+    const Vec3 r = contact - X_GB.p();
+    const Vec3 v = mb.getBodyOriginVelocity(s) + mb.getBodyAngularVelocity(s) % r;
+    const double fn = cp.k * depth * std::sqrt(depth) * (1.0 + 1.5 * cp.c * (-v[2]));
+    if (fn <= 0) continue;  // Hunt-Crossley never pulls
+    const double speed = std::sqrt(v[0] * v[0] + v[1] * v[1]);
+    const double scale = -cp.mu * fn / std::max(speed, cp.vt);
+    const Vec3 force(scale * v[0], scale * v[1], fn);
+    mb.applyForceToBodyPoint(s, ~X_GB * contact, force, body_forces);
+  }
+}
+
+// --------------------------------------------------------------- SpinDamper
+
+void SpinDamper::calcForce(const State& s, SimTK::Vector_<SimTK::SpatialVec>& body_forces,
+                           SimTK::Vector_<SimTK::Vec3>&, SimTK::Vector&) const {
+  const MobilizedBody& mb = matter_.getMobilizedBody(body_);
+  const double wz = mb.getBodyAngularVelocity(s)[2];
+  const double excess = wz - clip(wz, dead_band_);
+  if (excess != 0) mb.applyBodyTorque(s, Vec3(0, 0, -damping_ * excess), body_forces);
+}
+
+// -------------------------------------------------------------------- Model
+
+Model::Model(const WorldParams& p) : params(p), system(), matter(system), forces(system) {
+  SimTK::Force::UniformGravity(forces, matter, Vec3(0, 0, -params.gravity));
+  if (params.robot == RobotKind::kSphere) {
+    buildSphere();
+  } else {
+    buildHexapod();
+  }
+  system.realizeTopology();
+  system.realizeModel(system.updDefaultState());
+}
+
+void Model::buildSphere() {
+  const SphereParams& sp = params.sphere;
+  const double R = 0.5 * sp.diameter;
+  const double travel = sp.pendular_range * sp.diameter;
+
+  MobilizedBody::Free shell(matter.Ground(), Transform(),
+                            SimTK::Body::Rigid(MassProperties(sp.shell_mass, Vec3(0), sp.shell_mass * UnitInertia::sphere(R))),
+                            Transform());
+  base = shell.getMobilizedBodyIndex();
+  bodies.push_back(base);
+  names.push_back("shell");
+
+  // Sliders translate along the common x of their frames: rotate x onto body x, y, z.
+  const Rotation axes[3] = {Rotation(), Rotation(SimTK::Pi / 2, SimTK::ZAxis),
+                            Rotation(-SimTK::Pi / 2, SimTK::YAxis)};
+  const char* mass_names[3] = {"mass_x", "mass_y", "mass_z"};
+  const double kp = sp.pendular_mass * sp.motor_power_factor;
+  std::vector<ServoSpec> specs;
+  for (int i = 0; i < 3; ++i) {
+    const double r_mass = sp.diameter / 14.0;
+    MobilizedBody::Slider slider(
+        shell, Transform(axes[i]),
+        SimTK::Body::Rigid(MassProperties(sp.pendular_mass, Vec3(0), UnitInertia::sphere(r_mass) * sp.pendular_mass)),
+        Transform(axes[i]));
+    bodies.push_back(slider.getMobilizedBodyIndex());
+    names.push_back(mass_names[i]);
+    SimTK::Force::MobilityLinearStop(forces, slider, SimTK::MobilizerQIndex(0), sp.stop_stiffness, 0.5,
+                                     -1.3 * travel, 1.3 * travel);
+    ServoSpec sv;
+    sv.body = slider.getMobilizedBodyIndex();
+    sv.law = ServoSpec::Law::kPid;
+    sv.scale = travel;
+    sv.kp = kp;
+    sv.kd = sp.servo_damping;
+    sv.d_clip = 0.9;
+    sv.ki = sp.servo_integral;
+    sv.i_clip = 0.5;
+    sv.force_limit = kp;
+    specs.push_back(sv);
+  }
+  auto* bank = new ServoBank(matter, forces, std::move(specs));
+  SimTK::Force::Custom(forces, bank);
+  this->servos = bank;
+
+  auto* ground = new GroundContact(matter, {makeContact(base, Vec3(0), R, sp.contact)});
+  SimTK::Force::Custom(forces, ground);
+  contact = ground;
+  if (sp.spin_damping > 0) SimTK::Force::Custom(forces, new SpinDamper(matter, base, sp.spin_damping, 0.2));
+
+  num_motors = 3;
+  motor_servo = {0, 1, 2};
+  num_sensors = 3 + (sp.motor_sensors ? 3 : 0) + (sp.angular_velocity_sensors ? 3 : 0);
+  const double weight = (sp.shell_mass + 3 * sp.pendular_mass) * params.gravity;
+  base_height = R - restingDepth(weight, R, sp.contact);
+}
+
+void Model::buildHexapod() {
+  const HexapodParams& hp = params.hexapod;
+  // LpzRobots' geometry with size 1 (specs/simbody.md 3.3).
+  const double L = 1.0, W = 1.0 / 3.0, H = 1.0 / 8.0;
+  const double coxa_len = 0.3, coxa_r = 0.04, tibia_len = 0.3, tibia_r = 0.0375;
+  const double bend = 1.5;  // knee rest angle between coxa and tibia, rad
+  const double trunk_mass = hp.mass * hp.body_mass_fraction;
+  const double link_mass = hp.mass * (1.0 - hp.body_mass_fraction) / 12.0;
+
+  MobilizedBody::Free trunk(
+      matter.Ground(), Transform(),
+      SimTK::Body::Rigid(MassProperties(trunk_mass, Vec3(0), trunk_mass * UnitInertia::brick(L / 2, W / 2, H / 2))),
+      Transform());
+  base = trunk.getMobilizedBodyIndex();
+  bodies.push_back(base);
+  names.push_back("trunk");
+
+  std::vector<ContactPoint> contacts;
+  for (int cx = -1; cx <= 1; cx += 2)
+    for (int cy = -1; cy <= 1; cy += 2)
+      for (int cz = -1; cz <= 1; cz += 2)
+        contacts.push_back(makeContact(base, Vec3(cx * (L / 2 - 0.02), cy * (W / 2 - 0.02), cz * (H / 2 - 0.02)),
+                                       0.02, hp.contact));
+
+  std::vector<ServoSpec> specs;
+  auto velocity_servo = [&](MobilizedBodyIndex body, int q, double limit) {
+    ServoSpec sv;
+    sv.body = body;
+    sv.q = q;
+    sv.law = ServoSpec::Law::kVelocity;
+    sv.scale = limit;
+    sv.speed = hp.coxa_speed;
+    sv.gain = hp.hip_gain;
+    sv.power = hp.coxa_power;
+    sv.damp = hp.coxa_damping;
+    sv.limit = limit;
+    return sv;
+  };
+  const SimTK::UnitVec3 ez(0, 0, 1);
+  for (int n = 0; n < 6; ++n) {
+    const double side = (n % 2 == 0) ? -1.0 : 1.0;  // even = right, y < 0
+    const int pair = n / 2;                          // 0 back, 1 middle, 2 front
+    const double spread = (pair == 0) ? -SimTK::Pi / 12 : (pair == 2) ? SimTK::Pi / 12 : 0.0;
+    const Vec3 hip(-L / 2.2 + pair * 0.45, side * W / 2, -H / 3);
+    const Vec3 d(std::sin(spread), side * std::cos(spread), 0);  // coxa direction, outward
+    const Vec3 a1 = ez % d;         // up/down axis: positive rotation lowers the foot
+    const Vec3 a2 = -side * Vec3(0, 0, 1);  // front/back axis: positive swings forward
+    // Reference pose: trunk at the origin, so ground and trunk frames coincide.
+    const Rotation R_hip(UnitVec3(a1), SimTK::XAxis, a2, SimTK::YAxis);
+    const Transform X_hip(R_hip, hip);
+    const std::string leg = "leg" + std::to_string(n);
+
+    MobilizedBody::Universal coxa(
+        trunk, X_hip,
+        SimTK::Body::Rigid(cylinder(link_mass, coxa_r, coxa_len, Vec3(0), UnitVec3(~R_hip * d), hp.joint_armature)),
+        Transform());
+    bodies.push_back(coxa.getMobilizedBodyIndex());
+    names.push_back(leg + "_coxa");
+
+    const Vec3 knee = hip + coxa_len * d;
+    const Vec3 t = std::cos(bend) * d - std::sin(bend) * Vec3(0, 0, 1);  // tibia direction
+    const Rotation R_knee(UnitVec3(a1), SimTK::ZAxis, d, SimTK::XAxis);
+    const Transform X_knee(R_knee, knee);
+    const UnitVec3 t_K(~R_knee * t);
+    MobilizedBody::Pin tibia(coxa, ~X_hip * X_knee,
+                             SimTK::Body::Rigid(cylinder(link_mass, tibia_r, tibia_len, Vec3(0), t_K, hp.joint_armature)),
+                             Transform());
+    bodies.push_back(tibia.getMobilizedBodyIndex());
+    names.push_back(leg + "_tibia");
+
+    const double lim_v = hp.coxa_limit_v, lim_h = hp.coxa_limit_h, lim_k = hp.tebia_limit;
+    SimTK::Force::MobilityLinearStop(forces, coxa, SimTK::MobilizerQIndex(0), hp.stop_stiffness, hp.stop_damping,
+                                     -1.3 * lim_v, 1.3 * lim_v);
+    SimTK::Force::MobilityLinearStop(forces, coxa, SimTK::MobilizerQIndex(1), hp.stop_stiffness, hp.stop_damping,
+                                     -1.3 * lim_h, 1.3 * lim_h);
+    SimTK::Force::MobilityLinearStop(forces, tibia, SimTK::MobilizerQIndex(0), hp.stop_stiffness, hp.stop_damping,
+                                     -1.3 * lim_k, 1.3 * lim_k);
+    specs.push_back(velocity_servo(coxa.getMobilizedBodyIndex(), 0, lim_v));
+    specs.push_back(velocity_servo(coxa.getMobilizedBodyIndex(), 1, lim_h));
+    ServoSpec kn;
+    kn.body = tibia.getMobilizedBodyIndex();
+    kn.law = ServoSpec::Law::kPid;
+    kn.scale = hp.knee_motors ? lim_k : 0.0;  // passive knee: a spring to the rest bend
+    kn.kp = hp.tebia_power;
+    kn.kd = hp.tebia_damping;
+    kn.d_clip = 0.9;
+    kn.force_limit = hp.tebia_power;
+    specs.push_back(kn);
+
+    contacts.push_back(makeContact(tibia.getMobilizedBodyIndex(), tibia_len * Vec3(t_K), tibia_r, hp.contact));
+    contacts.push_back(makeContact(coxa.getMobilizedBodyIndex(), Vec3(0), coxa_r, hp.contact));  // knee
+  }
+  auto* bank = new ServoBank(matter, forces, std::move(specs));
+  SimTK::Force::Custom(forces, bank);
+  this->servos = bank;
+  auto* ground = new GroundContact(matter, std::move(contacts));
+  SimTK::Force::Custom(forces, ground);
+  contact = ground;
+
+  num_motors = hp.knee_motors ? 18 : 12;
+  for (int n = 0; n < 6; ++n) {
+    motor_servo.push_back(3 * n);
+    motor_servo.push_back(3 * n + 1);
+    if (hp.knee_motors) motor_servo.push_back(3 * n + 2);
+  }
+  num_sensors = num_motors;
+  const double foot_drop = H / 3 + tibia_len * std::sin(bend) + tibia_r;
+  base_height = foot_drop - restingDepth(hp.mass * params.gravity / 6, tibia_r, hp.contact);
+}
+
+void Model::sensors(const State& s, std::vector<double>& out) const {
+  out.resize(static_cast<std::size_t>(num_sensors));
+  const MobilizedBody& mb = matter.getMobilizedBody(base);
+  std::size_t k = 0;
+  if (params.robot == RobotKind::kSphere) {
+    const SphereParams& sp = params.sphere;
+    const Rotation& R = mb.getBodyRotation(s);
+    for (int j = 0; j < 3; ++j) out[k++] = R[2][j];  // ZProjection: row 2 of R_GB
+    if (sp.motor_sensors) {
+      const double travel = sp.pendular_range * sp.diameter;
+      for (int i = 0; i < 3; ++i) out[k++] = 0.5 * servos->position(s, i) / travel;
+    }
+    if (sp.angular_velocity_sensors) {
+      const Vec3 w_B = ~R * mb.getBodyAngularVelocity(s);
+      for (int j = 0; j < 3; ++j) out[k++] = w_B[j] / 5.0;
+    }
+    return;
+  }
+  const HexapodParams& hp = params.hexapod;
+  for (int n = 0; n < 6; ++n) {
+    out[k++] = servos->position(s, 3 * n) / hp.coxa_limit_v;
+    out[k++] = servos->position(s, 3 * n + 1) / hp.coxa_limit_h;
+    if (hp.knee_motors) out[k++] = servos->position(s, 3 * n + 2) / hp.tebia_limit;
+  }
+}
+
+void Model::placeStart(State& s, uint64_t seed) const {
+  const MobilizedBody& mb = matter.getMobilizedBody(base);
+  mb.setQToFitTranslation(s, Vec3(0, 0, base_height));
+  SplitMix64 rng(streamSeed(seed, 0));
+  if (params.robot == RobotKind::kSphere) {
+    // Uniform random rotation (Shoemake 1992); the identity for a fixed start.
+    SimTK::Quaternion quat;  // [1, 0, 0, 0]
+    if (!params.fixed_start) {
+      const double u1 = rng.uniform01(), u2 = rng.uniform01(), u3 = rng.uniform01();
+      const double a = std::sqrt(1 - u1), b = std::sqrt(u1);
+      quat = SimTK::Quaternion(a * std::sin(2 * SimTK::Pi * u2), a * std::cos(2 * SimTK::Pi * u2),
+                               b * std::sin(2 * SimTK::Pi * u3), b * std::cos(2 * SimTK::Pi * u3));
+    }
+    mb.setQToFitRotation(s, Rotation(quat));
+    return;
+  }
+  const double yaw = params.fixed_start ? 0.0 : SimTK::Pi * rng.uniformSymmetric();
+  mb.setQToFitRotation(s, Rotation(yaw, SimTK::ZAxis));
+  if (!params.fixed_start && params.start_joint_noise > 0) {
+    for (std::size_t i = 0; i < servos->servos().size(); ++i) {
+      const ServoSpec& sv = servos->servos()[i];
+      matter.getMobilizedBody(sv.body).setOneQ(s, sv.q, params.start_joint_noise * rng.uniformSymmetric());
+    }
+  }
+}
+
+}  // namespace direx::sim::detail

@@ -1,0 +1,132 @@
+// Internal: the Simbody systems behind World. Includes Simbody, so only code
+// compiled with -UNDEBUG (the SIMBODY flag of direx_library) may include it.
+#ifndef DIREX_SIM_SERVER_MODEL_H_
+#define DIREX_SIM_SERVER_MODEL_H_
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "Simbody.h"
+#include "sim_server/world.h"
+
+#ifdef NDEBUG
+#error "Debian libsimbody is built without NDEBUG: compile Simbody clients with -UNDEBUG"
+#endif
+
+namespace direx::sim::detail {
+
+// One position servo acting on one mobility (specs/simbody.md 4.1, 4.3).
+struct ServoSpec {
+  enum class Law { kPid, kVelocity };
+  SimTK::MobilizedBodyIndex body;
+  int q = 0;           // mobility of `body`; q and u coincide for Slider, Pin, Universal
+  Law law = Law::kPid;
+  double scale = 1;    // target = command * scale
+  // PID: F = clip(kp (e + I - clip(kd u, +-d_clip)), +-force_limit); I advanced per tick.
+  double kp = 0, kd = 0, d_clip = 0, ki = 0, i_clip = 0, force_limit = 0;
+  // Velocity servo: F = clip(gain (speed e - u), +-((1-damp) tanh(|e|/limit) + damp) power).
+  double speed = 0, gain = 0, power = 0, damp = 0, limit = 1;
+};
+
+// All servos in one force element. Targets and PID integrals live in one discrete
+// state variable (gotcha 5), laid out [targets (n), integrals (n)].
+class ServoBank : public SimTK::Force::Custom::Implementation {
+ public:
+  ServoBank(const SimTK::SimbodyMatterSubsystem& matter, const SimTK::GeneralForceSubsystem& forces,
+            std::vector<ServoSpec> servos);
+  void calcForce(const SimTK::State& s, SimTK::Vector_<SimTK::SpatialVec>& body_forces,
+                 SimTK::Vector_<SimTK::Vec3>& particle_forces,
+                 SimTK::Vector& mobility_forces) const override;
+  SimTK::Real calcPotentialEnergy(const SimTK::State&) const override { return 0; }
+  void realizeTopology(SimTK::State& s) const override;
+
+  // Writes targets = commands * scale and advances the PID integrals by dt with the
+  // error at the current state (LpzRobots evaluates its PID once per tick).
+  void applyCommands(SimTK::State& s, const double* commands, double dt) const;
+  const SimTK::Vector& slots(const SimTK::State& s) const;
+  const std::vector<ServoSpec>& servos() const { return servos_; }
+  double position(const SimTK::State& s, int i) const;
+
+ private:
+  const SimTK::SimbodyMatterSubsystem& matter_;
+  const SimTK::GeneralForceSubsystem& forces_;
+  std::vector<ServoSpec> servos_;
+  mutable SimTK::DiscreteVariableIndex slots_;
+};
+
+// Contact of spheres fixed on bodies with the ground plane z = 0 (see ContactParams).
+struct ContactPoint {
+  SimTK::MobilizedBodyIndex body;
+  SimTK::Vec3 station;  // sphere centre in the body frame
+  double radius = 0;
+  double k = 0;         // 4/3 E sqrt(radius)
+  double c = 0, mu = 0, vt = 0;
+};
+
+class GroundContact : public SimTK::Force::Custom::Implementation {
+ public:
+  GroundContact(const SimTK::SimbodyMatterSubsystem& matter, std::vector<ContactPoint> points)
+      : matter_(matter), points_(std::move(points)) {}
+  void calcForce(const SimTK::State& s, SimTK::Vector_<SimTK::SpatialVec>& body_forces,
+                 SimTK::Vector_<SimTK::Vec3>& particle_forces,
+                 SimTK::Vector& mobility_forces) const override;
+  SimTK::Real calcPotentialEnergy(const SimTK::State&) const override { return 0; }
+  const std::vector<ContactPoint>& points() const { return points_; }
+
+ private:
+  const SimTK::SimbodyMatterSubsystem& matter_;
+  std::vector<ContactPoint> points_;
+};
+
+// Damps spin about world z beyond a dead band (a continuous form of LpzRobots'
+// switch, so that error-controlled integrators see no discontinuity).
+class SpinDamper : public SimTK::Force::Custom::Implementation {
+ public:
+  SpinDamper(const SimTK::SimbodyMatterSubsystem& matter, SimTK::MobilizedBodyIndex body,
+             double damping, double dead_band)
+      : matter_(matter), body_(body), damping_(damping), dead_band_(dead_band) {}
+  void calcForce(const SimTK::State& s, SimTK::Vector_<SimTK::SpatialVec>& body_forces,
+                 SimTK::Vector_<SimTK::Vec3>& particle_forces,
+                 SimTK::Vector& mobility_forces) const override;
+  SimTK::Real calcPotentialEnergy(const SimTK::State&) const override { return 0; }
+
+ private:
+  const SimTK::SimbodyMatterSubsystem& matter_;
+  SimTK::MobilizedBodyIndex body_;
+  double damping_, dead_band_;
+};
+
+// One robot in one MultibodySystem. Not movable (Simbody subsystems hold pointers).
+struct Model {
+  explicit Model(const WorldParams& params);
+  Model(const Model&) = delete;
+  Model& operator=(const Model&) = delete;
+
+  // Sensor vector (clean) of the state, into out (size numSensors()).
+  void sensors(const SimTK::State& s, std::vector<double>& out) const;
+  // Start pose for an episode: modifies q of the default state.
+  void placeStart(SimTK::State& s, uint64_t seed) const;
+
+  WorldParams params;
+  SimTK::MultibodySystem system;
+  SimTK::SimbodyMatterSubsystem matter;
+  SimTK::GeneralForceSubsystem forces;
+  const ServoBank* servos = nullptr;      // owned by `forces`
+  const GroundContact* contact = nullptr; // owned by `forces`
+  SimTK::MobilizedBodyIndex base;         // shell or trunk
+  std::vector<SimTK::MobilizedBodyIndex> bodies;  // every non-ground body, pose order
+  std::vector<std::string> names;
+  int num_motors = 0;
+  std::vector<int> motor_servo;  // servo index driven by motor i; other servos get 0
+  int num_sensors = 0;
+  double base_height = 0;  // resting height of the base origin at the start
+
+ private:
+  void buildSphere();
+  void buildHexapod();
+};
+
+}  // namespace direx::sim::detail
+
+#endif  // DIREX_SIM_SERVER_MODEL_H_

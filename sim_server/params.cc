@@ -1,0 +1,120 @@
+// Defaults of the robot models and their resolution from a SimConfig.
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+#include "direx/idl/sim_config.pb.h"
+#include "sim_server/world.h"
+
+namespace direx::sim {
+
+namespace {
+
+// A positive field left at 0 keeps the default; a negative or non-finite one is an error.
+void setPositive(double value, const char* field, double& out) {
+  if (value == 0) return;
+  if (!(value > 0) || !std::isfinite(value))
+    throw std::invalid_argument(std::string("SimConfig.") + field + " must be positive, got " + std::to_string(value));
+  out = value;
+}
+
+void setNonNegative(double value, const char* field, double& out) {
+  if (!(value >= 0) || !std::isfinite(value))
+    throw std::invalid_argument(std::string("SimConfig.") + field + " must be >= 0, got " + std::to_string(value));
+  out = value;
+}
+
+void applyContact(const direx::ContactConfig& c, const char* prefix, ContactParams& out) {
+  const std::string p(prefix);
+  setPositive(c.stiffness(), (p + "stiffness").c_str(), out.stiffness);
+  setPositive(c.dissipation(), (p + "dissipation").c_str(), out.dissipation);
+  setPositive(c.friction(), (p + "friction").c_str(), out.friction);
+  setPositive(c.transition_velocity(), (p + "transition_velocity").c_str(), out.transition_velocity);
+}
+
+IntegratorKind integratorFromName(const std::string& name) {
+  if (name == "semi_explicit_euler") return IntegratorKind::kSemiExplicitEuler;
+  if (name == "semi_explicit_euler2") return IntegratorKind::kSemiExplicitEuler2;
+  if (name == "runge_kutta_merson") return IntegratorKind::kRungeKuttaMerson;
+  if (name == "runge_kutta3") return IntegratorKind::kRungeKutta3;
+  if (name == "cpodes") return IntegratorKind::kCpodes;
+  if (name == "verlet") return IntegratorKind::kVerlet;
+  throw std::invalid_argument("SimConfig.integrator: unknown integrator \"" + name + "\"");
+}
+
+}  // namespace
+
+WorldParams defaultParams(RobotKind robot) {
+  WorldParams p;
+  p.robot = robot;
+  if (robot == RobotKind::kSphere) {
+    p.integrator.kind = IntegratorKind::kSemiExplicitEuler;
+    p.integrator.fixed_step = 2e-3;
+  } else {
+    p.integrator.kind = IntegratorKind::kSemiExplicitEuler;
+    p.integrator.fixed_step = 5e-4;
+  }
+  return p;
+}
+
+WorldParams resolveParams(const direx::SimConfig& c, RobotKind robot) {
+  WorldParams p = defaultParams(robot);
+  setPositive(c.control_dt(), "control_dt", p.control_dt);
+  if (!c.integrator().empty()) p.integrator.kind = integratorFromName(c.integrator());
+  setPositive(c.accuracy(), "accuracy", p.integrator.accuracy);
+  setPositive(c.fixed_step(), "fixed_step", p.integrator.fixed_step);
+  setNonNegative(c.sensor_noise(), "sensor_noise", p.sensor_noise);
+  setPositive(c.noise_tau(), "noise_tau", p.noise_tau);
+  if (p.noise_tau > 1) throw std::invalid_argument("SimConfig.noise_tau must be in (0, 1]");
+  setPositive(c.gravity(), "gravity", p.gravity);
+  p.fixed_start = c.fixed_start();
+  setNonNegative(c.start_joint_noise(), "start_joint_noise", p.start_joint_noise);
+  setPositive(c.max_speed(), "max_speed", p.max_speed);
+
+  applyContact(c.contact(), "contact.", p.sphere.contact);
+  applyContact(c.contact(), "contact.", p.hexapod.contact);
+
+  const direx::SphereConfig& s = c.sphere();
+  SphereParams& sp = p.sphere;
+  setPositive(s.diameter(), "sphere.diameter", sp.diameter);
+  setPositive(s.shell_mass(), "sphere.shell_mass", sp.shell_mass);
+  setPositive(s.pendular_mass(), "sphere.pendular_mass", sp.pendular_mass);
+  setPositive(s.pendular_range(), "sphere.pendular_range", sp.pendular_range);
+  setPositive(s.motor_power_factor(), "sphere.motor_power_factor", sp.motor_power_factor);
+  setPositive(s.servo_damping(), "sphere.servo_damping", sp.servo_damping);
+  if (s.has_servo_integral()) setNonNegative(s.servo_integral(), "sphere.servo_integral", sp.servo_integral);
+  if (s.has_spin_damping()) setNonNegative(s.spin_damping(), "sphere.spin_damping", sp.spin_damping);
+  setPositive(s.stop_stiffness(), "sphere.stop_stiffness", sp.stop_stiffness);
+  sp.motor_sensors = s.motor_sensors();
+  sp.angular_velocity_sensors = s.angular_velocity_sensors();
+  applyContact(s.contact(), "sphere.contact.", sp.contact);
+
+  const direx::HexapodConfig& h = c.hexapod();
+  HexapodParams& hp = p.hexapod;
+  hp.knee_motors = h.knee_motors();
+  setPositive(h.coxa_power(), "hexapod.coxa_power", hp.coxa_power);
+  setPositive(h.tebia_power(), "hexapod.tebia_power", hp.tebia_power);
+  setPositive(h.coxa_limit_v(), "hexapod.coxa_limit_v", hp.coxa_limit_v);
+  setPositive(h.coxa_limit_h(), "hexapod.coxa_limit_h", hp.coxa_limit_h);
+  setPositive(h.tebia_limit(), "hexapod.tebia_limit", hp.tebia_limit);
+  setPositive(h.mass(), "hexapod.mass", hp.mass);
+  setPositive(h.body_mass_fraction(), "hexapod.body_mass_fraction", hp.body_mass_fraction);
+  if (hp.body_mass_fraction >= 1) throw std::invalid_argument("SimConfig.hexapod.body_mass_fraction must be < 1");
+  setPositive(h.coxa_speed(), "hexapod.coxa_speed", hp.coxa_speed);
+  setPositive(h.hip_gain(), "hexapod.hip_gain", hp.hip_gain);
+  if (h.has_joint_armature()) setNonNegative(h.joint_armature(), "hexapod.joint_armature", hp.joint_armature);
+  setPositive(h.stop_stiffness(), "hexapod.stop_stiffness", hp.stop_stiffness);
+  setPositive(h.stop_damping(), "hexapod.stop_damping", hp.stop_damping);
+  applyContact(h.contact(), "hexapod.contact.", hp.contact);
+
+  // A fixed step must tile the control period, or the last step of every period
+  // would be a sliver.
+  if (p.integrator.kind == IntegratorKind::kSemiExplicitEuler) {
+    const double ratio = p.control_dt / p.integrator.fixed_step;
+    if (std::fabs(ratio - std::round(ratio)) > 1e-6 || ratio < 1)
+      throw std::invalid_argument("SimConfig.fixed_step must divide control_dt");
+  }
+  return p;
+}
+
+}  // namespace direx::sim

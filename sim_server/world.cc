@@ -1,0 +1,281 @@
+#include "sim_server/world.h"
+
+#include <cmath>
+#include <cstring>
+#include <exception>
+#include <stdexcept>
+
+#include "sim_server/model.h"
+#include "sim_server/random.h"
+
+namespace direx::sim {
+
+using SimTK::MobilizedBody;
+using SimTK::State;
+
+namespace {
+
+std::unique_ptr<SimTK::Integrator> makeIntegrator(const SimTK::MultibodySystem& system,
+                                                  const WorldParams& p) {
+  const IntegratorParams& ip = p.integrator;
+  std::unique_ptr<SimTK::Integrator> integ;
+  switch (ip.kind) {
+    case IntegratorKind::kSemiExplicitEuler:
+      integ = std::make_unique<SimTK::SemiExplicitEulerIntegrator>(system, ip.fixed_step);
+      break;
+    case IntegratorKind::kSemiExplicitEuler2:
+      integ = std::make_unique<SimTK::SemiExplicitEuler2Integrator>(system);
+      break;
+    case IntegratorKind::kRungeKuttaMerson:
+      integ = std::make_unique<SimTK::RungeKuttaMersonIntegrator>(system);
+      break;
+    case IntegratorKind::kRungeKutta3:
+      integ = std::make_unique<SimTK::RungeKutta3Integrator>(system);
+      break;
+    case IntegratorKind::kCpodes:
+      integ = std::make_unique<SimTK::CPodesIntegrator>(system);
+      break;
+    case IntegratorKind::kVerlet:
+      integ = std::make_unique<SimTK::VerletIntegrator>(system);
+      break;
+  }
+  if (ip.kind != IntegratorKind::kSemiExplicitEuler) {
+    integ->setAccuracy(ip.accuracy);
+    integ->setMaximumStepSize(p.control_dt);
+  }
+  // Lock-step control: never report an interpolated state (gotcha 3).
+  integ->setAllowInterpolation(false);
+  integ->setReturnEveryInternalStep(false);
+  return integ;
+}
+
+void fnv(uint64_t& h, const void* data, std::size_t bytes) {
+  const auto* b = static_cast<const unsigned char*>(data);
+  for (std::size_t i = 0; i < bytes; ++i) {
+    h ^= b[i];
+    h *= 1099511628211ULL;
+  }
+}
+
+void fnvVector(uint64_t& h, const SimTK::Vector& v) {
+  for (int i = 0; i < v.size(); ++i) {
+    const double x = v[i];
+    fnv(h, &x, sizeof x);
+  }
+}
+
+Vec3d toVec(const SimTK::Vec3& v) { return Vec3d{v[0], v[1], v[2]}; }
+
+}  // namespace
+
+struct World::Impl {
+  explicit Impl(const WorldParams& p) : model(p), integ(makeIntegrator(model.system, p)) {
+    s0 = model.system.getDefaultState();
+    const std::size_t nm = static_cast<std::size_t>(model.num_motors);
+    const std::size_t ns = static_cast<std::size_t>(model.num_sensors);
+    command.assign(nm, 0.0);
+    servo_command.assign(model.servos->servos().size(), 0.0);
+    clean.assign(ns, 0.0);
+    noisy.assign(ns, 0.0);
+    noise.assign(ns, 0.0);
+  }
+
+  void reset(uint64_t seed) {
+    if (initialized) {
+      counters.integrator_steps = steps_done();
+      counters.realizations = realizations_done();
+    }
+    initialized = true;
+    State s = s0;
+    model.placeStart(s, seed);
+    model.system.realize(s, SimTK::Stage::Position);
+    integ->initialize(s);
+    steps_base = static_cast<uint64_t>(integ->getNumStepsTaken());
+    realizations_base = static_cast<uint64_t>(integ->getNumRealizations());
+    steps_before = counters.integrator_steps;
+    realizations_before = counters.realizations;
+    tick = 0;
+    diverged = false;
+    reason.clear();
+    std::fill(command.begin(), command.end(), 0.0);
+    std::fill(noise.begin(), noise.end(), 0.0);
+    noise_rng = detail::SplitMix64(detail::streamSeed(seed, 1));
+    observe();
+  }
+
+  uint64_t steps_done() const {
+    return steps_before + static_cast<uint64_t>(integ->getNumStepsTaken()) - steps_base;
+  }
+  uint64_t realizations_done() const {
+    return realizations_before + static_cast<uint64_t>(integ->getNumRealizations()) - realizations_base;
+  }
+
+  // Reads sensors and task signals of the current state; adds the coloured noise.
+  void observe() {
+    const State& s = integ->getState();
+    model.system.realize(s, SimTK::Stage::Velocity);
+    model.sensors(s, clean);
+    const double sigma = model.params.sensor_noise;
+    const double tau = model.params.noise_tau;
+    for (std::size_t i = 0; i < clean.size(); ++i) {
+      if (sigma > 0) noise[i] += std::sqrt(tau) * sigma * noise_rng.uniformSymmetric() - tau * noise[i];
+      noisy[i] = clean[i] + noise[i];
+    }
+    const MobilizedBody& mb = model.matter.getMobilizedBody(model.base);
+    const SimTK::Transform& X = mb.getBodyTransform(s);
+    const SimTK::Mat33& R = X.R().asMat33();
+    task.position = toVec(X.p());
+    task.velocity = toVec(mb.getBodyOriginVelocity(s));
+    task.angular_velocity = toVec(mb.getBodyAngularVelocity(s));
+    task.heading = std::atan2(R(1, 0), R(0, 0));
+    task.body_height = X.p()[2];
+    task.up = Vec3d{R(0, 2), R(1, 2), R(2, 2)};
+  }
+
+  // Non-finite or runaway state: the episode is over.
+  bool stateIsBad() {
+    const State& s = integ->getState();
+    const SimTK::Vector& q = s.getQ();
+    const SimTK::Vector& u = s.getU();
+    for (int i = 0; i < q.size(); ++i) {
+      if (!std::isfinite(q[i])) {
+        reason = "non-finite q";
+        return true;
+      }
+    }
+    for (int i = 0; i < u.size(); ++i) {
+      if (!std::isfinite(u[i]) || std::fabs(u[i]) > model.params.max_speed) {
+        reason = std::isfinite(u[i]) ? "speed above max_speed" : "non-finite u";
+        return true;
+      }
+    }
+    return false;
+  }
+
+  bool step(const double* motors, std::size_t count) {
+    ++counters.steps;
+    if (diverged) {
+      ++counters.steps_while_diverged;
+      return false;
+    }
+    // Repair the command: the physics never sees a bad value.
+    if (motors == nullptr || count != command.size()) {
+      ++counters.bad_length;
+    } else {
+      for (std::size_t i = 0; i < count; ++i) {
+        double m = motors[i];
+        if (!std::isfinite(m)) {
+          ++counters.non_finite;
+          continue;  // keep the previous value
+        }
+        if (m > 1.0 || m < -1.0) {
+          ++counters.clipped;
+          m = m > 1.0 ? 1.0 : -1.0;
+        }
+        command[i] = m;
+      }
+    }
+    for (std::size_t i = 0; i < command.size(); ++i)
+      servo_command[static_cast<std::size_t>(model.motor_servo[i])] = command[i];
+
+    const double dt = model.params.control_dt;
+    const double t_next = static_cast<double>(tick + 1) * dt;
+    try {
+      // Targets go into the discrete state of the advanced state (gotcha 5).
+      model.servos->applyCommands(integ->updAdvancedState(), servo_command.data(), dt);
+      integ->reinitialize(SimTK::Stage::Dynamics, false);
+      // The first stepTo after (re)initialize may return without advancing (gotcha 4).
+      for (int guard = 0; integ->getTime() < t_next; ++guard) {
+        if (guard > 1000000) throw std::runtime_error("integrator made no progress");
+        integ->stepTo(t_next);
+      }
+      if (stateIsBad()) diverged = true;
+    } catch (const std::exception& e) {
+      diverged = true;
+      reason = e.what();
+    }
+    counters.integrator_steps = steps_done();
+    counters.realizations = realizations_done();
+    if (diverged) {
+      ++counters.divergences;
+      return false;
+    }
+    ++tick;
+    observe();
+    return true;
+  }
+
+  detail::Model model;
+  std::unique_ptr<SimTK::Integrator> integ;
+  State s0;
+  uint64_t tick = 0;
+  bool initialized = false;
+  bool diverged = false;
+  std::string reason;
+  std::vector<double> command, servo_command, clean, noisy, noise;
+  detail::SplitMix64 noise_rng{0};
+  TaskSignals task;
+  Counters counters;
+  uint64_t steps_base = 0, realizations_base = 0, steps_before = 0, realizations_before = 0;
+};
+
+World::World(const WorldParams& params, uint64_t seed) : impl_(std::make_unique<Impl>(params)) {
+  impl_->reset(seed);
+}
+World::World(const direx::SimConfig& config, RobotKind robot, uint64_t seed)
+    : World(resolveParams(config, robot), seed) {}
+World::~World() = default;
+World::World(World&&) noexcept = default;
+World& World::operator=(World&&) noexcept = default;
+
+void World::reset(uint64_t seed) { impl_->reset(seed); }
+bool World::step(const double* motors, std::size_t count) { return impl_->step(motors, count); }
+const std::vector<double>& World::sensors() const { return impl_->noisy; }
+const std::vector<double>& World::cleanSensors() const { return impl_->clean; }
+const TaskSignals& World::task() const { return impl_->task; }
+const std::vector<std::string>& World::bodyNames() const { return impl_->model.names; }
+int World::numMotors() const { return impl_->model.num_motors; }
+int World::numSensors() const { return impl_->model.num_sensors; }
+uint64_t World::tick() const { return impl_->tick; }
+double World::time() const { return static_cast<double>(impl_->tick) * impl_->model.params.control_dt; }
+bool World::diverged() const { return impl_->diverged; }
+const std::string& World::divergenceReason() const { return impl_->reason; }
+const Counters& World::counters() const { return impl_->counters; }
+const WorldParams& World::params() const { return impl_->model.params; }
+
+void World::poses(std::vector<Pose>& out) const {
+  const State& s = impl_->integ->getState();
+  out.resize(impl_->model.bodies.size());
+  for (std::size_t i = 0; i < out.size(); ++i) {
+    const SimTK::Transform& X = impl_->model.matter.getMobilizedBody(impl_->model.bodies[i]).getBodyTransform(s);
+    const SimTK::Quaternion q = X.R().convertRotationToQuaternion();
+    out[i].p = toVec(X.p());
+    out[i].q = Quatd{q[0], q[1], q[2], q[3]};
+  }
+}
+
+void World::motorPositions(std::vector<double>& out) const {
+  const State& s = impl_->integ->getState();
+  out.resize(impl_->command.size());
+  for (std::size_t i = 0; i < out.size(); ++i) out[i] = impl_->model.servos->position(s, impl_->model.motor_servo[i]);
+}
+
+void World::motorTargets(std::vector<double>& out) const {
+  const SimTK::Vector& v = impl_->model.servos->slots(impl_->integ->getState());
+  out.resize(impl_->command.size());
+  for (std::size_t i = 0; i < out.size(); ++i) out[i] = v[impl_->model.motor_servo[i]];
+}
+
+uint64_t World::stateHash() const {
+  const State& s = impl_->integ->getState();
+  uint64_t h = 1469598103934665603ULL;
+  const double t = s.getTime();
+  fnv(h, &t, sizeof t);
+  fnvVector(h, s.getQ());
+  fnvVector(h, s.getU());
+  fnvVector(h, impl_->model.servos->slots(s));
+  for (double x : impl_->noisy) fnv(h, &x, sizeof x);
+  return h;
+}
+
+}  // namespace direx::sim
