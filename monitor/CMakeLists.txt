@@ -17,3 +17,10 @@ add_dependencies(proto_schema_test direx_descriptor_set)  # reads direx.desc
 # Paths for tests, compiled in (the ctest ENVIRONMENT is not relied on).
 target_compile_definitions(proto_schema_test PRIVATE
   DIREX_DESCRIPTOR_SET="${CMAKE_BINARY_DIR}/direx.desc")
+
+# The independent readers (@mcap/core + protobufjs on node, python3-protobuf)
+# decode recordings written by direx_mcap.
+direx_test(independent_readers_test ${PROJECT_SOURCE_DIR}/tests/monitor/independent_readers_test.cc
+  DEPS direx_mcap direx_proto_schema direx_idl nlohmann_json::nlohmann_json)
+target_compile_definitions(independent_readers_test PRIVATE
+  DIREX_MONITOR_TEST_DIR="${PROJECT_SOURCE_DIR}/tests/monitor")

@@ -120,7 +120,9 @@ pb::Message* DynamicDecoder::Prototype(const std::string& type_name) {
   if (it == messages_.end()) {
     const pb::Descriptor* descriptor = Find(type_name);
     if (descriptor == nullptr) return nullptr;
-    it = messages_.emplace(type_name, std::unique_ptr<pb::Message>(factory_->GetPrototype(descriptor)->New()))
+    it = messages_
+             .emplace(type_name,
+                      std::unique_ptr<pb::Message>(factory_->GetPrototype(descriptor)->New()))
              .first;
   }
   it->second->Clear();
