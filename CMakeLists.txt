@@ -66,17 +66,21 @@ function(direx_test name source)
   target_compile_options(${name} PRIVATE ${DIREX_WARNINGS})
   target_link_libraries(${name} PRIVATE ${A_DEPS} GTest::gtest GTest::gmock GTest::gtest_main)
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 30
-                       PROPERTIES LABELS "${A_LABELS}"
-                       ENVIRONMENT "DIREX_BIN_DIR=${CMAKE_BINARY_DIR}/bin;DIREX_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+  set(properties ENVIRONMENT "DIREX_BIN_DIR=${CMAKE_BINARY_DIR}/bin;DIREX_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+  if(A_LABELS)
+    list(APPEND properties LABELS "${A_LABELS}")
+  endif()
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 30 PROPERTIES ${properties})
 endfunction()
 
 include(GoogleTest)
 
+# Development builds may configure a subset of the areas (the list below, in
+# dependency order), e.g. -DDIREX_AREAS="services/runtime;services/demo".
+set(DIREX_ALL_AREAS services/runtime sim_server services/controller learner monitor
+    services/demo deploy tests)
+set(DIREX_AREAS "${DIREX_ALL_AREAS}" CACHE STRING "Areas to configure (development)")
 add_subdirectory(idl)
-add_subdirectory(services)
-add_subdirectory(sim_server)
-add_subdirectory(learner)
-add_subdirectory(monitor)
-add_subdirectory(deploy)
-add_subdirectory(tests)
+foreach(area ${DIREX_AREAS})
+  add_subdirectory(${area})
+endforeach()

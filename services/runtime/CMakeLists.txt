@@ -1,1 +1,16 @@
-# See the top-level CMakeLists.txt for direx_library().
+# The shared service runtime: bus interface, Fast DDS and in-memory buses,
+# typed topics, spec loading and service conventions.
+set(DEFAULTS_PBTXT ${PROJECT_SOURCE_DIR}/deploy/experiments/defaults.pbtxt)
+set(DEFAULTS_CC ${CMAKE_CURRENT_BINARY_DIR}/default_spec.cc)
+add_custom_command(
+  OUTPUT ${DEFAULTS_CC}
+  COMMAND ${CMAKE_COMMAND} -DIN=${DEFAULTS_PBTXT} -DOUT=${DEFAULTS_CC}
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/embed_text.cmake
+  DEPENDS ${DEFAULTS_PBTXT} ${CMAKE_CURRENT_SOURCE_DIR}/embed_text.cmake
+  COMMENT "Embedding deploy/experiments/defaults.pbtxt")
+
+direx_library(direx_runtime
+  SOURCES bus.cc memory_bus.cc dds_bus.cc spec.cc service.cc ${DEFAULTS_CC}
+  DEPS direx_idl fastrtps fastcdr CLI11::CLI11 spdlog::spdlog nlohmann_json::nlohmann_json
+  TESTS bus_test.cc spec_test.cc)
+target_compile_definitions(direx_runtime PUBLIC DIREX_VERSION="${PROJECT_VERSION}")

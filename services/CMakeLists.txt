@@ -1,3 +1,0 @@
-add_subdirectory(runtime)
-add_subdirectory(demo)
-add_subdirectory(controller)

@@ -1,0 +1,302 @@
+// The Bus contract, run against both implementations where it applies.
+#include "services/runtime/bus.h"
+
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <mutex>
+#include <random>
+#include <vector>
+
+#include "direx/idl/common.pb.h"
+#include "direx/idl/demo.pb.h"
+#include "direx/idl/sensor.pb.h"
+#include "services/runtime/dds_bus.h"
+#include "services/runtime/memory_bus.h"
+#include "services/runtime/topic.h"
+#include "tests/support/wait.h"
+
+namespace direx {
+namespace {
+
+using namespace std::chrono_literals;
+using direx::testing::wait_until;
+
+// Domain ids 60..69 belong to this file (each ctest test runs on its own).
+std::unique_ptr<Bus> dds_bus(uint32_t domain, const std::string& name) {
+  DdsOptions options;
+  options.domain_id = domain;
+  options.participant_name = name;
+  return make_dds_bus(options);
+}
+
+struct Collected {
+  std::mutex mutex;
+  std::vector<Ping> messages;
+  size_t size() {
+    std::lock_guard<std::mutex> lock(mutex);
+    return messages.size();
+  }
+};
+
+TEST(TopicOf, KeyedWhenFieldOneIsRobotId) {
+  EXPECT_TRUE(topic_of<SensorSample>("sensors", Qos::kStream).keyed);
+  EXPECT_FALSE(topic_of<Matrix>("m", Qos::kBulk).keyed);
+  EXPECT_EQ(topic_of<SensorSample>("sensors", Qos::kStream).type, "direx.SensorSample");
+}
+
+TEST(QosNames, RoundTrip) {
+  for (Qos q : {Qos::kStream, Qos::kCommand, Qos::kLatched, Qos::kBulk}) {
+    EXPECT_EQ(qos_from_string(to_string(q)), q);
+  }
+  EXPECT_THROW(qos_from_string("fast"), std::invalid_argument);
+}
+
+void exchange_in_order(Bus& writer_bus, Bus& reader_bus) {
+  const auto topic = topic_of<Ping>("ping", Qos::kStream);
+  Collected got;
+  Subscriber<Ping> sub(reader_bus, topic, [&](const Ping& p, const SampleInfo& info) {
+    EXPECT_GT(info.writer_sequence, 0u);
+    std::lock_guard<std::mutex> lock(got.mutex);
+    got.messages.push_back(p);
+  });
+  Publisher<Ping> pub(writer_bus, topic);
+  // Both sides must have matched: a reader drops data from a writer it does
+  // not know yet, and the writer keeps only its history depth for repair.
+  ASSERT_TRUE(pub.writer().wait_for_readers(1, 5s));
+  ASSERT_TRUE(sub.reader().wait_for_writers(1, 5s));
+  for (uint64_t i = 0; i < 200; ++i) {
+    Ping p;
+    p.set_robot_id(static_cast<uint32_t>(i % 3));
+    p.set_seq(i);
+    p.set_payload(std::string(i % 17, 'x'));
+    ASSERT_TRUE(pub.publish(p));
+  }
+  ASSERT_TRUE(wait_until([&] { return got.size() == 200; }, 5s)) << got.size();
+  for (uint64_t i = 0; i < 200; ++i) {
+    EXPECT_EQ(got.messages[i].seq(), i);
+    EXPECT_EQ(got.messages[i].payload().size(), i % 17);
+  }
+}
+
+TEST(MemoryBus, DeliversEveryMessageInOrder) {
+  auto bus = make_memory_bus();
+  exchange_in_order(*bus, *bus);
+}
+
+TEST(DdsBus, DeliversEveryMessageInOrderBetweenParticipants) {
+  auto a = dds_bus(60, "a");
+  auto b = dds_bus(60, "b");
+  exchange_in_order(*a, *b);
+}
+
+void late_joiner_gets_latched_state(Bus& bus) {
+  const auto topic = topic_of<Ping>("latched", Qos::kLatched);
+  Publisher<Ping> pub(bus, topic);
+  for (uint32_t robot = 0; robot < 3; ++robot) {
+    for (uint64_t seq = 0; seq < 4; ++seq) {
+      Ping p;
+      p.set_robot_id(robot);
+      p.set_seq(seq);
+      pub.publish(p);
+    }
+  }
+  Collected got;
+  Subscriber<Ping> sub(bus, topic, [&](const Ping& p, const SampleInfo&) {
+    std::lock_guard<std::mutex> lock(got.mutex);
+    got.messages.push_back(p);
+  });
+  // The last sample of each robot, and nothing older.
+  ASSERT_TRUE(wait_until([&] { return got.size() >= 3; }, 5s));
+  std::lock_guard<std::mutex> lock(got.mutex);
+  ASSERT_EQ(got.messages.size(), 3u);
+  for (const auto& p : got.messages) EXPECT_EQ(p.seq(), 3u);
+}
+
+TEST(MemoryBus, LateJoinerGetsLastSamplePerRobot) {
+  auto bus = make_memory_bus();
+  late_joiner_gets_latched_state(*bus);
+}
+
+TEST(DdsBus, LateJoinerGetsLastSamplePerRobot) {
+  auto bus = dds_bus(61, "latched");
+  late_joiner_gets_latched_state(*bus);
+}
+
+TEST(DdsBus, KeyedTopicServesAFleetOf64Robots) {
+  // Fast DDS allows 10 instances by default; the 11th robot's write would fail.
+  auto a = dds_bus(62, "fleet-writer");
+  auto b = dds_bus(62, "fleet-reader");
+  const auto topic = topic_of<SensorSample>("sensors", Qos::kStream);
+  std::atomic<int> received{0};
+  std::vector<std::atomic<int>> per_robot(64);
+  Subscriber<SensorSample> sub(*b, topic, [&](const SensorSample& s, const SampleInfo&) {
+    per_robot.at(s.robot_id())++;
+    received++;
+  });
+  Publisher<SensorSample> pub(*a, topic);
+  ASSERT_TRUE(pub.writer().wait_for_readers(1, 5s));
+  ASSERT_TRUE(sub.reader().wait_for_writers(1, 5s));
+  for (uint64_t tick = 0; tick < 3; ++tick) {
+    for (uint32_t robot = 0; robot < 64; ++robot) {
+      SensorSample s;
+      s.set_robot_id(robot);
+      s.set_tick(tick);
+      s.add_values(robot);
+      ASSERT_TRUE(pub.publish(s)) << "robot " << robot;
+    }
+  }
+  ASSERT_TRUE(wait_until([&] { return received == 64 * 3; }, 5s)) << received;
+  for (const auto& n : per_robot) EXPECT_EQ(n, 3);
+}
+
+void exclusive_ownership_strongest_wins(Bus& bus_a, Bus& bus_b) {
+  const auto topic = topic_of<Ping>("motors_like", Qos::kCommand, /*exclusive=*/true);
+  std::mutex mutex;
+  std::vector<uint64_t> seen;
+  Subscriber<Ping> sub(bus_b, topic, [&](const Ping& p, const SampleInfo&) {
+    std::lock_guard<std::mutex> lock(mutex);
+    seen.push_back(p.seq());
+  });
+  auto weak = std::make_unique<Publisher<Ping>>(bus_a, topic, WriterOptions{10});
+  auto strong = std::make_unique<Publisher<Ping>>(bus_a, topic, WriterOptions{20});
+  ASSERT_TRUE(weak->writer().wait_for_readers(1, 5s));
+  ASSERT_TRUE(strong->writer().wait_for_readers(1, 5s));
+  Ping p;
+  // Until the strong writer has written, ownership may sit with the weak one;
+  // once both write, only the strong one's samples pass.
+  for (int round = 0; round < 50; ++round) {
+    p.set_seq(2000 + round);
+    strong->publish(p);
+    p.set_seq(1000 + round);
+    weak->publish(p);
+  }
+  ASSERT_TRUE(wait_until([&] {
+    std::lock_guard<std::mutex> lock(mutex);
+    return !seen.empty() && seen.back() == 2049;
+  }, 5s));
+  {
+    std::lock_guard<std::mutex> lock(mutex);
+    for (size_t i = seen.size() - 10; i < seen.size(); ++i) EXPECT_GE(seen[i], 2000u);
+  }
+  // The strong writer leaves: the weak one takes over.
+  strong.reset();
+  ASSERT_TRUE(wait_until([&] {
+    p.set_seq(3000);
+    weak->publish(p);
+    std::lock_guard<std::mutex> lock(mutex);
+    return seen.back() == 3000;
+  }, 5s));
+}
+
+TEST(MemoryBus, ExclusiveOwnershipStrongestWriterWinsAndFailsOver) {
+  auto bus = make_memory_bus();
+  exclusive_ownership_strongest_wins(*bus, *bus);
+}
+
+TEST(DdsBus, ExclusiveOwnershipStrongestWriterWinsAndFailsOver) {
+  auto a = dds_bus(63, "owners");
+  auto b = dds_bus(63, "sink");
+  exclusive_ownership_strongest_wins(*a, *b);
+}
+
+void garbage_is_counted_and_good_messages_still_arrive(Bus& bus) {
+  const auto topic = topic_of<Ping>("ping", Qos::kStream);
+  std::atomic<int> good{0};
+  Counters counters;
+  Subscriber<Ping> sub(bus, topic, [&](const Ping&, const SampleInfo&) { good++; }, &counters);
+  Publisher<Ping> pub(bus, topic);
+  ASSERT_TRUE(pub.writer().wait_for_readers(1, 5s));
+  ASSERT_TRUE(sub.reader().wait_for_writers(1, 5s));
+  std::mt19937 rng(7);
+  int garbage = 0;
+  for (int i = 0; i < 20; ++i) {
+    // 0xff bytes never form a valid protobuf (truncated varint tags).
+    std::string junk(1 + rng() % 64, '\xff');
+    ASSERT_TRUE(pub.writer().write_serialized(junk, 0, /*envelope=*/true));
+    ++garbage;
+    Ping ok;
+    ok.set_seq(static_cast<uint64_t>(i));
+    ASSERT_TRUE(pub.publish(ok));
+  }
+  ASSERT_TRUE(wait_until([&] { return good == 20 && sub.bad_payloads() == 20; }, 5s))
+      << good << " good, " << sub.bad_payloads() << " bad";
+  EXPECT_EQ(counters.snapshot().at("bad_payload.ping"), static_cast<uint64_t>(garbage));
+}
+
+TEST(MemoryBus, GarbageIsCountedAndGoodMessagesStillArrive) {
+  auto bus = make_memory_bus();
+  garbage_is_counted_and_good_messages_still_arrive(*bus);
+}
+
+TEST(DdsBus, GarbageIsCountedAndGoodMessagesStillArrive) {
+  auto bus = dds_bus(64, "garbage");
+  garbage_is_counted_and_good_messages_still_arrive(*bus);
+}
+
+TEST(DdsBus, BytesWithoutEnvelopeAreFlaggedInvalid) {
+  auto bus = dds_bus(65, "raw");
+  const auto topic = topic_of<Ping>("ping", Qos::kStream);
+  std::atomic<int> invalid{0};
+  auto reader = bus->create_reader(topic, [&](const RawSample& raw) {
+    if (!raw.valid) invalid++;
+  });
+  auto writer = bus->create_writer(topic);
+  ASSERT_TRUE(writer->wait_for_readers(1, 5s));
+  std::mt19937 rng(3);
+  for (int i = 0; i < 10; ++i) {
+    std::string junk(3 + rng() % 100, '\0');
+    for (auto& c : junk) c = static_cast<char>(rng());
+    junk[0] = '\x42';  // never a CDR encapsulation header
+    ASSERT_TRUE(writer->write_serialized(junk, 0, /*envelope=*/false));
+  }
+  EXPECT_TRUE(wait_until([&] { return invalid == 10; }, 5s)) << invalid;
+}
+
+TEST(DdsBus, EightMegabyteMessageArrivesIntactAcrossParticipants) {
+  auto a = dds_bus(66, "bulk-writer");
+  auto b = dds_bus(66, "bulk-reader");
+  const auto topic = topic_of<Matrix>("bulk", Qos::kBulk);
+  Matrix sent;
+  sent.set_rows(1024);
+  sent.set_cols(1024);
+  for (int i = 0; i < 1024 * 1024; ++i) sent.add_data(i * 0.5 - 7);
+  ASSERT_GE(sent.ByteSizeLong(), 8u << 20);
+  std::atomic<bool> arrived{false};
+  Matrix got;
+  Subscriber<Matrix> sub(*b, topic, [&](const Matrix& m, const SampleInfo&) {
+    got = m;
+    arrived = true;
+  });
+  Publisher<Matrix> pub(*a, topic);
+  ASSERT_TRUE(pub.writer().wait_for_readers(1, 5s));
+  ASSERT_TRUE(pub.publish(sent));
+  ASSERT_TRUE(wait_until([&] { return arrived.load(); }, 20s));
+  ASSERT_EQ(got.data_size(), sent.data_size());
+  for (int i = 0; i < sent.data_size(); ++i) ASSERT_EQ(got.data(i), sent.data(i)) << i;
+}
+
+TEST(DdsBus, DiscoveryReportsRemoteEndpoints) {
+  auto a = dds_bus(67, "announcer");
+  auto b = dds_bus(67, "observer");
+  const auto topic = topic_of<SensorSample>("sensors", Qos::kStream);
+  Publisher<SensorSample> pub(*a, topic);
+  EXPECT_TRUE(wait_until([&] {
+    for (const auto& e : b->discovered_endpoints()) {
+      if (e.topic == "sensors" && e.is_writer && e.type == "direx.SensorSample" && e.keyed &&
+          e.participant_name == "announcer") {
+        return true;
+      }
+    }
+    return false;
+  }, 5s));
+}
+
+TEST(MemoryBus, RejectsSecondTypeOnOneTopic) {
+  auto bus = make_memory_bus();
+  Publisher<Ping> p(*bus, topic_of<Ping>("t", Qos::kStream));
+  EXPECT_THROW(Publisher<Matrix>(*bus, topic_of<Matrix>("t", Qos::kStream)), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace direx
