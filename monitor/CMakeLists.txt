@@ -24,3 +24,9 @@ direx_test(independent_readers_test ${PROJECT_SOURCE_DIR}/tests/monitor/independ
   DEPS direx_mcap direx_proto_schema direx_idl nlohmann_json::nlohmann_json)
 target_compile_definitions(independent_readers_test PRIVATE
   DIREX_MONITOR_TEST_DIR="${PROJECT_SOURCE_DIR}/tests/monitor")
+
+# Run metrics (TLE, NRMSE, rates, drops) from a message stream.
+direx_library(direx_monitor_metrics
+  SOURCES metrics.cc
+  DEPS direx_idl nlohmann_json::nlohmann_json
+  TESTS metrics_test.cc)
