@@ -1,1 +1,10 @@
 # See the top-level CMakeLists.txt for direx_library().
+direx_library(direx_learner
+  SOURCES esn.cc conceptor.cc metrics.cc signals.cc model_io.cc
+  DEPS Eigen3::Eigen direx_idl
+  TESTS esn_test.cc conceptor_test.cc)
+
+add_executable(direx-esn cli/direx_esn.cc cli/experiments.cc)
+set_target_properties(direx-esn PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+target_compile_options(direx-esn PRIVATE ${DIREX_WARNINGS})
+target_link_libraries(direx-esn PRIVATE direx_learner CLI11::CLI11)

@@ -1,0 +1,361 @@
+// direx-esn: reproduces the thesis' ESN and conceptor time-series
+// experiments (chapter 4.2), Jaeger's demos, and the parameter sweeps.
+// Every result is the median and min..max over seeds first_seed ...
+#include <CLI/CLI.hpp>
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <functional>
+#include <iostream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "learner/cli/experiments.h"
+
+namespace dl = direx::learner;
+namespace dc = direx::learner::cli;
+
+namespace {
+
+struct Common {
+  int seeds = 10;
+  std::uint64_t first_seed = 1;
+};
+
+std::string Fmt(double v) {
+  char buf[64];
+  if (!std::isfinite(v)) return "inf";
+  std::snprintf(buf, sizeof buf, (std::abs(v) < 1e-3 && v != 0) ? "%.2e" : "%.4f", v);
+  return buf;
+}
+
+std::string FmtStats(const dc::Stats& s) { return Fmt(s.median) + " [" + Fmt(s.min) + ".." + Fmt(s.max) + "]"; }
+
+std::vector<std::string> Split(const std::string& s) {
+  std::vector<std::string> out;
+  std::stringstream ss(s);
+  std::string item;
+  while (std::getline(ss, item, ',')) out.push_back(item);
+  return out;
+}
+
+// ESN overrides shared by the esn and sweep subcommands.
+struct EsnOverrides {
+  double leak = -1, rho = -1, ridge = -1, input_scaling = -1, bias_scaling = -1, density = -1;
+  int washout = -1;
+  int readout_input = -1;
+  void Apply(dl::EsnParams& p) const {
+    if (leak > 0) p.leak_rate = leak;
+    if (rho >= 0) p.spectral_radius = rho;
+    if (ridge >= 0) p.ridge = ridge;
+    if (input_scaling >= 0) p.input_scaling = input_scaling;
+    if (bias_scaling >= 0) p.bias_scaling = bias_scaling;
+    if (density > 0) p.density = density;
+    if (washout >= 0) p.washout = washout;
+    if (readout_input >= 0) p.readout_uses_input = readout_input != 0;
+  }
+  void Add(CLI::App* app) {
+    app->add_option("--leak", leak, "leak rate a in (0, 1]");
+    app->add_option("--rho", rho, "spectral radius");
+    app->add_option("--ridge", ridge, "ridge beta (raw X X^T)");
+    app->add_option("--input-scaling", input_scaling, "input scaling");
+    app->add_option("--bias-scaling", bias_scaling, "bias scaling");
+    app->add_option("--density", density, "recurrent density (1 = dense)");
+    app->add_option("--washout", washout, "washout steps");
+    app->add_option("--readout-input", readout_input, "1: readout on [1;u;x], 0: on [1;x]");
+  }
+};
+
+struct EsnSummary {
+  std::vector<dc::Stats> nrmse;
+  dc::Stats valid, aligned;
+  int unstable = 0;
+};
+
+EsnSummary RunEsnSeeds(const dl::EsnParams& p, const std::string& pattern, const dc::EsnProtocol& protocol,
+                       const Common& c, const std::string& label) {
+  std::vector<std::vector<double>> per(protocol.horizons.size());
+  std::vector<double> valid, aligned;
+  EsnSummary s;
+  for (int i = 0; i < c.seeds; ++i) {
+    dc::Progress(label, i, c.seeds);
+    const dc::EsnResult r = dc::RunEsn(p, pattern, protocol, c.first_seed + static_cast<std::uint64_t>(i));
+    for (size_t h = 0; h < per.size(); ++h) per[h].push_back(r.nrmse[h]);
+    valid.push_back(r.valid_steps);
+    aligned.push_back(r.aligned);
+    if (!r.stable) ++s.unstable;
+  }
+  dc::Progress(label, c.seeds, c.seeds);
+  for (auto& v : per) s.nrmse.push_back(dc::Summarise(v));
+  s.valid = dc::Summarise(valid);
+  s.aligned = dc::Summarise(aligned);
+  return s;
+}
+
+struct ConceptorSummary {
+  std::vector<dc::Stats> nrmse, aperture;
+};
+
+ConceptorSummary RunConceptorSeeds(const dc::ConceptorProtocol& proto, const std::vector<std::string>& names,
+                                   bool one_reservoir, const Common& c, const std::string& label) {
+  std::vector<std::vector<double>> e(names.size()), a(names.size());
+  for (int i = 0; i < c.seeds; ++i) {
+    dc::Progress(label, i, c.seeds);
+    const std::uint64_t seed = c.first_seed + static_cast<std::uint64_t>(i);
+    if (one_reservoir) {
+      const auto r = dc::RunConceptors(proto, names, seed);
+      for (size_t j = 0; j < names.size(); ++j) {
+        e[j].push_back(r.nrmse[j]);
+        a[j].push_back(r.apertures[j]);
+      }
+    } else {
+      for (size_t j = 0; j < names.size(); ++j) {
+        const auto r = dc::RunConceptors(proto, {names[j]}, seed + 1000 * j);
+        e[j].push_back(r.nrmse[0]);
+        a[j].push_back(r.apertures[0]);
+      }
+    }
+  }
+  dc::Progress(label, c.seeds, c.seeds);
+  ConceptorSummary s;
+  for (size_t j = 0; j < names.size(); ++j) {
+    s.nrmse.push_back(dc::Summarise(e[j]));
+    s.aperture.push_back(dc::Summarise(a[j]));
+  }
+  return s;
+}
+
+const char* Pass(bool ok) { return ok ? "yes" : "**no**"; }
+
+int CmdTable(const Common& c) {
+  std::cout << "| case | thesis | direx, median [min..max] over " << c.seeds << " seeds | target | met |\n"
+            << "|---|---|---|---|---|\n";
+  dc::EsnProtocol proto;
+  {
+    const auto s = RunEsnSeeds(dc::DefaultEsnParams("mg", 100), "mg", proto, c, "ESN MG N=100");
+    std::cout << "| ESN MG N=100, h84 | 0.4557 (form unclear) | " << FmtStats(s.nrmse[0]) << " | <= 0.05 | "
+              << Pass(s.nrmse[0].median <= 0.05) << " |\n";
+    std::cout << "| ESN MG N=100, h500 | | " << FmtStats(s.nrmse[1]) << " | <= 0.40 | " << Pass(s.nrmse[1].median <= 0.40)
+              << " |\n";
+    std::cout << "| ESN MG N=100, h2000 | | " << FmtStats(s.nrmse[2]) << " | | |\n";
+    std::cout << "| ESN MG N=100, valid steps | | " << FmtStats(s.valid) << " | | |\n";
+  }
+  {
+    const auto s = RunEsnSeeds(dc::DefaultEsnParams("mg", 1000), "mg", proto, c, "ESN MG N=1000");
+    std::cout << "| ESN MG N=1000, h84 | - | " << FmtStats(s.nrmse[0]) << " | <= 0.002 | "
+              << Pass(s.nrmse[0].median <= 0.002) << " |\n";
+    std::cout << "| ESN MG N=1000, h500 | | " << FmtStats(s.nrmse[1]) << " | | |\n";
+    std::cout << "| ESN MG N=1000, valid steps | | " << FmtStats(s.valid) << " | | |\n";
+  }
+  for (const std::string pat : {"lf", "hf"}) {
+    const auto s = RunEsnSeeds(dc::DefaultEsnParams(pat, 100), pat, proto, c, "ESN " + pat);
+    const double thesis = pat == "lf" ? 0.0157 : 0.0021;
+    std::cout << "| ESN " << pat << " sine N=100, h500 | " << thesis << " | " << FmtStats(s.nrmse[1])
+              << ", unstable seeds " << s.unstable << " | <= 1e-5, all stable | "
+              << Pass(s.nrmse[1].median <= 1e-5 && s.unstable == 0) << " |\n";
+    std::cout << "| ESN " << pat << " sine N=100, h2000 | | " << FmtStats(s.nrmse[2]) << " | | |\n";
+  }
+  {
+    const std::vector<std::string> names = {"mg", "lf", "hf", "sum"};
+    const std::vector<double> thesis = {0.7254, 0.6093, 0.0059, 0.4656}, target = {0.3, 0.01, 1e-4, 0.3};
+    const auto s = RunConceptorSeeds(dc::DefaultConceptorProtocol(false), names, false, c, "conceptor alone");
+    for (size_t j = 0; j < names.size(); ++j)
+      std::cout << "| conceptor alone " << names[j] << ", h84 | " << thesis[j] << " | " << FmtStats(s.nrmse[j])
+                << " (α " << Fmt(s.aperture[j].median) << ") | <= " << target[j] << " | "
+                << Pass(s.nrmse[j].median <= target[j]) << " |\n";
+  }
+  {
+    const std::vector<std::string> names = {"mg", "lf", "hf", "sum"};
+    const std::vector<double> thesis = {1.5569, 1.2578, 0.0770, 0.5451}, target = {1.0, 0.5, 0.01, 0.5};
+    const auto s = RunConceptorSeeds(dc::DefaultConceptorProtocol(true), names, true, c, "four in one");
+    for (size_t j = 0; j < names.size(); ++j)
+      std::cout << "| four in one reservoir " << names[j] << ", h84 | " << thesis[j] << " | " << FmtStats(s.nrmse[j])
+                << " (α " << Fmt(s.aperture[j].median) << ") | <= " << target[j] << " | "
+                << Pass(s.nrmse[j].median <= target[j]) << " |\n";
+  }
+  for (const std::string crit : {"fixed", "validation"}) {
+    std::vector<std::vector<double>> e(4);
+    for (int i = 0; i < c.seeds; ++i) {
+      dc::Progress("Jaeger demo " + crit, i, c.seeds);
+      const auto r = dc::RunJaegerDemo(c.first_seed + static_cast<std::uint64_t>(i), crit);
+      for (int j = 0; j < 4; ++j) e[static_cast<size_t>(j)].push_back(r.nrmse[static_cast<size_t>(j)]);
+    }
+    dc::Progress("Jaeger demo", c.seeds, c.seeds);
+    const double target = crit == "fixed" ? 0.01 : 0.003;
+    const char* names[] = {"sine1", "sine2", "p5", "p5noisy"};
+    for (size_t j = 0; j < 4; ++j) {
+      const auto s = dc::Summarise(e[j]);
+      std::cout << "| Jaeger demo " << names[j] << (crit == "fixed" ? ", α = 10" : ", α by validation")
+                << ", phase aligned | - | " << FmtStats(s) << " | <= " << target << " | " << Pass(s.median <= target)
+                << " |\n";
+    }
+  }
+  {
+    const std::vector<double> mus = {0.0, 0.25, 0.5, 0.75, 1.0};
+    int monotone = 0;
+    std::string example;
+    for (int i = 0; i < c.seeds; ++i) {
+      const auto periods = dc::RunMorph(c.first_seed + static_cast<std::uint64_t>(i), mus);
+      bool ok = true;
+      for (size_t k = 1; k < periods.size(); ++k) ok = ok && periods[k] > periods[k - 1];
+      monotone += ok;
+      if (i == 0)
+        for (double p : periods) example += Fmt(p) + " ";
+    }
+    std::cout << "| morph sine1 -> sine2, period at μ = 0, .25, .5, .75, 1 | - | seed 1: " << example
+              << "; strictly monotone in " << monotone << "/" << c.seeds << " seeds | strictly monotone | "
+              << Pass(monotone == c.seeds) << " |\n";
+  }
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"direx-esn: ESN and conceptor experiments of the direx thesis reproduction (chapter 4.2).\n"
+               "Results are the median [min..max] over --seeds seeds; standard NRMSE = RMSE / std(target)."};
+  app.require_subcommand(1);
+  Common c;
+  app.add_option("--seeds", c.seeds, "number of seeds (default 10)")->check(CLI::PositiveNumber);
+  app.add_option("--first-seed", c.first_seed, "first seed (default 1)");
+
+  // table
+  auto* table = app.add_subcommand("table", "all must-show rows beside the thesis' numbers (markdown)");
+
+  // esn
+  auto* esn = app.add_subcommand("esn", "ESN alone: generative NRMSE at horizons 84, 500, 2000");
+  std::string pattern = "mg";
+  int size = 100, train = 4000;
+  EsnOverrides ov;
+  esn->add_option("--pattern", pattern, "mg, lf, hf, sum, sine1, sine2, p5, p5noisy");
+  esn->add_option("--size", size, "reservoir size N");
+  esn->add_option("--train", train, "training samples after washout");
+  ov.Add(esn);
+
+  // conceptor
+  auto* con = app.add_subcommand("conceptor", "conceptors: each pattern alone, or all in one reservoir");
+  std::string patterns = "mg,lf,hf,sum", criterion = "validation";
+  bool one = false;
+  double c_rho = -1, c_in = -1, c_bias = -1, c_leak = -1, c_rw = -1, c_ro = -1, c_alpha = 10;
+  int c_size = -1, c_vh = -1;
+  con->add_option("--patterns", patterns, "comma-separated pattern names");
+  con->add_flag("--one-reservoir", one, "load all patterns into one reservoir");
+  con->add_option("--criterion", criterion, "aperture: validation (default), norm, attenuation, fixed");
+  con->add_option("--aperture", c_alpha, "aperture for --criterion fixed");
+  con->add_option("--rho", c_rho, "spectral radius");
+  con->add_option("--input-scaling", c_in, "input scaling");
+  con->add_option("--bias-scaling", c_bias, "bias scaling");
+  con->add_option("--leak", c_leak, "leak rate");
+  con->add_option("--ridge-w", c_rw, "loading ridge (raw)");
+  con->add_option("--ridge-out", c_ro, "readout ridge (raw)");
+  con->add_option("--size", c_size, "reservoir size");
+  con->add_option("--validation-horizon", c_vh, "closed-loop validation horizon");
+
+  // jaeger
+  auto* jd = app.add_subcommand("jaeger", "Jaeger's 4-pattern demo, phase-aligned NRMSE");
+  std::string j_crit = "fixed";
+  double j_alpha = 10;
+  jd->add_option("--criterion", j_crit, "fixed (default, α = 10), validation, norm, attenuation");
+  jd->add_option("--aperture", j_alpha, "aperture for fixed");
+
+  // morph
+  auto* morph = app.add_subcommand("morph", "morphing between the demo sines: output period per μ");
+
+  // incremental
+  auto* inc = app.add_subcommand("incremental", "incremental loading of 16 patterns (spec 2.8)");
+  double i_alpha = 10;
+  int i_size = 100;
+  inc->add_option("--aperture", i_alpha, "aperture");
+  inc->add_option("--size", i_size, "reservoir size");
+
+  CLI11_PARSE(app, argc, argv);
+  try {
+    if (table->parsed()) return CmdTable(c);
+    if (esn->parsed()) {
+      dl::EsnParams p = dc::DefaultEsnParams(pattern, size);
+      ov.Apply(p);
+      dc::EsnProtocol proto;
+      proto.train = train;
+      const auto s = RunEsnSeeds(p, pattern, proto, c, "esn");
+      std::cout << "pattern " << pattern << " N=" << size << " leak=" << p.leak_rate << " rho=" << p.spectral_radius
+                << " ridge=" << p.ridge << " in=" << p.input_scaling << " bias=" << p.bias_scaling
+                << " density=" << p.density << " washout=" << p.washout << " train=" << train << "\n";
+      for (size_t h = 0; h < proto.horizons.size(); ++h)
+        std::cout << "  NRMSE h" << proto.horizons[h] << ": " << FmtStats(s.nrmse[h]) << "\n";
+      std::cout << "  valid steps: " << FmtStats(s.valid) << "\n";
+      if (dc::IsPeriodic(pattern)) std::cout << "  phase-aligned (last 200): " << FmtStats(s.aligned) << "\n";
+      std::cout << "  unstable seeds: " << s.unstable << "/" << c.seeds << "\n";
+      return 0;
+    }
+    if (con->parsed()) {
+      dc::ConceptorProtocol proto = dc::DefaultConceptorProtocol(one);
+      if (c_rho >= 0) proto.reservoir.spectral_radius = c_rho;
+      if (c_in >= 0) proto.reservoir.input_scaling = c_in;
+      if (c_bias >= 0) proto.reservoir.bias_scaling = c_bias;
+      if (c_leak > 0) proto.reservoir.leak_rate = c_leak;
+      if (c_rw >= 0) proto.loading.ridge_W = c_rw;
+      if (c_ro >= 0) proto.loading.ridge_out = c_ro;
+      if (c_size > 0) proto.reservoir.reservoir_size = c_size;
+      if (c_vh > 0) proto.validation_horizon = c_vh;
+      proto.criterion = criterion;
+      proto.fixed_aperture = c_alpha;
+      const auto names = Split(patterns);
+      const auto s = RunConceptorSeeds(proto, names, one, c, "conceptor");
+      for (size_t j = 0; j < names.size(); ++j)
+        std::cout << names[j] << ": NRMSE h" << proto.horizon << " " << FmtStats(s.nrmse[j]) << "  aperture "
+                  << FmtStats(s.aperture[j]) << "\n";
+      return 0;
+    }
+    if (jd->parsed()) {
+      std::vector<std::vector<double>> e(4), a(4);
+      for (int i = 0; i < c.seeds; ++i) {
+        dc::Progress("jaeger", i, c.seeds);
+        const auto r = dc::RunJaegerDemo(c.first_seed + static_cast<std::uint64_t>(i), j_crit, j_alpha);
+        for (size_t j = 0; j < 4; ++j) {
+          e[j].push_back(r.nrmse[j]);
+          a[j].push_back(r.apertures[j]);
+        }
+      }
+      dc::Progress("jaeger", c.seeds, c.seeds);
+      const char* names[] = {"sine1", "sine2", "p5", "p5noisy"};
+      for (size_t j = 0; j < 4; ++j)
+        std::cout << names[j] << ": aligned NRMSE " << FmtStats(dc::Summarise(e[j])) << "  aperture "
+                  << FmtStats(dc::Summarise(a[j])) << "\n";
+      return 0;
+    }
+    if (morph->parsed()) {
+      const std::vector<double> mus = {0.0, 0.25, 0.5, 0.75, 1.0};
+      for (int i = 0; i < c.seeds; ++i) {
+        const auto p = dc::RunMorph(c.first_seed + static_cast<std::uint64_t>(i), mus);
+        std::cout << "seed " << c.first_seed + static_cast<std::uint64_t>(i) << ":";
+        for (double v : p) std::cout << " " << Fmt(v);
+        std::cout << "\n";
+      }
+      return 0;
+    }
+    if (inc->parsed()) {
+      std::vector<std::vector<double>> e(16), q(16);
+      std::vector<std::string> names;
+      for (int i = 0; i < c.seeds; ++i) {
+        dc::Progress("incremental", i, c.seeds);
+        const auto r = dc::RunIncremental(c.first_seed + static_cast<std::uint64_t>(i), i_alpha, i_size);
+        names = r.names;
+        for (size_t j = 0; j < 16; ++j) {
+          e[j].push_back(r.nrmse[j]);
+          q[j].push_back(r.quota[j]);
+        }
+      }
+      dc::Progress("incremental", c.seeds, c.seeds);
+      for (size_t j = 0; j < 16; ++j)
+        std::cout << j + 1 << " " << names[j] << ": aligned NRMSE " << FmtStats(dc::Summarise(e[j])) << "  quota "
+                  << Fmt(dc::Summarise(q[j]).median) << "\n";
+      return 0;
+    }
+  } catch (const std::exception& e) {
+    std::cerr << "direx-esn: " << e.what() << "\n";
+    return 2;
+  }
+  return 0;
+}

@@ -1,0 +1,275 @@
+#include "learner/cli/experiments.h"
+
+#include <algorithm>
+#include <cmath>
+#include <iostream>
+#include <limits>
+#include <random>
+#include <stdexcept>
+
+#include "learner/metrics.h"
+#include "learner/signals.h"
+
+namespace direx::learner::cli {
+
+Eigen::RowVectorXd MakePattern(const std::string& name, int length, std::uint64_t seed) {
+  if (name == "mg") return MackeyGlass(length, seed);
+  if (name == "lf") return Sine(length, kLowFrequencyPeriod);
+  if (name == "hf") return Sine(length, kHighFrequencyPeriod);
+  if (name == "sum") return SineMackeyGlassSum(length, seed);
+  if (name == "sine1") return Sine(length, 8.8342522);
+  if (name == "sine2") return Sine(length, 9.8342522);
+  if (name == "p5") return Periodic5(length, seed, false);
+  if (name == "p5noisy") return Periodic5(length, seed, true);
+  throw std::invalid_argument("pattern: unknown name '" + name + "' (mg, lf, hf, sum, sine1, sine2, p5, p5noisy)");
+}
+
+bool IsPeriodic(const std::string& name) { return name != "mg" && name != "sum"; }
+
+Stats Summarise(std::vector<double> v) {
+  Stats s;
+  s.n = static_cast<int>(v.size());
+  if (v.empty()) return s;
+  std::sort(v.begin(), v.end());
+  const size_t n = v.size();
+  s.median = n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+  s.min = v.front();
+  s.max = v.back();
+  return s;
+}
+
+void Progress(const std::string& label, int i, int n) {
+  std::cerr << "\r" << label << " " << i << "/" << n << std::flush;
+  if (i == n) std::cerr << "\r" << std::string(label.size() + 16, ' ') << "\r" << std::flush;
+}
+
+EsnParams DefaultEsnParams(const std::string& pattern, int size) {
+  EsnParams p;
+  p.reservoir_size = size;
+  p.washout = 500;
+  p.readout_uses_bias = true;
+  p.readout_uses_input = true;
+  if (pattern == "lf" || pattern == "hf" || pattern == "sine1" || pattern == "sine2") {
+    // Sines: a linear-ish reservoir with little leak and a tiny ridge keeps
+    // the harmonic oscillator exact.
+    p.leak_rate = 1.0;
+    p.spectral_radius = 0.8;
+    p.input_scaling = 0.2;
+    p.bias_scaling = 0.2;
+    p.ridge = 1e-10;
+  } else {
+    // Mackey-Glass (and the sum): Lukoševičius' settings, ridge tuned.
+    p.leak_rate = 0.3;
+    p.spectral_radius = 1.25;
+    p.input_scaling = 0.5;
+    p.bias_scaling = 0.5;
+    p.ridge = size >= 1000 ? 1e-8 : 1e-7;
+  }
+  return p;
+}
+
+EsnResult RunEsn(const EsnParams& params_in, const std::string& pattern, const EsnProtocol& protocol,
+                 std::uint64_t seed) {
+  EsnParams params = params_in;
+  params.seed = seed;
+  const int longest = *std::max_element(protocol.horizons.begin(), protocol.horizons.end());
+  const int total = params.washout + protocol.train + longest;
+  const Eigen::RowVectorXd s = MakePattern(pattern, total, seed);
+  const int t_end = params.washout + protocol.train;
+  EsnState state;
+  const EsnModel model = TrainPredictor(MakeReservoir(params), s.leftCols(t_end), &state);
+  state.y = s.col(t_end - 1);
+  Eigen::MatrixXd out(1, longest);
+  Generate(model, state, out);
+  const Eigen::RowVectorXd truth = s.segment(t_end, longest);
+  EsnResult r;
+  for (int h : protocol.horizons) {
+    const double e = Nrmse(truth.leftCols(h), out.leftCols(h));
+    r.nrmse.push_back(std::isfinite(e) ? e : std::numeric_limits<double>::infinity());
+  }
+  r.stable = out.allFinite() && out.cwiseAbs().maxCoeff() < 10.0;
+  r.valid_steps = ValidSteps(truth, out);
+  if (IsPeriodic(pattern) && longest > 240 && r.stable) {
+    r.aligned = PhaseAlignedNrmse(s.segment(t_end, 40), out.rightCols(200)).nrmse;
+  }
+  return r;
+}
+
+ConceptorProtocol DefaultConceptorProtocol(bool all_in_one) {
+  ConceptorProtocol c;
+  EsnParams& p = c.reservoir;
+  p.reservoir_size = 100;
+  p.leak_rate = 1.0;
+  p.spectral_radius = 1.0;
+  p.input_scaling = 0.5;
+  p.bias_scaling = 0.2;
+  p.density = 1.0;
+  p.input_distribution = Distribution::kNormal;
+  p.bias_distribution = Distribution::kNormal;
+  c.loading.washout = 500;
+  c.loading.ridge_W = 1e-6;
+  c.loading.ridge_out = 1e-6;
+  c.train = 2000;
+  c.horizon = 84;
+  c.validation_horizon = 84;
+  if (all_in_one) {
+    p.spectral_radius = 1.0;
+  }
+  return c;
+}
+
+ConceptorResult RunConceptors(const ConceptorProtocol& c, const std::vector<std::string>& names,
+                              std::uint64_t seed) {
+  EsnParams params = c.reservoir;
+  params.seed = seed;
+  const EsnModel reservoir = MakeReservoir(params);
+  const int t_end = c.loading.washout + c.train;
+  std::vector<Eigen::RowVectorXd> full;
+  std::vector<Eigen::MatrixXd> train;
+  for (size_t j = 0; j < names.size(); ++j) {
+    full.push_back(MakePattern(names[j], t_end + c.horizon, seed + 1000 * j));
+    train.emplace_back(full.back().leftCols(t_end));
+  }
+  std::vector<DrivenStates> driven;
+  ConceptorNetwork net = LoadPatterns(reservoir, train, names, std::vector<double>(names.size(), c.fixed_aperture),
+                                      c.loading, &driven);
+  const auto grid = ApertureGrid(c.min_aperture, c.max_aperture, 4);
+  ConceptorResult r;
+  for (size_t j = 0; j < names.size(); ++j) {
+    const int jj = static_cast<int>(j);
+    if (c.criterion == "validation") {
+      SelectApertureByValidation(net, jj, driven[j], grid, c.validation_horizon, 5);
+    } else if (c.criterion == "norm") {
+      SetAperture(net, jj, SelectApertureByNormGradient(net.primitives[j].R, grid));
+    } else if (c.criterion == "attenuation") {
+      SetAperture(net, jj, SelectApertureByAttenuation(net, jj, driven[j].X.col(driven[j].X.cols() - 1), grid));
+    } else if (c.criterion != "fixed") {
+      throw std::invalid_argument("criterion: unknown '" + c.criterion + "'");
+    }
+    ConceptorState state = MakeConceptorState(net);
+    SelectPrimitive(net, state, jj);
+    state.x = driven[j].X.col(driven[j].X.cols() - 1);
+    Eigen::MatrixXd out(1, c.horizon);
+    Regenerate(net, state, out);
+    const double e = Nrmse(full[j].segment(t_end, c.horizon), out);
+    r.nrmse.push_back(std::isfinite(e) ? e : std::numeric_limits<double>::infinity());
+    r.apertures.push_back(net.primitives[j].aperture);
+  }
+  return r;
+}
+
+namespace {
+
+EsnParams JaegerReservoir(std::uint64_t seed, int n) {
+  EsnParams p;
+  p.reservoir_size = n;
+  p.spectral_radius = 1.5;
+  p.leak_rate = 1.0;
+  p.input_scaling = 1.5;
+  p.bias_scaling = 0.2;
+  p.density = n <= 20 ? 1.0 : 10.0 / n;
+  p.input_distribution = Distribution::kNormal;
+  p.bias_distribution = Distribution::kNormal;
+  p.seed = seed;
+  return p;
+}
+
+double AlignedRegeneration(const ConceptorNetwork& net, int j, const Eigen::RowVectorXd& pattern,
+                           std::uint64_t seed) {
+  ConceptorState s = MakeConceptorState(net);
+  SelectPrimitive(net, s, j);
+  std::mt19937_64 rng(seed * 7919 + static_cast<unsigned>(j));
+  std::normal_distribution<double> g(0.0, 1.0);
+  for (Eigen::Index i = 0; i < s.x.size(); ++i) s.x(i) = 0.5 * g(rng);
+  Eigen::MatrixXd out(1, 200);
+  Regenerate(net, s, out);
+  if (!out.allFinite()) return std::numeric_limits<double>::infinity();
+  return PhaseAlignedNrmse(pattern.segment(500, 20), out.rightCols(100)).nrmse;
+}
+
+}  // namespace
+
+ConceptorResult RunJaegerDemo(std::uint64_t seed, const std::string& criterion, double aperture) {
+  const EsnModel reservoir = MakeReservoir(JaegerReservoir(seed, 100));
+  const std::vector<std::string> names = {"sine1", "sine2", "p5", "p5noisy"};
+  std::vector<Eigen::MatrixXd> patterns;
+  std::vector<Eigen::RowVectorXd> rows;
+  for (const auto& n : names) {
+    rows.push_back(MakePattern(n, 1500, seed));
+    patterns.emplace_back(rows.back());
+  }
+  std::vector<DrivenStates> driven;
+  LoadingParams loading;  // Jaeger's: washout 500, ρ_W 1e-4, ρ_out 1e-2 (raw)
+  ConceptorNetwork net = LoadPatterns(reservoir, patterns, names, {aperture, aperture, aperture, aperture},
+                                      loading, &driven);
+  const auto grid = ApertureGrid(1.0, 1e6, 4);
+  ConceptorResult r;
+  for (int j = 0; j < 4; ++j) {
+    const size_t jj = static_cast<size_t>(j);
+    if (criterion == "validation") {
+      SelectApertureByValidation(net, j, driven[jj], grid, 100, 5);
+    } else if (criterion == "norm") {
+      SetAperture(net, j, SelectApertureByNormGradient(net.primitives[jj].R, grid));
+    } else if (criterion == "attenuation") {
+      SetAperture(net, j, SelectApertureByAttenuation(net, j, driven[jj].X.col(driven[jj].X.cols() - 1), grid));
+    }
+    r.nrmse.push_back(AlignedRegeneration(net, j, rows[jj], seed));
+    r.apertures.push_back(net.primitives[jj].aperture);
+  }
+  return r;
+}
+
+std::vector<double> RunMorph(std::uint64_t seed, const std::vector<double>& mus) {
+  const EsnModel reservoir = MakeReservoir(JaegerReservoir(seed, 100));
+  std::vector<DrivenStates> driven;
+  ConceptorNetwork net = LoadPatterns(reservoir, {MakePattern("sine1", 1500, seed), MakePattern("sine2", 1500, seed)},
+                                      {"sine1", "sine2"}, {4.0, 4.0}, LoadingParams{}, &driven);
+  std::vector<double> periods;
+  for (double mu : mus) {
+    ConceptorState s = MakeConceptorState(net);
+    Eigen::VectorXd w(2);
+    w << 1.0 - mu, mu;
+    SelectBlend(net, s, w);
+    s.x = driven[0].X.col(0);
+    Eigen::MatrixXd out(1, 1000);
+    Regenerate(net, s, out);
+    periods.push_back(MeanPeriod(out.rightCols(800)));
+  }
+  return periods;
+}
+
+IncrementalResult RunIncremental(std::uint64_t seed, double aperture, int size) {
+  const EsnModel reservoir = MakeReservoir(JaegerReservoir(seed, size));
+  ConceptorNetwork net;
+  net.reservoir = reservoir;
+  IncrementalResult r;
+  // 16 patterns: sines of several periods and random integer-periodic patterns.
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  std::vector<Eigen::RowVectorXd> patterns;
+  const int len = 1500;
+  for (int j = 0; j < 16; ++j) {
+    Eigen::RowVectorXd p(len);
+    std::string name;
+    if (j % 2 == 0) {
+      const double period = 5.0 + 1.7 * (j / 2) + 0.3 * u(rng);
+      p = Sine(len, period);
+      name = "sine(" + std::to_string(period).substr(0, 5) + ")";
+    } else {
+      const int period = 3 + (j / 2) % 6;
+      Eigen::VectorXd v(period);
+      for (int i = 0; i < period; ++i) v(i) = u(rng);
+      v = ((v.array() - v.minCoeff()) / (v.maxCoeff() - v.minCoeff()) * 1.8 - 0.9).matrix();
+      for (int t = 0; t < len; ++t) p(t) = v(t % period);
+      name = "period" + std::to_string(period);
+    }
+    LoadIncrementally(net, p, name, aperture, LoadingParams{});
+    r.quota.push_back(Quota(net));
+    r.names.push_back(name);
+    patterns.push_back(p);
+  }
+  for (int j = 0; j < 16; ++j) r.nrmse.push_back(AlignedRegeneration(net, j, patterns[static_cast<size_t>(j)], seed));
+  return r;
+}
+
+}  // namespace direx::learner::cli

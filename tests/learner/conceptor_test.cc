@@ -1,0 +1,255 @@
+#include "learner/conceptor.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+#include <stdexcept>
+
+#include "learner/metrics.h"
+#include "learner/signals.h"
+#include "tests/learner/alloc_counter.h"
+
+namespace direx::learner {
+namespace {
+
+constexpr double kTol = 1e-8;
+
+template <typename F>
+void ExpectThrowsNaming(F f, const std::string& name) {
+  try {
+    f();
+    FAIL() << "no exception; expected one naming " << name;
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find(name), std::string::npos) << e.what();
+  }
+}
+
+double MaxAbs(const Eigen::MatrixXd& a) { return a.cwiseAbs().maxCoeff(); }
+
+void ExpectSpectrumInUnitInterval(const Eigen::MatrixXd& C) {
+  const Eigen::VectorXd s = SymmetricEigenvalues(C);
+  EXPECT_GE(s.minCoeff(), -1e-12);
+  EXPECT_LE(s.maxCoeff(), 1.0 + 1e-12);
+}
+
+// Jaeger's demo reservoir (spec §2.10), smaller for speed.
+EsnModel DemoReservoir(int n, std::uint64_t seed) {
+  EsnParams p;
+  p.reservoir_size = n;
+  p.spectral_radius = 1.5;
+  p.leak_rate = 1.0;
+  p.input_scaling = 1.5;
+  p.bias_scaling = 0.2;
+  p.density = n <= 20 ? 1.0 : 10.0 / n;
+  p.reservoir_distribution = Distribution::kUniform;
+  p.input_distribution = Distribution::kNormal;
+  p.bias_distribution = Distribution::kNormal;
+  p.seed = seed;
+  // Uniform weights U(-0.5, 0.5) before scaling: the scale drops out.
+  return MakeReservoir(p);
+}
+
+// Correlation of a reservoir driven by white noise: full rank.
+Eigen::MatrixXd FullRankR(int n, std::uint64_t seed) {
+  const EsnModel res = DemoReservoir(n, seed);
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> g(0.0, 1.0);
+  Eigen::MatrixXd u(1, 600);
+  for (int t = 0; t < 600; ++t) u(0, t) = g(rng);
+  return Correlation(Drive(res, u, 100).X);
+}
+
+// Correlation of a reservoir driven by a period-5 pattern: rank 5.
+Eigen::MatrixXd Period5R(int n, std::uint64_t seed) {
+  return Correlation(Drive(DemoReservoir(n, seed), Periodic5(700, seed, false), 500).X);
+}
+
+class BooleanAlgebra : public ::testing::TestWithParam<bool> {
+ protected:
+  Eigen::MatrixXd R(std::uint64_t seed) const { return GetParam() ? Period5R(40, seed) : FullRankR(40, seed); }
+};
+
+TEST_P(BooleanAlgebra, ApertureAdaptationComposes) {
+  const Eigen::MatrixXd r = R(1);
+  for (double gamma : {0.3, 2.0, 7.0}) {
+    const Eigen::MatrixXd lhs = AdaptAperture(ConceptorFromCorrelation(r, 10.0), gamma);
+    EXPECT_LT(MaxAbs(lhs - ConceptorFromCorrelation(r, 10.0 * gamma)), kTol) << gamma;
+    ExpectSpectrumInUnitInterval(lhs);
+  }
+}
+
+TEST_P(BooleanAlgebra, AndOrOfItselfIsApertureAdaptation) {
+  const Eigen::MatrixXd C = ConceptorFromCorrelation(R(2), 10.0);
+  const Eigen::MatrixXd c_and_c = And(C, C);
+  const Eigen::MatrixXd c_or_c = Or(C, C);
+  EXPECT_LT(MaxAbs(c_and_c - AdaptAperture(C, 1.0 / std::sqrt(2.0))), kTol);
+  EXPECT_LT(MaxAbs(c_or_c - AdaptAperture(C, std::sqrt(2.0))), kTol);
+  ExpectSpectrumInUnitInterval(c_and_c);
+  ExpectSpectrumInUnitInterval(c_or_c);
+}
+
+TEST_P(BooleanAlgebra, DeMorgan) {
+  const Eigen::MatrixXd C = ConceptorFromCorrelation(R(3), 10.0);
+  const Eigen::MatrixXd B = ConceptorFromCorrelation(R(4), 5.0);
+  EXPECT_LT(MaxAbs(Or(C, B) - Not(And(Not(C), Not(B)))), kTol);
+  EXPECT_LT(MaxAbs(And(C, B) - Not(Or(Not(C), Not(B)))), kTol);
+  ExpectSpectrumInUnitInterval(And(C, B));
+  ExpectSpectrumInUnitInterval(Or(C, B));
+  ExpectSpectrumInUnitInterval(Not(C));
+  // AND is inside both, OR contains both (Loewner order).
+  EXPECT_GE(SymmetricEigenvalues(C - And(C, B)).minCoeff(), -1e-10);
+  EXPECT_GE(SymmetricEigenvalues(Or(C, B) - B).minCoeff(), -1e-10);
+}
+
+TEST_P(BooleanAlgebra, OrOfOneApertureIsConceptorOfSummedCorrelations) {
+  const Eigen::MatrixXd r = R(5), q = R(6);
+  const Eigen::MatrixXd lhs = Or(ConceptorFromCorrelation(r, 10.0), ConceptorFromCorrelation(q, 10.0));
+  EXPECT_LT(MaxAbs(lhs - ConceptorFromCorrelation(r + q, 10.0)), kTol);
+  ExpectSpectrumInUnitInterval(lhs);
+}
+
+INSTANTIATE_TEST_SUITE_P(FullRankAndRankDeficient, BooleanAlgebra, ::testing::Values(false, true),
+                         [](const ::testing::TestParamInfo<bool>& param_info) {
+                           return param_info.param ? std::string("RankDeficient") : std::string("FullRank");
+                         });
+
+TEST(Conceptor, Period5CorrelationIsRankDeficient) {
+  const Eigen::VectorXd s = SymmetricEigenvalues(Period5R(40, 1));
+  // 5 eigenvalues carry the pattern; the rest are numerically zero.
+  EXPECT_GT(s(s.size() - 5), 1e-4);
+  EXPECT_LT(std::abs(s(s.size() - 6)), 1e-12);
+}
+
+TEST(Conceptor, EigenvaluesInUnitIntervalAndApertureMonotone) {
+  const Eigen::MatrixXd r = FullRankR(30, 7);
+  double last = 0.0;
+  for (double a : {0.5, 1.0, 10.0, 100.0}) {
+    const Eigen::MatrixXd C = ConceptorFromCorrelation(r, a);
+    ExpectSpectrumInUnitInterval(C);
+    EXPECT_GT(C.trace(), last);
+    last = C.trace();
+  }
+}
+
+TEST(Conceptor, NormGradientClosedFormMatchesFiniteDifference) {
+  const Eigen::MatrixXd r = FullRankR(30, 8);
+  const Eigen::VectorXd s = SymmetricEigenvalues(r);
+  const double a = 7.0, h = 1e-5;
+  const double fd = (ConceptorFromCorrelation(r, a * std::exp(h)).squaredNorm() -
+                     ConceptorFromCorrelation(r, a * std::exp(-h)).squaredNorm()) /
+                    (2 * h);
+  EXPECT_NEAR(NormGradient(s, a), fd, 1e-5 * std::abs(fd));
+}
+
+TEST(Conceptor, BadInputNamesTheParameter) {
+  const Eigen::MatrixXd r = FullRankR(10, 1);
+  ExpectThrowsNaming([&] { ConceptorFromCorrelation(r, 0.0); }, "aperture");
+  ExpectThrowsNaming([&] { ConceptorFromCorrelation(r, -1.0); }, "aperture");
+  ExpectThrowsNaming([&] { AdaptAperture(r, 0.0); }, "gamma");
+  ExpectThrowsNaming([&] { And(r, Eigen::MatrixXd::Identity(5, 5)); }, "B");
+  Eigen::MatrixXd bad = r;
+  bad(1, 2) = std::nan("");
+  ExpectThrowsNaming([&] { ConceptorFromCorrelation(bad, 1.0); }, "R");
+  const EsnModel res = DemoReservoir(10, 1);
+  ExpectThrowsNaming([&] { Drive(res, Eigen::MatrixXd(1, 0), 0); }, "pattern");
+  ExpectThrowsNaming([&] { Drive(res, Eigen::MatrixXd::Zero(2, 50), 0); }, "pattern");
+  Eigen::MatrixXd nan_pattern = Eigen::MatrixXd::Zero(1, 50);
+  nan_pattern(0, 3) = std::nan("");
+  ExpectThrowsNaming([&] { Drive(res, nan_pattern, 0); }, "pattern");
+  ExpectThrowsNaming([&] { LoadPatterns(res, {}, {}, {}, LoadingParams{}); }, "patterns");
+  ExpectThrowsNaming([&] { LoadPatterns(res, {Sine(600, 9.0)}, {"a"}, {0.0}, LoadingParams{}); }, "aperture");
+  ExpectThrowsNaming([&] { Morph({r, r}, {0.5, 0.6}); }, "weights");
+}
+
+// Jaeger's 4-pattern demo at N = 100, α = 10 (spec §2.10), phase aligned.
+class JaegerDemo : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    reservoir_ = DemoReservoir(100, 11);
+    patterns_ = {Sine(1500, 8.8342522), Sine(1500, 9.8342522), Periodic5(1500, 11, false),
+                 Periodic5(1500, 11, true)};
+    net_ = LoadPatterns(reservoir_, {patterns_[0], patterns_[1], patterns_[2], patterns_[3]},
+                        {"sine1", "sine2", "p5", "p5noisy"}, {10, 10, 10, 10}, LoadingParams{}, &driven_);
+  }
+  double AlignedError(int j) {
+    ConceptorState s = MakeConceptorState(net_);
+    SelectPrimitive(net_, s, j);
+    std::mt19937_64 rng(99 + static_cast<unsigned>(j));
+    std::normal_distribution<double> g(0.0, 1.0);
+    for (int i = 0; i < s.x.size(); ++i) s.x(i) = 0.5 * g(rng);
+    Eigen::MatrixXd out(1, 200);
+    Regenerate(net_, s, out);
+    return PhaseAlignedNrmse(patterns_[static_cast<size_t>(j)].segment(500, 20), out.rightCols(100)).nrmse;
+  }
+  EsnModel reservoir_;
+  std::vector<Eigen::RowVectorXd> patterns_;
+  std::vector<DrivenStates> driven_;
+  ConceptorNetwork net_;
+};
+
+TEST_F(JaegerDemo, RegeneratesAllFourPatterns) {
+  for (int j = 0; j < 4; ++j) EXPECT_LT(AlignedError(j), 0.02) << "pattern " << j;
+}
+
+TEST_F(JaegerDemo, RegenerationDoesNotAllocate) {
+  ConceptorState s = MakeConceptorState(net_);
+  Eigen::VectorXd w = Eigen::VectorXd::Constant(4, 0.25);
+  Eigen::VectorXd u = Eigen::VectorXd::Zero(1);
+  Eigen::MatrixXd out(1, 50);
+  const long before = g_allocations.load();
+  SelectPrimitive(net_, s, 1);
+  SelectBlend(net_, s, w);
+  for (int i = 0; i < 10; ++i) ConceptorStep(net_, s);
+  ConceptorStep(net_, s, u);
+  Regenerate(net_, s, out);
+  EXPECT_EQ(g_allocations.load() - before, 0);
+}
+
+TEST_F(JaegerDemo, MorphingPeriodIsMonotoneInTheWeight) {
+  SetAperture(net_, 0, 4.0);
+  SetAperture(net_, 1, 4.0);
+  double last = 0.0;
+  for (double mu : {0.0, 0.25, 0.5, 0.75, 1.0}) {
+    ConceptorState s = MakeConceptorState(net_);
+    Eigen::VectorXd w = Eigen::VectorXd::Zero(4);
+    w(0) = 1.0 - mu;
+    w(1) = mu;
+    SelectBlend(net_, s, w);
+    s.x = driven_[0].X.col(0);
+    Eigen::MatrixXd out(1, 600);
+    Regenerate(net_, s, out);
+    const double period = MeanPeriod(out.rightCols(400));
+    EXPECT_GT(period, last + 0.05) << "mu " << mu;
+    last = period;
+  }
+}
+
+TEST_F(JaegerDemo, ApertureSelectionByValidationBeatsFixedAperture) {
+  const auto grid = ApertureGrid(1.0, 1e5, 2);
+  for (int j = 0; j < 4; ++j) {
+    const double fixed = ContinuationNrmse(net_, j, driven_[static_cast<size_t>(j)], 300, 100);
+    SelectApertureByValidation(net_, j, driven_[static_cast<size_t>(j)], grid, 100, 3);
+    const double chosen = ContinuationNrmse(net_, j, driven_[static_cast<size_t>(j)], 300, 100);
+    EXPECT_LE(chosen, fixed * 1.0001) << "pattern " << j;
+  }
+}
+
+TEST(ConceptorNetwork, IncrementalLoadingKeepsOldPatterns) {
+  const EsnModel res = DemoReservoir(100, 12);
+  ConceptorNetwork net;
+  net.reservoir = res;
+  const std::vector<Eigen::RowVectorXd> patterns = {Sine(1500, 8.8342522), Periodic5(1500, 12, false)};
+  std::vector<DrivenStates> driven(2);
+  LoadIncrementally(net, patterns[0], "sine", 10.0, LoadingParams{}, &driven[0]);
+  const double first_alone = ContinuationNrmse(net, 0, driven[0], 200, 100);
+  LoadIncrementally(net, patterns[1], "p5", 10.0, LoadingParams{}, &driven[1]);
+  EXPECT_LT(first_alone, 0.05);
+  EXPECT_LT(ContinuationNrmse(net, 0, driven[0], 200, 100), 0.1);
+  EXPECT_LT(ContinuationNrmse(net, 1, driven[1], 200, 100), 0.1);
+  EXPECT_GT(Quota(net), 0.0);
+  EXPECT_LT(Quota(net), 1.0);
+}
+
+}  // namespace
+}  // namespace direx::learner

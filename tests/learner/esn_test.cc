@@ -1,0 +1,139 @@
+#include "learner/esn.h"
+
+#include <gtest/gtest.h>
+
+#include <stdexcept>
+
+#include "learner/metrics.h"
+#include "learner/signals.h"
+
+#include "tests/learner/alloc_counter.h"
+
+namespace direx::learner {
+namespace {
+
+template <typename F>
+void ExpectThrowsNaming(F f, const std::string& name) {
+  try {
+    f();
+    FAIL() << "no exception; expected one naming " << name;
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find(name), std::string::npos) << e.what();
+  }
+}
+
+EsnParams SineParams() {
+  EsnParams p;
+  p.reservoir_size = 100;
+  p.spectral_radius = 0.9;
+  p.leak_rate = 1.0;
+  p.input_scaling = 0.5;
+  p.bias_scaling = 0.2;
+  p.ridge = 1e-8;
+  p.washout = 100;
+  p.seed = 3;
+  return p;
+}
+
+TEST(Esn, SpectralRadiusIsScaled) {
+  EsnParams p = SineParams();
+  p.spectral_radius = 1.25;
+  EXPECT_NEAR(SpectralRadius(MakeReservoir(p).W), 1.25, 1e-9);
+  p.density = 0.1;
+  const EsnModel sparse = MakeReservoir(p);
+  EXPECT_TRUE(sparse.is_sparse());
+  EXPECT_NEAR(SpectralRadius(Eigen::MatrixXd(sparse.W_sparse)), 1.25, 1e-9);
+  EXPECT_NEAR(static_cast<double>(sparse.W_sparse.nonZeros()) / (100.0 * 100.0), 0.1, 0.02);
+}
+
+TEST(Esn, SameSeedSameReservoirOtherSeedOther) {
+  const EsnParams p = SineParams();
+  EsnParams q = p;
+  q.seed = 4;
+  EXPECT_EQ(MakeReservoir(p).W, MakeReservoir(p).W);
+  EXPECT_NE(MakeReservoir(p).W, MakeReservoir(q).W);
+}
+
+TEST(Esn, GeneratesASineInClosedLoop) {
+  const Eigen::RowVectorXd s = Sine(1100, 20.0);
+  EsnState state;
+  const EsnModel m = TrainPredictor(MakeReservoir(SineParams()), s.leftCols(600), &state);
+  state.y = s.col(599);
+  Eigen::MatrixXd out(1, 500);
+  Generate(m, state, out);
+  EXPECT_LT(Nrmse(s.middleCols(600, 500), out), 1e-3);
+}
+
+TEST(Esn, VectorInputsAndOutputs) {
+  // Two sines of different periods through one network.
+  Eigen::MatrixXd s(2, 900);
+  s.row(0) = Sine(900, 20.0);
+  s.row(1) = Sine(900, 13.0, 0.5);
+  EsnParams p = SineParams();
+  p.input_size = p.output_size = 2;
+  p.readout_uses_input = true;
+  EsnState state;
+  const EsnModel m = TrainPredictor(MakeReservoir(p), s.leftCols(700), &state);
+  EXPECT_EQ(m.W_out.rows(), 2);
+  EXPECT_EQ(m.W_out.cols(), 1 + 2 + 100);
+  state.y = s.col(699);
+  Eigen::MatrixXd out(2, 200);
+  Generate(m, state, out);
+  EXPECT_LT(Nrmse(s.middleCols(700, 200), out), 0.05);
+}
+
+TEST(Esn, TeacherForcedPredictionOfMackeyGlass) {
+  const Eigen::RowVectorXd mg = MackeyGlass(1600, 1);
+  EsnParams p = SineParams();
+  p.leak_rate = 0.3;
+  p.spectral_radius = 1.25;
+  EsnState state;
+  const EsnModel m = TrainPredictor(MakeReservoir(p), mg.leftCols(1200), &state);
+  // One-step prediction on unseen data.
+  Eigen::MatrixXd pred(1, 399);
+  for (int t = 0; t < 399; ++t) {
+    Step(m, state, mg.col(1199 + t));
+    Readout(m, state);
+    pred(0, t) = state.y(0);
+  }
+  EXPECT_LT(Nrmse(mg.middleCols(1200, 399), pred), 0.02);
+}
+
+TEST(Esn, GenerativeStepDoesNotAllocate) {
+  for (double density : {1.0, 0.1}) {
+    EsnParams p = SineParams();
+    p.density = density;
+    p.readout_uses_input = true;
+    const Eigen::RowVectorXd s = Sine(400, 20.0);
+    EsnState state;
+    const EsnModel m = TrainPredictor(MakeReservoir(p), s, &state);
+    Eigen::MatrixXd out(1, 100);
+    const long before = g_allocations.load();
+    for (int i = 0; i < 100; ++i) GenerativeStep(m, state);
+    Generate(m, state, out);
+    EXPECT_EQ(g_allocations.load() - before, 0) << "density " << density;
+  }
+}
+
+TEST(Esn, BadInputNamesTheParameter) {
+  EsnParams p = SineParams();
+  p.leak_rate = 0;
+  ExpectThrowsNaming([&] { MakeReservoir(p); }, "leak_rate");
+  p = SineParams();
+  p.density = 1.5;
+  ExpectThrowsNaming([&] { MakeReservoir(p); }, "density");
+  p = SineParams();
+  p.reservoir_size = 0;
+  ExpectThrowsNaming([&] { MakeReservoir(p); }, "reservoir_size");
+  const EsnModel m = MakeReservoir(SineParams());
+  Eigen::RowVectorXd s = Sine(300, 20.0);
+  s(17) = std::nan("");
+  ExpectThrowsNaming([&] { TrainPredictor(m, s); }, "inputs");
+  ExpectThrowsNaming([&] { Train(m, Eigen::MatrixXd::Zero(2, 300), Eigen::MatrixXd::Zero(1, 300)); }, "inputs");
+  ExpectThrowsNaming([&] { Train(m, Eigen::MatrixXd::Zero(1, 300), Eigen::MatrixXd::Zero(1, 299)); }, "length");
+  ExpectThrowsNaming([&] { TrainPredictor(m, Eigen::MatrixXd::Zero(1, 0)); }, "series");
+  ExpectThrowsNaming([&] { TrainPredictor(m, Eigen::MatrixXd::Zero(1, 50)); }, "washout");
+}
+
+}  // namespace
+}  // namespace direx::learner
