@@ -5,6 +5,18 @@ direx_library(direx_homeokinesis
   DEPS Eigen3::Eigen
   TESTS homeokinesis_test.cc homeokinesis_alloc_test.cc sensor_noise_test.cc)
 
+# In-process closed loop with the Simbody robots (no DDS); its tests run the negative
+# control and a short onset check.
+direx_library(direx_hk_loop
+  SOURCES closed_loop.cc
+  DEPS direx_homeokinesis direx_sim
+  TESTS closed_loop_test.cc)
+
+# The experiment CLI (docs/results/controller.md).
+add_executable(direx-hk-experiment hk_experiment.cc)
+target_compile_options(direx-hk-experiment PRIVATE ${DIREX_WARNINGS})
+target_link_libraries(direx-hk-experiment PRIVATE direx_hk_loop CLI11::CLI11)
+
 # Google Benchmark of the control step (docs/benchmarks/controller.md).
 add_executable(controller_bench ${PROJECT_SOURCE_DIR}/tests/bench/controller_bench.cc)
 target_compile_options(controller_bench PRIVATE ${DIREX_WARNINGS})
