@@ -30,3 +30,10 @@ direx_library(direx_monitor_metrics
   SOURCES metrics.cc
   DEPS direx_idl nlohmann_json::nlohmann_json
   TESTS metrics_test.cc)
+
+# report.md with gnuplot plots from a run folder.
+direx_library(direx_monitor_report
+  SOURCES report.cc
+  DEPS direx_monitor_metrics direx_mcap direx_idl
+  TESTS report_test.cc
+  TEST_DEPS direx_proto_schema)
