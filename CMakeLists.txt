@@ -11,6 +11,7 @@ endif()
 # Binaries side by side, so the launcher and tests find each other.
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 
+find_package(Threads REQUIRED)
 find_package(Protobuf REQUIRED)
 find_package(fastcdr REQUIRED)
 find_package(fastrtps 2.9 REQUIRED)
@@ -66,7 +67,9 @@ function(direx_test name source)
   target_compile_options(${name} PRIVATE ${DIREX_WARNINGS})
   target_link_libraries(${name} PRIVATE ${A_DEPS} GTest::gtest GTest::gmock GTest::gtest_main)
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
-  set(properties ENVIRONMENT "DIREX_BIN_DIR=${CMAKE_BINARY_DIR}/bin;DIREX_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+  target_compile_definitions(${name} PRIVATE DIREX_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                                             DIREX_BUILD_DIR="${CMAKE_BINARY_DIR}")
+  set(properties ENVIRONMENT "DIREX_BIN_DIR=${CMAKE_BINARY_DIR}/bin")
   if(A_LABELS)
     list(APPEND properties LABELS "${A_LABELS}")
   endif()

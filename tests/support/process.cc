@@ -1,0 +1,144 @@
+#include "tests/support/process.h"
+
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdlib>
+#include <sstream>
+#include <stdexcept>
+
+namespace direx::testing {
+namespace {
+
+void drain(int fd, std::mutex& mutex, std::condition_variable& changed, std::string& buffer,
+           bool& closed) {
+  char chunk[4096];
+  while (true) {
+    const ssize_t n = read(fd, chunk, sizeof(chunk));
+    if (n <= 0) break;
+    std::lock_guard<std::mutex> lock(mutex);
+    buffer.append(chunk, static_cast<size_t>(n));
+    changed.notify_all();
+  }
+  close(fd);
+  std::lock_guard<std::mutex> lock(mutex);
+  closed = true;
+  changed.notify_all();
+}
+
+}  // namespace
+
+Process::Process(const std::string& program, const std::vector<std::string>& args) : program_(program) {
+  int out[2], err[2];
+  if (pipe2(out, O_CLOEXEC) != 0 || pipe2(err, O_CLOEXEC) != 0) throw std::runtime_error("pipe failed");
+  std::vector<std::string> argv_storage = {program};
+  argv_storage.insert(argv_storage.end(), args.begin(), args.end());
+  std::vector<char*> argv;
+  for (auto& a : argv_storage) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  pid_ = fork();
+  if (pid_ < 0) throw std::runtime_error("fork failed");
+  if (pid_ == 0) {
+    dup2(out[1], STDOUT_FILENO);
+    dup2(err[1], STDERR_FILENO);
+    // The test runner may block signals in its threads; the child must not inherit that.
+    sigset_t none;
+    sigemptyset(&none);
+    sigprocmask(SIG_SETMASK, &none, nullptr);
+    execv(program.c_str(), argv.data());
+    _exit(127);
+  }
+  close(out[1]);
+  close(err[1]);
+  out_thread_ = std::thread(drain, out[0], std::ref(mutex_), std::ref(changed_), std::ref(out_),
+                            std::ref(out_closed_));
+  err_thread_ = std::thread(drain, err[0], std::ref(mutex_), std::ref(changed_), std::ref(err_),
+                            std::ref(err_closed_));
+}
+
+Process::~Process() {
+  if (running()) {
+    kill(pid_, SIGKILL);
+    reap(true);
+  }
+  if (out_thread_.joinable()) out_thread_.join();
+  if (err_thread_.joinable()) err_thread_.join();
+}
+
+bool Process::wait_for(const std::string* buffer, const std::string& text,
+                       std::chrono::milliseconds timeout) {
+  std::unique_lock<std::mutex> lock(mutex_);
+  const bool* closed = buffer == &out_ ? &out_closed_ : &err_closed_;
+  changed_.wait_for(lock, timeout, [&] { return buffer->find(text) != std::string::npos || *closed; });
+  return buffer->find(text) != std::string::npos;
+}
+
+bool Process::wait_for_stdout(const std::string& text, std::chrono::milliseconds timeout) {
+  return wait_for(&out_, text, timeout);
+}
+
+bool Process::wait_for_stderr(const std::string& text, std::chrono::milliseconds timeout) {
+  return wait_for(&err_, text, timeout);
+}
+
+void Process::signal(int signal_number) {
+  if (running()) kill(pid_, signal_number);
+}
+
+void Process::reap(bool block) {
+  if (exit_code_) return;
+  int status = 0;
+  const pid_t r = waitpid(pid_, &status, block ? 0 : WNOHANG);
+  if (r == pid_) {
+    exit_code_ = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+  }
+}
+
+bool Process::running() {
+  reap(false);
+  return !exit_code_.has_value();
+}
+
+std::optional<int> Process::wait_exit(std::chrono::milliseconds timeout) {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  while (running()) {
+    if (std::chrono::steady_clock::now() >= deadline) return std::nullopt;
+    // Polling waitpid: there is no portable way to wait on a child with a timeout.
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  // Let the output threads collect the last bytes.
+  std::unique_lock<std::mutex> lock(mutex_);
+  changed_.wait_for(lock, std::chrono::seconds(2), [&] { return out_closed_ && err_closed_; });
+  return exit_code_;
+}
+
+std::string Process::stdout_text() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return out_;
+}
+
+std::string Process::stderr_text() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return err_;
+}
+
+std::string Process::describe() {
+  std::ostringstream s;
+  s << program_ << " (pid " << pid_ << ")\n--- stdout ---\n" << stdout_text() << "\n--- stderr ---\n"
+    << stderr_text();
+  return s.str();
+}
+
+std::string binary(const std::string& name) {
+  const char* dir = std::getenv("DIREX_BIN_DIR");
+  return std::string(dir != nullptr ? dir : DIREX_DEFAULT_BIN_DIR) + "/" + name;
+}
+
+void clean_shared_memory() {
+  // Output is noise for the test log.
+  [[maybe_unused]] const int rc = std::system("fastdds shm clean >/dev/null 2>&1");
+}
+
+}  // namespace direx::testing
