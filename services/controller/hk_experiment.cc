@@ -163,7 +163,7 @@ int main(int argc, char** argv) {
   double causeaware = -1, creativity = 0, noise = 0.1, noise_tau = 0.25, control_dt = 0.01;
   double window = 5.0, threshold = 0.2, adapt_rate = 0, sim_step = 0;
   bool logarithmic = false, extended = true, plots = true, quiet = false, use_sd = false;
-  bool speed_sensors = true;
+  bool speed_sensors = true, fixed_start = false;
   int root_e = 0, loga_e = 0, decimate = 1, warmup = -1;
   app.add_option("--robot", robot, "sphere | hexapod")->check(CLI::IsMember({"sphere", "hexapod"}))->capture_default_str();
   app.add_option("--form", form, "sox (sensor space, spec 1.2) | motor (InvertMotorNStep form, spec 1.3)")->check(CLI::IsMember({"sox", "motor"}))->capture_default_str();
@@ -190,6 +190,7 @@ int main(int argc, char** argv) {
   app.add_option("--control-dt", control_dt, "control period [s] (100 Hz default)")->capture_default_str();
   app.add_option("--sim-step", sim_step, "fixed integrator step [s] (0: the sim's default)")->capture_default_str();
   app.add_option("--speed-sensors", speed_sensors, "sphere: add the 3 body angular-velocity sensors (n = 6, as the thesis)")->capture_default_str();
+  app.add_option("--fixed-start", fixed_start, "start upright at the origin instead of a seeded random orientation")->capture_default_str();
   app.add_option("--window", window, "window of the coherent-speed measure [s]")->capture_default_str();
   app.add_option("--threshold", threshold, "onset threshold of the window speed [m/s]")->capture_default_str();
   app.add_option("--decimate", decimate, "write every k-th step to the CSV")->check(CLI::PositiveNumber)->capture_default_str();
@@ -206,6 +207,7 @@ int main(int argc, char** argv) {
     cfg.world.control_dt = control_dt;
     cfg.world.sensor_noise = 0.0;  // the noise lives in our wiring
     cfg.world.sphere.angular_velocity_sensors = speed_sensors;
+    cfg.world.fixed_start = fixed_start;
     if (sim_step > 0) cfg.world.integrator.fixed_step = sim_step;
     cfg.seconds = seconds;
     Params& p = cfg.controller;

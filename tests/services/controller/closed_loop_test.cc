@@ -2,34 +2,67 @@
 #include "services/controller/closed_loop.h"
 
 #include <cmath>
+#include <vector>
 
 #include <gtest/gtest.h>
 
 namespace direx::controller {
 namespace {
 
+constexpr double kWindow = 5.0;      // s, coherent-speed window
+constexpr double kThreshold = 0.2;   // m/s, see docs/results/controller.md
+
 LoopConfig SphereConfig(double seconds, std::uint64_t seed) {
   LoopConfig c;
   c.world = sim::defaultParams(sim::RobotKind::kSphere);
   c.world.sensor_noise = 0.0;
+  c.world.fixed_start = true;  // upright at rest, as LpzRobots starts the sphere
   c.world.sphere.angular_velocity_sensors = true;
   c.seconds = seconds;
   c.seed = seed;
   return c;
 }
 
-// §1.7 check 2: with ε_C = 0 and no noise the sphere stays at rest.
+// Precondition of the negative control, on the sim alone: with every mass held at the
+// centre (y = 0) an upright sphere at rest has no energy source and must stay at rest.
+TEST(ClosedLoop, SimPreconditionSphereWithCentredMassesStaysAtRest) {
+  sim::WorldParams p = SphereConfig(1, 1).world;
+  sim::World world(p, 1);
+  const std::vector<double> y(3, 0.0);
+  for (int t = 0; t < 1000; ++t) world.step(y);
+  const sim::TaskSignals& task = world.task();
+  EXPECT_LT(std::hypot(task.position.x, task.position.y), 0.01)
+      << "the sim's sphere moves with all motors at 0 (energy from nothing)";
+  EXPECT_GT(world.sensors()[2], 0.999) << "the sim's sphere tipped with all motors at 0";
+}
+
+// §1.7 check 2: with ε_C = 0 (C = I) and no noise the sphere stays at rest.
 TEST(ClosedLoop, NegativeControlSphereStaysAtRest) {
   LoopConfig c = SphereConfig(20.0, 3);
   c.controller.sox.eps_c = 0.0;
   c.noise.kind = SensorNoiseParams::Kind::kNone;
   const Trajectory tr = RunClosedLoop(c);
   ASSERT_EQ(tr.steps(), 2000u);
-  const SphereSummary s = SummariseSphere(tr, 5.0, 0.2);
+  const SphereSummary s = SummariseSphere(tr, kWindow, kThreshold);
   EXPECT_LT(s.net_distance, 0.01);
   EXPECT_LT(s.path_length, 0.05);
   EXPECT_TRUE(std::isnan(s.onset_s));
   EXPECT_EQ(tr.divergences, 0u);
 }
+
+// §1.7 check 3, short: with the wiring noise on and learning on, coherent rolling starts
+// within 20 s (2 seeds; the 10-seed run is a CLI run, docs/results/controller.md).
+TEST(ClosedLoop, OnsetWithinTwentySeconds) {
+  for (std::uint64_t seed : {1u, 2u}) {
+    LoopConfig c = SphereConfig(20.0, seed);
+    c.noise.strength = 0.1;
+    c.noise.tau = 0.25;
+    const Trajectory tr = RunClosedLoop(c);
+    const double onset = OnsetTime(tr, kWindow, kThreshold);
+    EXPECT_TRUE(std::isfinite(onset)) << "seed " << seed << ": no rolling within 20 s";
+    EXPECT_EQ(tr.controller_counters.nonfinite_input, 0u);
+  }
+}
+
 }  // namespace
 }  // namespace direx::controller
