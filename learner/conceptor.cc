@@ -6,6 +6,7 @@
 #include <cassert>
 #include <cmath>
 #include <limits>
+#include <random>
 #include <stdexcept>
 
 #include <Eigen/Eigenvalues>
@@ -477,6 +478,37 @@ double SelectApertureByValidation(ConceptorNetwork& net, int primitive, const Dr
       scores[static_cast<size_t>(s)] = ContinuationWithC(net, state, d, t0, horizon, out);
     }
     const double score = Median(scores);
+    if (score < best_score) {
+      best_score = score;
+      best = a;
+    }
+  }
+  prim.aperture = best;
+  prim.C = ConceptorFromEig(r, best);
+  prim.nrmse = best_score;
+  return best;
+}
+
+double SelectApertureByAlignedValidation(ConceptorNetwork& net, int primitive, const Eigen::RowVectorXd& templ,
+                                         const std::vector<double>& grid, int steps, std::uint64_t seed) {
+  Require(primitive >= 0 && primitive < static_cast<int>(net.primitives.size()), "primitive index out of range");
+  Require(!grid.empty(), "grid must not be empty");
+  Require(steps > 100 + templ.size(), "steps must exceed 100 + the template length");
+  Primitive& prim = net.primitives[static_cast<size_t>(primitive)];
+  const Eig r = Decompose(prim.R, 0.0, std::numeric_limits<double>::infinity());
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> g(0.0, 1.0);
+  Eigen::VectorXd x0(net.size());
+  for (Eigen::Index i = 0; i < x0.size(); ++i) x0(i) = 0.5 * g(rng);
+  ConceptorState state = MakeConceptorState(net);
+  Eigen::MatrixXd out(templ.rows(), steps);
+  double best = grid[0], best_score = std::numeric_limits<double>::infinity();
+  for (double a : grid) {
+    state.C = ConceptorFromEig(r, a);
+    state.x = x0;
+    Regenerate(net, state, out);
+    if (!out.allFinite()) continue;
+    const double score = PhaseAlignedNrmse(templ, out.rightCols(100)).nrmse;
     if (score < best_score) {
       best_score = score;
       best = a;

@@ -11,6 +11,7 @@
 //    state per robot.
 #pragma once
 
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -179,6 +180,14 @@ double SelectApertureByAttenuation(const ConceptorNetwork& network, int primitiv
 /// the primitive. This is the default criterion.
 double SelectApertureByValidation(ConceptorNetwork& network, int primitive, const DrivenStates& driven,
                                   const std::vector<double>& grid, int horizon = 100, int starts = 3);
+
+/// Closed-loop validation for periodic patterns, phase free: from x0 =
+/// 0.5 N(0, 1) (seeded), regenerates `steps` steps and scores the
+/// phase-aligned NRMSE of `templ` (a training excerpt, >= 2 periods) against
+/// the last 100 outputs. Returns the best aperture and writes it (and its
+/// score) to the primitive.
+double SelectApertureByAlignedValidation(ConceptorNetwork& network, int primitive, const Eigen::RowVectorXd& templ,
+                                         const std::vector<double>& grid, int steps, std::uint64_t seed);
 
 /// Closed-loop NRMSE of primitive `primitive` continued from driven.X.col(t0)
 /// for `horizon` steps against driven.P.

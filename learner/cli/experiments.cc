@@ -49,21 +49,29 @@ EsnParams DefaultEsnParams(const std::string& pattern, int size) {
   p.washout = 500;
   p.readout_uses_bias = true;
   p.readout_uses_input = true;
-  if (pattern == "lf" || pattern == "hf" || pattern == "sine1" || pattern == "sine2") {
-    // Sines: a linear-ish reservoir with little leak and a tiny ridge keeps
-    // the harmonic oscillator exact.
+  if (pattern == "lf") {
+    // The slow sine (period ~105): a slow reservoir (leak 0.1) whose time
+    // scale matches the pattern, a small radius, a tiny ridge.
+    p.leak_rate = 0.1;
+    p.spectral_radius = 0.5;
+    p.input_scaling = 0.5;
+    p.bias_scaling = 0.2;
+    p.ridge = 1e-9;
+  } else if (pattern == "hf" || pattern == "sine1" || pattern == "sine2") {
+    // Fast sines: no leak, a tiny ridge keeps the oscillator exact.
     p.leak_rate = 1.0;
     p.spectral_radius = 0.8;
     p.input_scaling = 0.2;
     p.bias_scaling = 0.2;
     p.ridge = 1e-10;
   } else {
-    // Mackey-Glass (and the sum): Lukoševičius' settings, ridge tuned.
+    // Mackey-Glass (and the sum): Lukoševičius' leak and scalings; at N = 100
+    // a radius of 1.1 and ridge 1e-5 keep every seed stable.
     p.leak_rate = 0.3;
-    p.spectral_radius = 1.25;
+    p.spectral_radius = size >= 1000 ? 1.25 : 1.1;
     p.input_scaling = 0.5;
     p.bias_scaling = 0.5;
-    p.ridge = size >= 1000 ? 1e-8 : 1e-7;
+    p.ridge = size >= 1000 ? 1e-8 : 1e-5;
   }
   return p;
 }
@@ -99,9 +107,13 @@ ConceptorProtocol DefaultConceptorProtocol(bool all_in_one) {
   ConceptorProtocol c;
   EsnParams& p = c.reservoir;
   p.reservoir_size = 100;
-  p.leak_rate = 1.0;
+  // A leak of 0.3 gives the reservoir a time scale between the fast sine
+  // (period 7.3) and the slow one (period 104.7), and a small input scaling
+  // keeps the units near their linear range: that is what lets the slow
+  // sine coexist with the others in one reservoir.
+  p.leak_rate = 0.3;
   p.spectral_radius = 1.0;
-  p.input_scaling = 0.5;
+  p.input_scaling = 0.3;
   p.bias_scaling = 0.2;
   p.density = 1.0;
   p.input_distribution = Distribution::kNormal;
@@ -112,9 +124,7 @@ ConceptorProtocol DefaultConceptorProtocol(bool all_in_one) {
   c.train = 2000;
   c.horizon = 84;
   c.validation_horizon = 84;
-  if (all_in_one) {
-    p.spectral_radius = 1.0;
-  }
+  (void)all_in_one;  // the same settings serve both protocols
   return c;
 }
 
@@ -174,14 +184,16 @@ EsnParams JaegerReservoir(std::uint64_t seed, int n) {
   return p;
 }
 
+// Regenerates `steps` steps from x0 = 0.5 N(0, 1) and aligns a 20-sample
+// template of the pattern against the last 100 outputs.
 double AlignedRegeneration(const ConceptorNetwork& net, int j, const Eigen::RowVectorXd& pattern,
-                           std::uint64_t seed) {
+                           std::uint64_t seed, int steps = 200) {
   ConceptorState s = MakeConceptorState(net);
   SelectPrimitive(net, s, j);
   std::mt19937_64 rng(seed * 7919 + static_cast<unsigned>(j));
   std::normal_distribution<double> g(0.0, 1.0);
   for (Eigen::Index i = 0; i < s.x.size(); ++i) s.x(i) = 0.5 * g(rng);
-  Eigen::MatrixXd out(1, 200);
+  Eigen::MatrixXd out(1, steps);
   Regenerate(net, s, out);
   if (!out.allFinite()) return std::numeric_limits<double>::infinity();
   return PhaseAlignedNrmse(pattern.segment(500, 20), out.rightCols(100)).nrmse;
@@ -199,7 +211,10 @@ ConceptorResult RunJaegerDemo(std::uint64_t seed, const std::string& criterion, 
     patterns.emplace_back(rows.back());
   }
   std::vector<DrivenStates> driven;
-  LoadingParams loading;  // Jaeger's: washout 500, ρ_W 1e-4, ρ_out 1e-2 (raw)
+  // Jaeger's: washout 500, ρ_W 1e-4, ρ_out 1e-2 (raw); his aperture-criterion
+  // demo uses ρ_out 1e-5, which the automatic-aperture runs follow.
+  LoadingParams loading;
+  if (criterion != "fixed") loading.ridge_out = 1e-5;
   ConceptorNetwork net = LoadPatterns(reservoir, patterns, names, {aperture, aperture, aperture, aperture},
                                       loading, &driven);
   const auto grid = ApertureGrid(1.0, 1e6, 4);
@@ -207,6 +222,10 @@ ConceptorResult RunJaegerDemo(std::uint64_t seed, const std::string& criterion, 
   for (int j = 0; j < 4; ++j) {
     const size_t jj = static_cast<size_t>(j);
     if (criterion == "validation") {
+      // Phase-free validation on the training pattern from a random start
+      // (seeded apart from the test's start).
+      SelectApertureByAlignedValidation(net, j, rows[jj].segment(600, 20), grid, 200, seed + 555);
+    } else if (criterion == "continuation") {
       SelectApertureByValidation(net, j, driven[jj], grid, 100, 5);
     } else if (criterion == "norm") {
       SetAperture(net, j, SelectApertureByNormGradient(net.primitives[jj].R, grid));
