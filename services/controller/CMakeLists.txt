@@ -5,6 +5,12 @@ direx_library(direx_homeokinesis
   DEPS Eigen3::Eigen
   TESTS homeokinesis_test.cc homeokinesis_alloc_test.cc sensor_noise_test.cc)
 
+# ControllerConfig (protobuf) -> Params.
+direx_library(direx_controller_config
+  SOURCES controller_config.cc
+  DEPS direx_homeokinesis direx_idl
+  TESTS controller_config_test.cc)
+
 # In-process closed loop with the Simbody robots (no DDS); its tests run the negative
 # control and a short onset check.
 direx_library(direx_hk_loop
