@@ -2,7 +2,7 @@
 direx_library(direx_learner
   SOURCES esn.cc conceptor.cc metrics.cc signals.cc model_io.cc
   DEPS Eigen3::Eigen direx_idl
-  TESTS esn_test.cc conceptor_test.cc)
+  TESTS esn_test.cc conceptor_test.cc learner_metrics_test.cc model_io_test.cc)
 
 add_executable(direx-esn cli/direx_esn.cc cli/experiments.cc)
 set_target_properties(direx-esn PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
