@@ -37,3 +37,9 @@ direx_library(direx_monitor_report
   DEPS direx_monitor_metrics direx_mcap direx_idl
   TESTS report_test.cc
   TEST_DEPS direx_proto_schema)
+
+# Recorder and replay on the direx Bus (Fast DDS or in-memory).
+direx_library(direx_monitor_bus
+  SOURCES recorder.cc replay.cc
+  DEPS direx_mcap direx_proto_schema direx_monitor_metrics direx_runtime
+  TESTS recorder_test.cc)

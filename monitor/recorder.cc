@@ -1,0 +1,230 @@
+#include "monitor/recorder.h"
+
+#include <google/protobuf/descriptor.h>
+
+#include <algorithm>
+#include <stdexcept>
+
+#include "direx/idl/schema.pb.h"
+
+namespace direx::monitor {
+
+Recorder::Recorder(Bus& bus, RecorderOptions options) : bus_(bus), options_(std::move(options)) {
+  if (!(options_.flush_period_s > 0)) {
+    throw std::invalid_argument("recorder: flush_period_s must be > 0");
+  }
+  mcap::WriterOptions w;
+  w.chunk_size = options_.chunk_size;
+  writer_ = std::make_unique<mcap::Writer>(options_.recording_path, w);
+  if (!options_.metrics_path.empty()) {
+    metrics_csv_.open(options_.metrics_path);
+    if (!metrics_csv_) throw std::runtime_error("cannot write '" + options_.metrics_path + "'");
+  }
+  metrics_ = std::make_unique<MetricsCollector>(
+      options_.metrics, options_.metrics_path.empty() ? nullptr : &metrics_csv_);
+  loop_ = std::thread([this] { Loop(); });
+  // The bus keeps its discovery callbacks for its lifetime: they reach this
+  // recorder through a hook that Stop() cuts.
+  hook_ = std::make_shared<Hook>();
+  hook_->recorder = this;
+  bus_.on_discovery([hook = hook_](const DiscoveredEndpoint& e) {
+    std::lock_guard<std::mutex> lock(hook->mutex);
+    if (hook->recorder != nullptr) hook->recorder->OnEndpoint(e);
+  });
+}
+
+Recorder::~Recorder() {
+  try {
+    Stop();
+  } catch (const std::exception&) {
+    // Destructors do not throw; the data section flushed so far stays readable.
+  }
+}
+
+bool Recorder::Wanted(const std::string& topic) const {
+  return options_.topics.empty() ||
+         std::find(options_.topics.begin(), options_.topics.end(), topic) != options_.topics.end();
+}
+
+void Recorder::OnEndpoint(const DiscoveredEndpoint& e) {
+  // Runs on a discovery thread: only note the topic; the loop subscribes.
+  if (!e.is_writer || e.topic.empty() || e.type.empty() || !Wanted(e.topic) || stop_) return;
+  {
+    std::lock_guard<std::mutex> lock(topics_mutex_);
+    if (subscribed_.count(e.topic) || pending_.count(e.topic)) return;
+    TopicSpec spec;
+    spec.name = e.topic;
+    spec.type = e.type;
+    spec.qos = e.transient_local ? Qos::kLatched : Qos::kStream;
+    spec.keyed = e.keyed;
+    spec.exclusive_ownership = e.exclusive_ownership;
+    pending_[e.topic] = spec;
+  }
+  loop_cv_.notify_all();
+}
+
+std::string Recorder::SchemaFor(const std::string& type) {
+  if (const auto* d =
+          google::protobuf::DescriptorPool::generated_pool()->FindMessageTypeByName(type)) {
+    return FileDescriptorSetFor(d);
+  }
+  std::lock_guard<std::mutex> lock(topics_mutex_);
+  const auto it = announced_.find(type);
+  return it == announced_.end() ? std::string() : it->second;
+}
+
+void Recorder::SubscribePending() {
+  std::vector<TopicSpec> todo;
+  {
+    std::lock_guard<std::mutex> lock(topics_mutex_);
+    for (const auto& [name, spec] : pending_) todo.push_back(spec);
+  }
+  for (const TopicSpec& spec : todo) {
+    const std::string schema = SchemaFor(spec.type);
+    if (schema.empty()) continue;  // wait for a schema announcement
+    std::uint16_t channel = 0;
+    {
+      std::lock_guard<std::mutex> lock(write_mutex_);
+      const auto schema_id = writer_->AddSchema(spec.type, "protobuf", schema);
+      channel = writer_->AddChannel(
+          schema_id, spec.name, "protobuf",
+          {{"qos", std::string(to_string(spec.qos))},
+           {"keyed", spec.keyed ? "true" : "false"},
+           {"exclusive_ownership", spec.exclusive_ownership ? "true" : "false"}});
+    }
+    // Outside the write lock: a bus may deliver latched samples at once.
+    auto reader =
+        bus_.create_reader(spec, [this, channel](const RawSample& s) { OnSample(channel, s); });
+    std::size_t topics = 0;
+    {
+      std::lock_guard<std::mutex> lock(topics_mutex_);
+      pending_.erase(spec.name);
+      subscribed_.insert(spec.name);
+      readers_.push_back(std::move(reader));
+      topics = subscribed_.size();
+    }
+    {
+      std::lock_guard<std::mutex> lock(write_mutex_);
+      stats_.topics = topics;
+    }
+    topics_cv_.notify_all();
+  }
+}
+
+void Recorder::OnSample(std::uint16_t channel, const RawSample& s) {
+  if (s.valid && s.type == "direx.SchemaAnnouncement") {
+    SchemaAnnouncement a;
+    if (a.ParseFromArray(s.payload.data(), static_cast<int>(s.payload.size()))) {
+      const std::string files = a.files().SerializeAsString();
+      bool added = false;
+      {
+        std::lock_guard<std::mutex> lock(topics_mutex_);
+        for (const auto& t : a.topics()) added |= announced_.emplace(t.type(), files).second;
+      }
+      if (added) loop_cv_.notify_all();
+    }
+  }
+  const std::uint64_t now = static_cast<std::uint64_t>(wall_time_ns());
+  const std::uint64_t log_time =
+      s.info.reception_time_ns > 0 ? static_cast<std::uint64_t>(s.info.reception_time_ns) : now;
+  const std::uint64_t publish_time =
+      s.info.source_time_ns > 0 ? static_cast<std::uint64_t>(s.info.source_time_ns) : 0;
+  std::lock_guard<std::mutex> lock(write_mutex_);
+  if (stopped_) return;
+  ++stats_.received;
+  ReceivedMessage m;
+  m.topic = s.topic;
+  m.type = s.type;
+  m.log_time_ns = log_time;
+  m.publish_time_ns = publish_time;
+  m.payload = s.payload;
+  m.valid = s.valid;
+  metrics_->Add(m);
+  if (!s.valid) {
+    // Bytes that are not a direx envelope stay out of the protobuf channel:
+    // counted as bad payloads, not recorded.
+    ++stats_.invalid;
+    return;
+  }
+  writer_->Write(channel, static_cast<std::uint32_t>(s.info.writer_sequence), log_time,
+                 publish_time ? publish_time : log_time, s.payload);
+  ++stats_.written;
+}
+
+void Recorder::Loop() {
+  const auto period = std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+      std::chrono::duration<double>(options_.flush_period_s));
+  auto next_flush = std::chrono::steady_clock::now() + period;
+  while (!stop_) {
+    SubscribePending();
+    {
+      std::unique_lock<std::mutex> lock(loop_mutex_);
+      loop_cv_.wait_until(lock, std::min(next_flush, std::chrono::steady_clock::now() +
+                                                         std::chrono::milliseconds(100)));
+    }
+    if (std::chrono::steady_clock::now() >= next_flush) {
+      std::lock_guard<std::mutex> lock(write_mutex_);
+      if (stopped_) break;
+      writer_->Flush();
+      ++stats_.flushes;
+      stats_.bytes = writer_->bytes_written();
+      next_flush += period;
+      if (next_flush < std::chrono::steady_clock::now())
+        next_flush = std::chrono::steady_clock::now() + period;
+    }
+  }
+}
+
+void Recorder::Stop() {
+  if (stop_.exchange(true)) return;
+  {
+    std::lock_guard<std::mutex> lock(hook_->mutex);
+    hook_->recorder = nullptr;
+  }
+  loop_cv_.notify_all();
+  if (loop_.joinable()) loop_.join();
+  // No callbacks after the readers are gone.
+  std::vector<std::unique_ptr<Reader>> readers;
+  {
+    std::lock_guard<std::mutex> lock(topics_mutex_);
+    readers.swap(readers_);
+  }
+  readers.clear();
+  std::lock_guard<std::mutex> lock(write_mutex_);
+  stopped_ = true;
+  writer_->Close();
+  stats_.bytes = writer_->bytes_written();
+  metrics_->Finish();
+  if (metrics_csv_.is_open()) metrics_csv_.close();
+  if (!options_.summary_path.empty()) {
+    nlohmann::json summary = metrics_->Summary();
+    summary["recorder"] = {{"received", stats_.received}, {"written", stats_.written},
+                           {"invalid", stats_.invalid},   {"flushes", stats_.flushes},
+                           {"bytes", stats_.bytes},       {"topics", stats_.topics}};
+    std::ofstream out(options_.summary_path);
+    if (!out) throw std::runtime_error("cannot write '" + options_.summary_path + "'");
+    out << summary.dump(2) << '\n';
+  }
+}
+
+RecorderStats Recorder::stats() const {
+  std::lock_guard<std::mutex> lock(write_mutex_);
+  return stats_;
+}
+
+std::vector<std::string> Recorder::subscribed_topics() const {
+  std::lock_guard<std::mutex> lock(topics_mutex_);
+  return {subscribed_.begin(), subscribed_.end()};
+}
+
+bool Recorder::WaitForTopics(std::size_t count, std::chrono::milliseconds timeout) const {
+  std::unique_lock<std::mutex> lock(topics_mutex_);
+  return topics_cv_.wait_for(lock, timeout, [&] { return subscribed_.size() >= count; });
+}
+
+nlohmann::json Recorder::Summary() const {
+  std::lock_guard<std::mutex> lock(write_mutex_);
+  return metrics_->Summary();
+}
+
+}  // namespace direx::monitor

@@ -1,0 +1,118 @@
+// The recorder: follows discovery on a Bus, subscribes to every topic that
+// has a writer (type-erased: raw protobuf bytes), and writes each sample to
+// an MCAP file with its schema, log time (reception) and publish time
+// (writer's source time). Metrics of the same stream go to metrics.csv and,
+// on Stop(), summary.json.
+//
+// Schemas: a topic is subscribed once its message type is known, from the
+// descriptors linked into this binary or from a SchemaAnnouncement on the
+// latched `schema` topic (so foreign types record too).
+//
+// Threads: bus threads deliver samples; one recorder thread subscribes to
+// newly discovered topics and flushes the file every flush period, so after a
+// kill -9 the file holds everything received up to the last flush.
+#pragma once
+
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <cstdint>
+#include <fstream>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <set>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "monitor/mcap_writer.h"
+#include "monitor/metrics.h"
+#include "monitor/proto_schema.h"
+#include "services/runtime/bus.h"
+
+namespace direx::monitor {
+
+struct RecorderOptions {
+  std::string recording_path;  // the .mcap file
+  std::string metrics_path;    // metrics.csv; empty = no metrics
+  std::string summary_path;    // summary.json written by Stop(); empty = none
+  double flush_period_s = 1.0;
+  std::vector<std::string> topics;  // empty = every topic
+  MetricsParams metrics;
+  std::size_t chunk_size = 1 << 20;
+};
+
+// Counters of a recorder, readable while it runs.
+struct RecorderStats {
+  std::uint64_t received = 0;  // samples delivered by the bus
+  std::uint64_t written = 0;   // messages written to the file
+  std::uint64_t invalid = 0;   // samples whose bytes were no direx envelope (recorded anyway)
+  std::uint64_t flushes = 0;
+  std::uint64_t bytes = 0;  // file size after the last flush
+  std::size_t topics = 0;   // subscribed topics
+};
+
+class Recorder {
+ public:
+  // Opens the files (throws std::runtime_error naming them) and starts
+  // following discovery on `bus`, which must outlive the recorder.
+  Recorder(Bus& bus, RecorderOptions options);
+  // Stop()s if needed.
+  ~Recorder();
+  Recorder(const Recorder&) = delete;
+  Recorder& operator=(const Recorder&) = delete;
+
+  // Unsubscribes, closes the MCAP file cleanly (summary + footer), finishes
+  // the metrics and writes summary.json. Idempotent.
+  void Stop();
+
+  RecorderStats stats() const;
+  // The topics subscribed so far.
+  std::vector<std::string> subscribed_topics() const;
+  // Blocks until `count` topics are subscribed or the timeout passes.
+  bool WaitForTopics(std::size_t count, std::chrono::milliseconds timeout) const;
+  // The metrics summary so far (as summary.json will hold it).
+  nlohmann::json Summary() const;
+
+ private:
+  void OnEndpoint(const DiscoveredEndpoint& endpoint);
+  void Loop();
+  // Subscribes to pending topics whose schema is known; called on the loop thread.
+  void SubscribePending();
+  void OnSample(std::uint16_t channel, const RawSample& sample);
+  bool Wanted(const std::string& topic) const;
+  // The FileDescriptorSet for a type, or empty if unknown yet.
+  std::string SchemaFor(const std::string& type);
+
+  Bus& bus_;
+  RecorderOptions options_;
+
+  mutable std::mutex write_mutex_;  // the MCAP writer and the metrics
+  std::unique_ptr<mcap::Writer> writer_;
+  std::ofstream metrics_csv_;
+  std::unique_ptr<MetricsCollector> metrics_;
+  RecorderStats stats_;
+
+  mutable std::mutex topics_mutex_;
+  mutable std::condition_variable topics_cv_;
+  std::map<std::string, TopicSpec> pending_;  // discovered, not subscribed yet
+  std::set<std::string> subscribed_;
+  std::vector<std::unique_ptr<Reader>> readers_;
+  // Schemas from SchemaAnnouncements: type -> serialized FileDescriptorSet.
+  std::map<std::string, std::string> announced_;
+
+  struct Hook {
+    std::mutex mutex;
+    Recorder* recorder = nullptr;
+  };
+  std::shared_ptr<Hook> hook_;
+
+  std::atomic<bool> stop_{false};
+  std::mutex loop_mutex_;
+  std::condition_variable loop_cv_;
+  std::thread loop_;
+  bool stopped_ = false;
+};
+
+}  // namespace direx::monitor

@@ -1,0 +1,218 @@
+// The recorder and replay on the in-memory bus (no DDS): every published
+// message lands in the MCAP file with its schema and times; a foreign type is
+// recorded once the schema topic announces it; a replay republishes it all.
+#include "monitor/recorder.h"
+
+#include <google/protobuf/descriptor.pb.h>
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+
+#include "direx/idl/controller.pb.h"
+#include "direx/idl/schema.pb.h"
+#include "direx/idl/sensor.pb.h"
+#include "monitor/mcap_reader.h"
+#include "monitor/replay.h"
+#include "services/runtime/memory_bus.h"
+#include "services/runtime/topic.h"
+
+namespace direx::monitor {
+namespace {
+
+namespace fs = std::filesystem;
+using std::chrono::milliseconds;
+
+class RecorderTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("direx_recorder_" + std::to_string(::getpid()) + "_" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  RecorderOptions Options() const {
+    RecorderOptions o;
+    o.recording_path = (dir_ / "recording.mcap").string();
+    o.metrics_path = (dir_ / "metrics.csv").string();
+    o.summary_path = (dir_ / "summary.json").string();
+    o.flush_period_s = 0.05;
+    return o;
+  }
+
+  // Topic -> (count, schema name) read back from a recording.
+  static std::map<std::string, std::pair<int, std::string>> Count(const std::string& path,
+                                                                  mcap::ScanResult* result) {
+    std::map<std::string, std::pair<int, std::string>> out;
+    mcap::Reader reader(path);
+    *result =
+        reader.Scan([&](const mcap::Channel& c, const mcap::Schema* s, const mcap::MessageView&) {
+          ++out[c.topic].first;
+          out[c.topic].second = s ? s->name : "";
+        });
+    return out;
+  }
+
+  fs::path dir_;
+};
+
+TEST_F(RecorderTest, RecordsEveryMessageWithSchemaAndTimes) {
+  auto bus = make_memory_bus();
+  const auto sensors_topic = topic_of<SensorSample>("sensors", Qos::kStream);
+  const auto state_topic = topic_of<ControllerState>("controller_state", Qos::kStream);
+  Publisher<SensorSample> sensors(*bus, sensors_topic);
+  Publisher<ControllerState> state(*bus, state_topic);
+  Recorder recorder(*bus, Options());
+  ASSERT_TRUE(recorder.WaitForTopics(2, milliseconds(5000)));
+
+  for (std::uint64_t tick = 0; tick < 500; ++tick) {
+    SensorSample s;
+    s.set_robot_id(1);
+    s.set_tick(tick);
+    sensors.publish(s);
+    ControllerState c;
+    c.set_robot_id(1);
+    c.set_tick(tick);
+    c.set_tle(2.0);
+    state.publish(c);
+  }
+  // Bytes that are no SensorSample: recorded as received (a recorder keeps
+  // the wire), counted as a bad payload by the metrics. (The in-memory bus
+  // has no envelope to reject; the DDS test covers that case.)
+  sensors.writer().write_serialized("garbage", 0, false);
+  recorder.Stop();
+  EXPECT_EQ(recorder.stats().received, 1001u);
+  EXPECT_EQ(recorder.stats().written, 1001u);
+  EXPECT_EQ(recorder.stats().invalid, 0u);
+
+  mcap::ScanResult result;
+  const auto counts = Count((dir_ / "recording.mcap").string(), &result);
+  EXPECT_TRUE(result.complete) << result.stop_reason;
+  EXPECT_EQ(counts.at("sensors"), std::make_pair(501, std::string("direx.SensorSample")));
+  EXPECT_EQ(counts.at("controller_state"),
+            std::make_pair(500, std::string("direx.ControllerState")));
+
+  // The summary holds the metrics and the recorder's counters.
+  std::ifstream in(dir_ / "summary.json");
+  const auto summary = nlohmann::json::parse(in);
+  EXPECT_EQ(summary["topics"]["sensors"]["count"], 501);
+  EXPECT_EQ(summary["topics"]["sensors"]["bad_payload"], 1);
+  EXPECT_EQ(summary["topics"]["sensors"]["dropped"], 0);
+  EXPECT_DOUBLE_EQ(summary["robots"]["1"]["tle_mean"].get<double>(), 2.0);
+  EXPECT_EQ(summary["recorder"]["written"], 1001);
+  EXPECT_TRUE(fs::file_size(dir_ / "metrics.csv") > 0);
+}
+
+TEST_F(RecorderTest, RecordsAForeignTypeOnceItsSchemaIsAnnounced) {
+  auto bus = make_memory_bus();
+  // A type that this binary has no generated code for.
+  google::protobuf::FileDescriptorProto file;
+  file.set_name("foreign.proto");
+  file.set_package("foreign");
+  file.set_syntax("proto3");
+  auto* msg = file.add_message_type();
+  msg->set_name("Thing");
+  auto* field = msg->add_field();
+  field->set_name("n");
+  field->set_number(1);
+  field->set_type(google::protobuf::FieldDescriptorProto::TYPE_UINT32);
+  field->set_label(google::protobuf::FieldDescriptorProto::LABEL_OPTIONAL);
+
+  TopicSpec foreign_topic;
+  foreign_topic.name = "things";
+  foreign_topic.type = "foreign.Thing";
+  auto things = bus->create_writer(foreign_topic);
+
+  Recorder recorder(*bus, Options());
+  things->write_serialized(std::string("\x08\x05", 2));  // before the schema: not recorded
+  EXPECT_EQ(recorder.subscribed_topics().size(), 0u);
+
+  Publisher<SchemaAnnouncement> schema(*bus, topic_of<SchemaAnnouncement>("schema", Qos::kLatched));
+  SchemaAnnouncement a;
+  a.set_service("foreign-service");
+  auto* t = a.add_topics();
+  t->set_topic("things");
+  t->set_type("foreign.Thing");
+  *a.mutable_files()->add_file() = file;
+  schema.publish(a);
+  ASSERT_TRUE(recorder.WaitForTopics(2, milliseconds(5000)));  // schema + things
+  for (int i = 0; i < 10; ++i) things->write_serialized(std::string("\x08\x07", 2));
+  recorder.Stop();
+
+  mcap::ScanResult result;
+  const auto counts = Count((dir_ / "recording.mcap").string(), &result);
+  EXPECT_EQ(counts.at("things"), std::make_pair(10, std::string("foreign.Thing")));
+  EXPECT_EQ(counts.at("schema").first, 1);
+}
+
+TEST_F(RecorderTest, ReplayRepublishesARecording) {
+  const auto sensors_topic = topic_of<SensorSample>("sensors", Qos::kStream);
+  {
+    auto bus = make_memory_bus();
+    Publisher<SensorSample> sensors(*bus, sensors_topic);
+    Recorder recorder(*bus, Options());
+    ASSERT_TRUE(recorder.WaitForTopics(1, milliseconds(5000)));
+    for (std::uint64_t tick = 0; tick < 200; ++tick) {
+      SensorSample s;
+      s.set_robot_id(static_cast<std::uint32_t>(tick % 2));
+      s.set_tick(tick);
+      sensors.publish(s);
+    }
+    recorder.Stop();
+  }
+
+  auto bus = make_memory_bus();
+  std::uint64_t received = 0, tick_sum = 0, robot_sum = 0;
+  Subscriber<SensorSample> sub(*bus, sensors_topic, [&](const SensorSample& s, const SampleInfo&) {
+    ++received;
+    tick_sum += s.tick();
+    robot_sum += s.robot_id();
+  });
+  ReplayOptions o;
+  o.as_fast_as_possible = true;
+  const ReplayStats stats = Replay(*bus, (dir_ / "recording.mcap").string(), o);
+  EXPECT_EQ(stats.published, 200u);
+  EXPECT_EQ(stats.failed, 0u);
+  EXPECT_FALSE(stats.truncated);
+  EXPECT_EQ(received, 200u);
+  EXPECT_EQ(tick_sum, 199u * 200u / 2u);
+  EXPECT_EQ(robot_sum, 100u);
+}
+
+TEST_F(RecorderTest, ReplayKeepsTheRecordedTiming) {
+  const std::string path = (dir_ / "timed.mcap").string();
+  {
+    mcap::Writer w(path);
+    const auto c =
+        w.AddChannel(w.AddSchema("direx.SensorSample", "protobuf", "x"), "sensors", "protobuf");
+    for (std::uint64_t i = 0; i < 5; ++i)
+      w.Write(c, 0, 1'000'000'000ULL + i * 100'000'000ULL, 0, "");
+  }
+  auto bus = make_memory_bus();
+  ReplayOptions o;
+  o.rate = 2.0;  // 0.4 s recorded -> 0.2 s replayed
+  const ReplayStats stats = Replay(*bus, path, o);
+  EXPECT_EQ(stats.published, 5u);
+  EXPECT_NEAR(stats.recorded_s, 0.4, 1e-9);
+  EXPECT_GE(stats.wall_s, 0.2);
+  EXPECT_LT(stats.wall_s, 2.0);
+  o.rate = 0;
+  EXPECT_THROW(Replay(*bus, path, o), std::invalid_argument);
+}
+
+TEST(RobotIdOf, ReadsFieldOne) {
+  SensorSample s;
+  s.set_robot_id(300);
+  s.set_tick(5);
+  EXPECT_EQ(RobotIdOf(s.SerializeAsString()), 300u);
+  EXPECT_EQ(RobotIdOf(""), 0u);
+  EXPECT_EQ(RobotIdOf(std::string("\x08\xff", 2)), 0u);  // truncated varint
+}
+
+}  // namespace
+}  // namespace direx::monitor
