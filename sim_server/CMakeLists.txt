@@ -2,4 +2,14 @@
 # Simbody robot models (sphere with three masses, hexapod) as a library without DDS.
 direx_library(direx_sim SIMBODY
   SOURCES world.cc model.cc params.cc
-  DEPS direx_idl)
+  DEPS direx_idl
+  TESTS world_test.cc sphere_test.cc hexapod_test.cc)
+
+# Long experiments (integrator sweeps against the error-controlled reference).
+direx_test(sim_accuracy_long_test ${PROJECT_SOURCE_DIR}/tests/sim_server/sim_accuracy_long_test.cc
+           DEPS direx_sim LABELS long)
+
+# Speed benchmark: in-process, 100 Hz control (docs/benchmarks/sim.md).
+add_executable(sim_bench ${PROJECT_SOURCE_DIR}/tests/bench/sim_bench.cc)
+target_compile_options(sim_bench PRIVATE ${DIREX_WARNINGS})
+target_link_libraries(sim_bench PRIVATE direx_sim benchmark::benchmark)

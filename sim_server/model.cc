@@ -33,6 +33,8 @@ ContactPoint makeContact(MobilizedBodyIndex body, const Vec3& station, double ra
   p.c = c.dissipation;
   p.mu = c.friction;
   p.vt = c.transition_velocity;
+  p.sigma0 = c.tangential_stiffness;
+  p.sigma1 = c.tangential_damping;
   return p;
 }
 
@@ -54,6 +56,11 @@ MassProperties cylinder(double mass, double radius, double length, const Vec3& s
   Inertia about_origin = central_B.shiftFromMassCenter(com, mass);
   if (armature > 0) about_origin += Inertia(armature);
   return MassProperties(mass, com, about_origin);
+}
+
+// Bristle saturation rate bound: below 1/h the fixed-step update cannot overshoot.
+double rateLimit(const WorldParams& p) {
+  return p.integrator.kind == IntegratorKind::kSemiExplicitEuler ? 1.0 / p.integrator.fixed_step : 1e4;
 }
 
 }  // namespace
@@ -112,31 +119,85 @@ void ServoBank::calcForce(const State& s, SimTK::Vector_<SimTK::SpatialVec>&,
           ((1.0 - sv.damp) * std::tanh(std::fabs(e) / sv.limit) + sv.damp) * sv.power;
       f = clip(sv.gain * (sv.speed * e - u), bound);
     }
+    if (q > sv.hi) {
+      f += std::min(0.0, -sv.stop_k * (q - sv.hi) - sv.stop_b * u);
+    } else if (q < sv.lo) {
+      f += std::max(0.0, -sv.stop_k * (q - sv.lo) - sv.stop_b * u);
+    }
     mb.applyOneMobilityForce(s, sv.q, f, mobility_forces);
   }
 }
 
 // ------------------------------------------------------------ GroundContact
 
+void GroundContact::realizeTopology(State& s) const {
+  z_ = forces_.allocateZ(s, SimTK::Vector(static_cast<int>(2 * points_.size()), 0.0));
+  sdot_.assign(2 * points_.size(), 0.0);
+}
+
+int GroundContact::countContacts(const State& s) const {
+  int n = 0;
+  for (const ContactPoint& cp : points_) {
+    const Vec3 centre = matter_.getMobilizedBody(cp.body).getBodyTransform(s) * cp.station;
+    if (centre[2] < cp.radius) ++n;
+  }
+  return n;
+}
+
 void GroundContact::calcForce(const State& s, SimTK::Vector_<SimTK::SpatialVec>& body_forces,
                               SimTK::Vector_<SimTK::Vec3>&, SimTK::Vector&) const {
-  for (const ContactPoint& cp : points_) {
+  const SimTK::Vector& z = forces_.getZ(s);
+  const double relax = std::min(50.0, rate_limit_);
+  for (std::size_t i = 0; i < points_.size(); ++i) {
+    const ContactPoint& cp = points_[i];
+    const int zi = z_ + static_cast<int>(2 * i);
+    const double sx = z[zi], sy = z[zi + 1];
     const MobilizedBody& mb = matter_.getMobilizedBody(cp.body);
     const Transform& X_GB = mb.getBodyTransform(s);
     const Vec3 centre = X_GB * cp.station;
     const double depth = cp.radius - centre[2];
-    if (depth <= 0) continue;
     // Material velocity of the body point at the contact (on the plane).
     const Vec3 contact(centre[0], centre[1], 0.0);
-    const Vec3 r = contact - X_GB.p();
-    const Vec3 v = mb.getBodyOriginVelocity(s) + mb.getBodyAngularVelocity(s) % r;
-    const double fn = cp.k * depth * std::sqrt(depth) * (1.0 + 1.5 * cp.c * (-v[2]));
-    if (fn <= 0) continue;  // Hunt-Crossley never pulls
+    double fn = 0;
+    Vec3 v(0);
+    if (depth > 0) {
+      v = mb.getBodyOriginVelocity(s) + mb.getBodyAngularVelocity(s) % (contact - X_GB.p());
+      fn = cp.k * depth * std::sqrt(depth) * (1.0 + 1.5 * cp.c * (-v[2]));
+    }
+    if (fn <= 0) {  // airborne (Hunt-Crossley never pulls): the bristle relaxes
+      sdot_[2 * i] = -relax * sx;
+      sdot_[2 * i + 1] = -relax * sy;
+      continue;
+    }
+    const double limit = cp.mu * fn;
     const double speed = std::sqrt(v[0] * v[0] + v[1] * v[1]);
-    const double scale = -cp.mu * fn / std::max(speed, cp.vt);
-    const Vec3 force(scale * v[0], scale * v[1], fn);
-    mb.applyForceToBodyPoint(s, ~X_GB * contact, force, body_forces);
+    double fx = 0, fy = 0;
+    if (cp.sigma0 > 0) {
+      const double r = std::min(speed * cp.sigma0 / limit, rate_limit_);
+      const double dsx = v[0] - r * sx, dsy = v[1] - r * sy;
+      sdot_[2 * i] = dsx;
+      sdot_[2 * i + 1] = dsy;
+      fx = -(cp.sigma0 * sx + cp.sigma1 * dsx);
+      fy = -(cp.sigma0 * sy + cp.sigma1 * dsy);
+      const double f = std::sqrt(fx * fx + fy * fy);
+      if (f > limit) {
+        fx *= limit / f;
+        fy *= limit / f;
+      }
+    } else {
+      // Regularised Coulomb: damping mu F_n / vt below vt, |F_t| = mu F_n above.
+      sdot_[2 * i] = sdot_[2 * i + 1] = 0;
+      const double scale = -limit / std::max(speed, cp.vt);
+      fx = scale * v[0];
+      fy = scale * v[1];
+    }
+    mb.applyForceToBodyPoint(s, ~X_GB * contact, Vec3(fx, fy, fn), body_forces);
   }
+}
+
+void GroundContact::realizeAcceleration(const State& s) const {
+  SimTK::Vector& zdot = forces_.updZDot(s);
+  for (std::size_t k = 0; k < sdot_.size(); ++k) zdot[z_ + static_cast<int>(k)] = sdot_[k];
 }
 
 // --------------------------------------------------------------- SpinDamper
@@ -188,8 +249,6 @@ void Model::buildSphere() {
         Transform(axes[i]));
     bodies.push_back(slider.getMobilizedBodyIndex());
     names.push_back(mass_names[i]);
-    SimTK::Force::MobilityLinearStop(forces, slider, SimTK::MobilizerQIndex(0), sp.stop_stiffness, 0.5,
-                                     -1.3 * travel, 1.3 * travel);
     ServoSpec sv;
     sv.body = slider.getMobilizedBodyIndex();
     sv.law = ServoSpec::Law::kPid;
@@ -200,13 +259,17 @@ void Model::buildSphere() {
     sv.ki = sp.servo_integral;
     sv.i_clip = 0.5;
     sv.force_limit = kp;
+    sv.lo = -1.3 * travel;
+    sv.hi = 1.3 * travel;
+    sv.stop_k = sp.stop_stiffness;
+    sv.stop_b = 2.0 * std::sqrt(sp.stop_stiffness * sp.pendular_mass);  // critically damped
     specs.push_back(sv);
   }
   auto* bank = new ServoBank(matter, forces, std::move(specs));
   SimTK::Force::Custom(forces, bank);
   this->servos = bank;
 
-  auto* ground = new GroundContact(matter, {makeContact(base, Vec3(0), R, sp.contact)});
+  auto* ground = new GroundContact(matter, forces, {makeContact(base, Vec3(0), R, sp.contact)}, rateLimit(params));
   SimTK::Force::Custom(forces, ground);
   contact = ground;
   if (sp.spin_damping > 0) SimTK::Force::Custom(forces, new SpinDamper(matter, base, sp.spin_damping, 0.2));
@@ -254,6 +317,10 @@ void Model::buildHexapod() {
     sv.power = hp.coxa_power;
     sv.damp = hp.coxa_damping;
     sv.limit = limit;
+    sv.lo = -1.3 * limit;
+    sv.hi = 1.3 * limit;
+    sv.stop_k = hp.stop_stiffness;
+    sv.stop_b = hp.stop_damping;
     return sv;
   };
   const SimTK::UnitVec3 ez(0, 0, 1);
@@ -289,12 +356,6 @@ void Model::buildHexapod() {
     names.push_back(leg + "_tibia");
 
     const double lim_v = hp.coxa_limit_v, lim_h = hp.coxa_limit_h, lim_k = hp.tebia_limit;
-    SimTK::Force::MobilityLinearStop(forces, coxa, SimTK::MobilizerQIndex(0), hp.stop_stiffness, hp.stop_damping,
-                                     -1.3 * lim_v, 1.3 * lim_v);
-    SimTK::Force::MobilityLinearStop(forces, coxa, SimTK::MobilizerQIndex(1), hp.stop_stiffness, hp.stop_damping,
-                                     -1.3 * lim_h, 1.3 * lim_h);
-    SimTK::Force::MobilityLinearStop(forces, tibia, SimTK::MobilizerQIndex(0), hp.stop_stiffness, hp.stop_damping,
-                                     -1.3 * lim_k, 1.3 * lim_k);
     specs.push_back(velocity_servo(coxa.getMobilizedBodyIndex(), 0, lim_v));
     specs.push_back(velocity_servo(coxa.getMobilizedBodyIndex(), 1, lim_h));
     ServoSpec kn;
@@ -305,15 +366,19 @@ void Model::buildHexapod() {
     kn.kd = hp.tebia_damping;
     kn.d_clip = 0.9;
     kn.force_limit = hp.tebia_power;
+    kn.lo = -1.3 * lim_k;
+    kn.hi = 1.3 * lim_k;
+    kn.stop_k = hp.stop_stiffness;
+    kn.stop_b = hp.stop_damping;
     specs.push_back(kn);
 
     contacts.push_back(makeContact(tibia.getMobilizedBodyIndex(), tibia_len * Vec3(t_K), tibia_r, hp.contact));
-    contacts.push_back(makeContact(coxa.getMobilizedBodyIndex(), Vec3(0), coxa_r, hp.contact));  // knee
+    contacts.push_back(makeContact(coxa.getMobilizedBodyIndex(), coxa_len * (~R_hip * d), coxa_r, hp.contact));  // knee
   }
   auto* bank = new ServoBank(matter, forces, std::move(specs));
   SimTK::Force::Custom(forces, bank);
   this->servos = bank;
-  auto* ground = new GroundContact(matter, std::move(contacts));
+  auto* ground = new GroundContact(matter, forces, std::move(contacts), rateLimit(params));
   SimTK::Force::Custom(forces, ground);
   contact = ground;
 

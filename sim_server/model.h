@@ -27,6 +27,10 @@ struct ServoSpec {
   double kp = 0, kd = 0, d_clip = 0, ki = 0, i_clip = 0, force_limit = 0;
   // Velocity servo: F = clip(gain (speed e - u), +-((1-damp) tanh(|e|/limit) + damp) power).
   double speed = 0, gain = 0, power = 0, damp = 0, limit = 1;
+  // End stops at [lo, hi]: linear spring-damper F = -k x - b u beyond a stop, never
+  // pulling back into it. (Simbody's MobilityLinearStop damps with k x d u, whose
+  // rate grows with the penetration and made light links blow up in explicit steps.)
+  double lo = 0, hi = 0, stop_k = 0, stop_b = 0;
 };
 
 // All servos in one force element. Targets and PID integrals live in one discrete
@@ -62,21 +66,38 @@ struct ContactPoint {
   double radius = 0;
   double k = 0;         // 4/3 E sqrt(radius)
   double c = 0, mu = 0, vt = 0;
+  double sigma0 = 0, sigma1 = 0;  // elastic friction; sigma0 = 0 selects the vt law
 };
 
+// With sigma0 > 0, friction is a Dahl/LuGre bristle per contact: a tangential
+// deflection s (two continuous state variables z, world x and y) with
+//   ds/dt = v - r s,  r = min(|v| sigma0 / (mu F_n), rate_limit),
+//   F_t = -(sigma0 s + sigma1 ds/dt), |F_t| <= mu F_n,
+// so that a sub-Coulomb load is held at a deflection of at most mu F_n / sigma0
+// instead of creeping at ~vt, and the stiffness (sigma0 over the effective mass
+// at the foot) is a parameter rather than mu F_n / vt. Out of contact s relaxes.
 class GroundContact : public SimTK::Force::Custom::Implementation {
  public:
-  GroundContact(const SimTK::SimbodyMatterSubsystem& matter, std::vector<ContactPoint> points)
-      : matter_(matter), points_(std::move(points)) {}
+  GroundContact(const SimTK::SimbodyMatterSubsystem& matter, const SimTK::GeneralForceSubsystem& forces,
+                std::vector<ContactPoint> points, double rate_limit)
+      : matter_(matter), forces_(forces), points_(std::move(points)), rate_limit_(rate_limit) {}
   void calcForce(const SimTK::State& s, SimTK::Vector_<SimTK::SpatialVec>& body_forces,
                  SimTK::Vector_<SimTK::Vec3>& particle_forces,
                  SimTK::Vector& mobility_forces) const override;
   SimTK::Real calcPotentialEnergy(const SimTK::State&) const override { return 0; }
+  void realizeTopology(SimTK::State& s) const override;
+  void realizeAcceleration(const SimTK::State& s) const override;
   const std::vector<ContactPoint>& points() const { return points_; }
+  // Number of points touching the ground in state s (realized to Position).
+  int countContacts(const SimTK::State& s) const;
 
  private:
   const SimTK::SimbodyMatterSubsystem& matter_;
+  const SimTK::GeneralForceSubsystem& forces_;
   std::vector<ContactPoint> points_;
+  double rate_limit_;
+  mutable SimTK::ZIndex z_;
+  mutable std::vector<double> sdot_;  // bristle rates of the last calcForce, handed to ZDot
 };
 
 // Damps spin about world z beyond a dead band (a continuous form of LpzRobots'

@@ -30,6 +30,12 @@ void applyContact(const direx::ContactConfig& c, const char* prefix, ContactPara
   setPositive(c.dissipation(), (p + "dissipation").c_str(), out.dissipation);
   setPositive(c.friction(), (p + "friction").c_str(), out.friction);
   setPositive(c.transition_velocity(), (p + "transition_velocity").c_str(), out.transition_velocity);
+  if (c.tangential_stiffness() < 0) {
+    out.tangential_stiffness = 0;  // the vt law
+  } else {
+    setPositive(c.tangential_stiffness(), (p + "tangential_stiffness").c_str(), out.tangential_stiffness);
+  }
+  setPositive(c.tangential_damping(), (p + "tangential_damping").c_str(), out.tangential_damping);
 }
 
 IntegratorKind integratorFromName(const std::string& name) {
@@ -44,16 +50,31 @@ IntegratorKind integratorFromName(const std::string& name) {
 
 }  // namespace
 
+void validateParams(const WorldParams& p) {
+  if (!(p.control_dt > 0)) throw std::invalid_argument("WorldParams.control_dt must be positive");
+  // A fixed step must tile the control period, or the last step of every period
+  // would be a sliver.
+  if (p.integrator.kind == IntegratorKind::kSemiExplicitEuler) {
+    if (!(p.integrator.fixed_step > 0)) throw std::invalid_argument("SimConfig.fixed_step must be positive");
+    const double ratio = p.control_dt / p.integrator.fixed_step;
+    if (std::fabs(ratio - std::round(ratio)) > 1e-6 || ratio < 1 - 1e-9)
+      throw std::invalid_argument("SimConfig.fixed_step must divide control_dt");
+  } else if (!(p.integrator.accuracy > 0)) {
+    throw std::invalid_argument("SimConfig.accuracy must be positive");
+  }
+  if (!(p.sensor_noise >= 0)) throw std::invalid_argument("SimConfig.sensor_noise must be >= 0");
+  if (!(p.noise_tau > 0 && p.noise_tau <= 1)) throw std::invalid_argument("SimConfig.noise_tau must be in (0, 1]");
+  if (!(p.max_speed > 0)) throw std::invalid_argument("SimConfig.max_speed must be positive");
+}
+
 WorldParams defaultParams(RobotKind robot) {
   WorldParams p;
   p.robot = robot;
-  if (robot == RobotKind::kSphere) {
-    p.integrator.kind = IntegratorKind::kSemiExplicitEuler;
-    p.integrator.fixed_step = 2e-3;
-  } else {
-    p.integrator.kind = IntegratorKind::kSemiExplicitEuler;
-    p.integrator.fixed_step = 5e-4;
-  }
+  // Fixed steps validated against RungeKuttaMerson in tests/sim_server and
+  // docs/benchmarks/sim.md; both are half the step at which random commands
+  // first made the model diverge.
+  p.integrator.kind = IntegratorKind::kSemiExplicitEuler;
+  p.integrator.fixed_step = robot == RobotKind::kSphere ? 5e-3 : 1e-3;
   return p;
 }
 
@@ -106,14 +127,11 @@ WorldParams resolveParams(const direx::SimConfig& c, RobotKind robot) {
   setPositive(h.stop_stiffness(), "hexapod.stop_stiffness", hp.stop_stiffness);
   setPositive(h.stop_damping(), "hexapod.stop_damping", hp.stop_damping);
   applyContact(h.contact(), "hexapod.contact.", hp.contact);
+  if (h.has_coxa_damping()) setNonNegative(h.coxa_damping(), "hexapod.coxa_damping", hp.coxa_damping);
+  if (hp.coxa_damping > 1) throw std::invalid_argument("SimConfig.hexapod.coxa_damping must be in [0, 1]");
+  setPositive(h.tebia_damping(), "hexapod.tebia_damping", hp.tebia_damping);
 
-  // A fixed step must tile the control period, or the last step of every period
-  // would be a sliver.
-  if (p.integrator.kind == IntegratorKind::kSemiExplicitEuler) {
-    const double ratio = p.control_dt / p.integrator.fixed_step;
-    if (std::fabs(ratio - std::round(ratio)) > 1e-6 || ratio < 1)
-      throw std::invalid_argument("SimConfig.fixed_step must divide control_dt");
-  }
+  validateParams(p);
   return p;
 }
 

@@ -145,7 +145,8 @@ struct World::Impl {
     }
     for (int i = 0; i < u.size(); ++i) {
       if (!std::isfinite(u[i]) || std::fabs(u[i]) > model.params.max_speed) {
-        reason = std::isfinite(u[i]) ? "speed above max_speed" : "non-finite u";
+        reason = (std::isfinite(u[i]) ? "speed above max_speed: u[" : "non-finite u[") + std::to_string(i) +
+                 "] = " + std::to_string(u[i]);
         return true;
       }
     }
@@ -219,7 +220,14 @@ struct World::Impl {
   uint64_t steps_base = 0, realizations_base = 0, steps_before = 0, realizations_before = 0;
 };
 
-World::World(const WorldParams& params, uint64_t seed) : impl_(std::make_unique<Impl>(params)) {
+namespace {
+const WorldParams& validated(const WorldParams& p) {
+  validateParams(p);
+  return p;
+}
+}  // namespace
+
+World::World(const WorldParams& params, uint64_t seed) : impl_(std::make_unique<Impl>(validated(params))) {
   impl_->reset(seed);
 }
 World::World(const direx::SimConfig& config, RobotKind robot, uint64_t seed)

@@ -40,13 +40,17 @@ enum class RobotKind { kSphere = 0, kHexapod = 1 };  // values match direx.Robot
 // Sphere-on-plane contact of every contact point with the ground z = 0: Hertz
 // normal force with Hunt-Crossley dissipation,
 //   F_n = k d^1.5 (1 + 1.5 c ddot),  k = 4/3 E sqrt(r),
-// and Coulomb friction regularised linearly below the transition velocity vt,
+// and Coulomb friction |F_t| <= mu F_n, either elastic (a Dahl/LuGre bristle of
+// stiffness sigma0 and damping sigma1 per contact: static loads are held, not
+// crept) or, with sigma0 = 0, regularised linearly below the transition velocity,
 //   F_t = -mu F_n v_t / max(|v_t|, vt).
 struct ContactParams {
-  double stiffness = 5e5;           // E, Pa
-  double dissipation = 1.0;         // c, s/m
-  double friction = 0.9;            // mu
-  double transition_velocity = 0.05;  // vt, m/s
+  double stiffness = 5e5;             // E, Pa
+  double dissipation = 1.0;           // c, s/m
+  double friction = 0.9;              // mu
+  double transition_velocity = 0.05;  // vt, m/s (sigma0 = 0 only)
+  double tangential_stiffness = 0;    // sigma0, N/m
+  double tangential_damping = 0;      // sigma1, N s/m
 };
 
 enum class IntegratorKind {
@@ -61,7 +65,7 @@ enum class IntegratorKind {
 struct IntegratorParams {
   IntegratorKind kind = IntegratorKind::kSemiExplicitEuler;
   double accuracy = 1e-3;
-  double fixed_step = 2e-3;  // s; must divide control_dt
+  double fixed_step = 5e-3;  // s; must divide control_dt (hexapod default 1e-3)
 };
 
 // Sphererobot3Masses (specs/simbody.md section 3.2). Motors: 3 slider set-points in
@@ -81,7 +85,7 @@ struct SphereParams {
   double stop_stiffness = 5000.0;     // stops at +-1.3 * travel
   bool motor_sensors = false;
   bool angular_velocity_sensors = false;
-  ContactParams contact;
+  ContactParams contact{5e5, 1.0, 0.9, 0.05, 5000.0, 25.0};
 };
 
 // LpzRobots' Hexapod without the tarsus (specs/simbody.md 3.3, 4.3). Legs n = 0..5,
@@ -110,9 +114,9 @@ struct HexapodParams {
   // real servos have and raises the effective mass at the feet, which is what limits
   // explicit step sizes (docs/benchmarks/sim.md).
   double joint_armature = 0.0;
-  double stop_stiffness = 20.0;
-  double stop_damping = 1.0;
-  ContactParams contact{5e5, 1.0, 0.9, 0.05};
+  double stop_stiffness = 20.0;  // end stops at 1.3 x range, N m/rad
+  double stop_damping = 0.05;    // N m s/rad (linear)
+  ContactParams contact{5e5, 0.2, 0.9, 0.05, 1000.0, 2.5};
 };
 
 // All parameters of one World. Immutable after construction.
@@ -132,6 +136,9 @@ struct WorldParams {
 
 // Defaults for a robot (the table in docs/benchmarks/sim.md says why).
 WorldParams defaultParams(RobotKind robot);
+
+// Throws std::invalid_argument naming the field if `params` cannot be simulated.
+void validateParams(const WorldParams& params);
 
 // Defaults overridden by every field set in `config`. Throws std::invalid_argument
 // naming the field for a bad value (unknown integrator, negative step, ...).
@@ -174,7 +181,7 @@ struct Counters {
 
 class World {
  public:
-  // Builds the Simbody system (about 1 ms) and calls reset(seed).
+  // Validates `params`, builds the Simbody system (about 1 ms) and calls reset(seed).
   explicit World(const WorldParams& params, uint64_t seed = 0);
   World(const direx::SimConfig& config, RobotKind robot, uint64_t seed = 0);
   ~World();
