@@ -249,10 +249,11 @@ int main(int argc, char** argv) {
     } else {
       summary << "seed,onset_s,rolling_fraction,mean_speed,net_distance,path_length,"
                  "tle_median,tle_rolling_median,tle_switch_median,axis_switches,"
-                 "max_motor_amplitude,divergences,nonfinite\n";
+                 "max_motor_amplitude,divergences,nonfinite,onset_half_threshold_s,"
+                 "onset_double_threshold_s\n";
     }
     std::vector<fs::path> csvs;
-    std::vector<double> col_a, col_b, col_c, col_d, col_e, col_f;
+    std::vector<double> col_a, col_b, col_c, col_d, col_e, col_f, onset_half, onset_double, upright;
     int num_motors = 0, num_sensors = 0;
     for (std::size_t si = 0; si < seeds.size(); ++si) {
       cfg.seed = seeds[si];
@@ -293,13 +294,18 @@ int main(int argc, char** argv) {
         col_d.push_back(h.net_distance);
         col_e.push_back(h.path_length);
         col_f.push_back(h.dominant_freq_hz);
+        upright.push_back(h.upright_fraction);
       } else {
         const SphereSummary s = SummariseSphere(tr, window, threshold);
         summary << cfg.seed << ',' << s.onset_s << ',' << s.rolling_fraction << ','
                 << s.mean_speed << ',' << s.net_distance << ',' << s.path_length << ','
                 << s.tle_median << ',' << s.tle_rolling_median << ',' << s.tle_switch_median
                 << ',' << s.axis_switches << ',' << s.max_motor_amplitude << ','
-                << tr.divergences << ',' << nonfinite << '\n';
+                << tr.divergences << ',' << nonfinite << ','
+                << OnsetTime(tr, window, 0.5 * threshold) << ','
+                << OnsetTime(tr, window, 2.0 * threshold) << '\n';
+        onset_half.push_back(OnsetTime(tr, window, 0.5 * threshold));
+        onset_double.push_back(OnsetTime(tr, window, 2.0 * threshold));
         col_a.push_back(s.onset_s);
         col_b.push_back(s.rolling_fraction);
         col_c.push_back(s.mean_speed);
@@ -328,11 +334,20 @@ int main(int argc, char** argv) {
       std::printf("  net distance [m]            median %.3f  (%s)\n", MedianOf(col_d), MinMax(col_d).c_str());
       std::printf("  path length [m]             median %.3f  (%s)\n", MedianOf(col_e), MinMax(col_e).c_str());
       std::printf("  dominant frequency [Hz]     median %.3f  (%s)\n", MedianOf(col_f), MinMax(col_f).c_str());
+      std::printf("  upright fraction            median %.3f  (%s)\n", MedianOf(upright), MinMax(upright).c_str());
     } else {
       int within20 = 0;
       for (double o : col_a) within20 += std::isfinite(o) && o <= 20.0 ? 1 : 0;
       std::printf("  onset (v(%.0f s) >= %.2f m/s): %d/%zu seeds within 20 s; median %.2f s (%s; NaN = never)\n",
                   window, threshold, within20, seeds.size(), MedianOf(col_a), MinMax(col_a).c_str());
+      auto count20 = [](const std::vector<double>& v) {
+        int k = 0;
+        for (double o : v) k += std::isfinite(o) && o <= 20.0 ? 1 : 0;
+        return k;
+      };
+      std::printf("  onset at %.2f m/s: %d within 20 s, median %.2f s (%s); at %.2f m/s: %d within 20 s, median %.2f s (%s)\n",
+                  0.5 * threshold, count20(onset_half), MedianOf(onset_half), MinMax(onset_half).c_str(),
+                  2 * threshold, count20(onset_double), MedianOf(onset_double), MinMax(onset_double).c_str());
       std::printf("  rolling fraction            median %.3f  (%s)\n", MedianOf(col_b), MinMax(col_b).c_str());
       std::printf("  mean speed [m/s]            median %.3f  (%s)\n", MedianOf(col_c), MinMax(col_c).c_str());
       std::printf("  TLE median, rolling         median %.3g  (%s)\n", MedianOf(col_d), MinMax(col_d).c_str());

@@ -78,6 +78,11 @@ int main(int argc, char** argv) {
                                           /*exclusive_ownership=*/true));
   service.declare(publishes<ControllerState>("controller_state", Qos::kStream, 100,
                                              "TLE, |xi|^2, running means; C, A, h at a decimation"));
+  // Configuration errors surface before anything starts, naming the field.
+  service.check_spec([](const ExperimentSpec& spec) {
+    controller::ParamsFromConfig(spec.controller(), 1, 1, 0.01, 0);
+    controller::NoiseFromConfig(spec.controller(), 0);
+  });
   return service.run(argc, argv, [&](ServiceContext& ctx) {
     const ExperimentSpec& spec = ctx.spec();
     const ControllerConfig& config = spec.controller();
@@ -85,9 +90,6 @@ int main(int argc, char** argv) {
     if (served.empty()) {
       for (const auto& r : spec.robots()) served.insert(r.id());
     }
-    // Configuration errors surface now, naming the field, not at the first sample.
-    controller::ParamsFromConfig(config, 1, 1, 0.01, 0);
-    controller::NoiseFromConfig(config, 0);
 
     const double control_dt = spec.sim().control_dt() > 0 ? spec.sim().control_dt() : 0.01;
     auto exploration = ctx.publisher<MotorCommand>("exploration");
