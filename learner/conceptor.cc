@@ -302,7 +302,8 @@ void LoadIncrementally(ConceptorNetwork& net, const Eigen::MatrixXd& pattern, co
   {
     const Eigen::MatrixXd T = net.reservoir.W_in * d.P - net.D * d.X_prev;
     const Eigen::MatrixXd S = F * d.X_prev;
-    const Eigen::MatrixXd G = S * S.transpose() / len + I / (aperture * aperture);
+    const double ridge_D = params.ridge_D > 0 ? params.ridge_D : 1.0 / (aperture * aperture);
+    const Eigen::MatrixXd G = S * S.transpose() / len + ridge_D * I;
     net.D += G.ldlt().solve(S * T.transpose() / len).transpose();
   }
   // Readout: the same treatment on x(n) with targets P - W_out x.

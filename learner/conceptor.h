@@ -80,6 +80,9 @@ struct LoadingParams {
   int washout = 500;
   double ridge_W = 1e-4;    ///< ρ_W, input simulation.
   double ridge_out = 1e-2;  ///< ρ_out, readout.
+  /// Incremental loading only: ridge of the D update on S Sᵀ / L; a value
+  /// <= 0 means α⁻² of the pattern being loaded (Jaeger's choice).
+  double ridge_D = 0.0;
 };
 
 /// One stored behavioural primitive.

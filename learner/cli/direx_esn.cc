@@ -265,10 +265,16 @@ int main(int argc, char** argv) {
 
   // incremental
   auto* inc = app.add_subcommand("incremental", "incremental loading of 16 patterns (spec 2.8)");
-  double i_alpha = 10;
+  double i_alpha = 1000;
   int i_size = 100;
   inc->add_option("--aperture", i_alpha, "aperture");
   inc->add_option("--size", i_size, "reservoir size");
+  int i_count = 16;
+  dl::LoadingParams i_loading;
+  i_loading.ridge_out = 0.01;
+  inc->add_option("--count", i_count, "number of patterns (<= 16)");
+  inc->add_option("--ridge-d", i_loading.ridge_D, "ridge of the D update (<= 0: aperture^-2)");
+  inc->add_option("--ridge-out", i_loading.ridge_out, "readout ridge (on X X^T / L)");
 
   CLI11_PARSE(app, argc, argv);
   try {
@@ -336,19 +342,20 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (inc->parsed()) {
-      std::vector<std::vector<double>> e(16), q(16);
+      const size_t count = static_cast<size_t>(i_count);
+      std::vector<std::vector<double>> e(count), q(count);
       std::vector<std::string> names;
       for (int i = 0; i < c.seeds; ++i) {
         dc::Progress("incremental", i, c.seeds);
-        const auto r = dc::RunIncremental(c.first_seed + static_cast<std::uint64_t>(i), i_alpha, i_size);
+        const auto r = dc::RunIncremental(c.first_seed + static_cast<std::uint64_t>(i), i_alpha, i_size, i_loading, i_count);
         names = r.names;
-        for (size_t j = 0; j < 16; ++j) {
+        for (size_t j = 0; j < count; ++j) {
           e[j].push_back(r.nrmse[j]);
           q[j].push_back(r.quota[j]);
         }
       }
       dc::Progress("incremental", c.seeds, c.seeds);
-      for (size_t j = 0; j < 16; ++j)
+      for (size_t j = 0; j < count; ++j)
         std::cout << j + 1 << " " << names[j] << ": aligned NRMSE " << FmtStats(dc::Summarise(e[j])) << "  quota "
                   << Fmt(dc::Summarise(q[j]).median) << "\n";
       return 0;

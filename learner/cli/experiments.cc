@@ -257,37 +257,63 @@ std::vector<double> RunMorph(std::uint64_t seed, const std::vector<double>& mus)
   return periods;
 }
 
-IncrementalResult RunIncremental(std::uint64_t seed, double aperture, int size) {
-  const EsnModel reservoir = MakeReservoir(JaegerReservoir(seed, size));
+IncrementalResult RunIncremental(std::uint64_t seed, double aperture, int size, const LoadingParams& loading_in,
+                                 int count) {
+  // Jaeger's memory-management set-up (§3.11): N = 100, radius 1.5, input
+  // scaling 1.5, bias 0.25, washout 100, learn 100, α = 1000, ρ_out = 0.01;
+  // 16 patterns of which patterns 6-8 repeat patterns 1-3. Sine periods and
+  // the periods of the random patterns follow his list; the random values
+  // are direx's own (seeded U(-1, 1)).
+  EsnParams p = JaegerReservoir(seed, size);
+  p.bias_scaling = 0.25;
   ConceptorNetwork net;
-  net.reservoir = reservoir;
-  IncrementalResult r;
-  // 16 patterns: sines of several periods and random integer-periodic patterns.
+  net.reservoir = MakeReservoir(p);
+  LoadingParams loading = loading_in;
+  loading.washout = 100;
+  const int learn = 100, len = loading.washout + learn;
   std::mt19937_64 rng(seed);
-  std::uniform_real_distribution<double> u(0.0, 1.0);
-  std::vector<Eigen::RowVectorXd> patterns;
-  const int len = 1500;
-  for (int j = 0; j < 16; ++j) {
-    Eigen::RowVectorXd p(len);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  auto periodic = [&](int period) {
+    Eigen::VectorXd v(period);
+    for (int i = 0; i < period; ++i) v(i) = u(rng);
+    Eigen::RowVectorXd out(len);
+    for (int t = 0; t < len; ++t) out(t) = v(t % period);
+    return out;
+  };
+  struct Item {
     std::string name;
-    if (j % 2 == 0) {
-      const double period = 5.0 + 1.7 * (j / 2) + 0.3 * u(rng);
-      p = Sine(len, period);
-      name = "sine(" + std::to_string(period).substr(0, 5) + ")";
-    } else {
-      const int period = 3 + (j / 2) % 6;
-      Eigen::VectorXd v(period);
-      for (int i = 0; i < period; ++i) v(i) = u(rng);
-      v = ((v.array() - v.minCoeff()) / (v.maxCoeff() - v.minCoeff()) * 1.8 - 0.9).matrix();
-      for (int t = 0; t < len; ++t) p(t) = v(t % period);
-      name = "period" + std::to_string(period);
-    }
-    LoadIncrementally(net, p, name, aperture, LoadingParams{});
+    Eigen::RowVectorXd pattern;
+  };
+  std::vector<Item> distinct = {{"sine10", Sine(len, 10)},  {"sine15", Sine(len, 15)},  {"per4", periodic(4)},
+                                {"per6", periodic(6)},      {"per7", periodic(7)},      {"sine12", Sine(len, 12)},
+                                {"sine5", Sine(len, 5)},    {"sine6", Sine(len, 6)},    {"per8", periodic(8)},
+                                {"per7b", periodic(7)},     {"per3", periodic(3)},      {"sine11", Sine(len, 11)},
+                                {"per5", periodic(5)}};
+  const std::vector<int> order = {0, 1, 2, 3, 4, 0, 1, 2, 5, 6, 7, 8, 9, 10, 11, 12};
+  IncrementalResult r;
+  std::vector<DrivenStates> driven;
+  std::vector<Eigen::RowVectorXd> used;
+  for (int j = 0; j < count && j < static_cast<int>(order.size()); ++j) {
+    const Item& item = distinct[static_cast<size_t>(order[static_cast<size_t>(j)])];
+    DrivenStates d;
+    LoadIncrementally(net, item.pattern, item.name, aperture, loading, &d);
+    driven.push_back(std::move(d));
+    used.push_back(item.pattern);
     r.quota.push_back(Quota(net));
-    r.names.push_back(name);
-    patterns.push_back(p);
+    r.names.push_back(item.name);
   }
-  for (int j = 0; j < 16; ++j) r.nrmse.push_back(AlignedRegeneration(net, j, patterns[static_cast<size_t>(j)], seed));
+  // Test as Jaeger: 200 steps from the last training state, a 20-sample
+  // template from just after the washout, aligned over the last 100 outputs.
+  for (size_t j = 0; j < used.size(); ++j) {
+    ConceptorState s = MakeConceptorState(net);
+    SelectPrimitive(net, s, static_cast<int>(j));
+    s.x = driven[j].X.col(driven[j].X.cols() - 1);
+    Eigen::MatrixXd out(1, 200);
+    Regenerate(net, s, out);
+    r.nrmse.push_back(out.allFinite()
+                          ? PhaseAlignedNrmse(used[j].segment(loading.washout, 20), out.rightCols(100)).nrmse
+                          : std::numeric_limits<double>::infinity());
+  }
   return r;
 }
 

@@ -89,7 +89,8 @@ struct IncrementalResult {
   std::vector<double> nrmse;
   std::vector<double> quota;
 };
-IncrementalResult RunIncremental(std::uint64_t seed, double aperture, int size);
+IncrementalResult RunIncremental(std::uint64_t seed, double aperture, int size, const LoadingParams& loading,
+                                 int count = 16);
 
 /// Progress on stderr: "\r<label> i/n".
 void Progress(const std::string& label, int i, int n);

@@ -236,19 +236,32 @@ TEST_F(JaegerDemo, ApertureSelectionByValidationBeatsFixedAperture) {
 }
 
 TEST(ConceptorNetwork, IncrementalLoadingKeepsOldPatterns) {
+  // Jaeger's memory-management set-up: washout 100, learn 100, α = 1000.
   const EsnModel res = DemoReservoir(100, 12);
   ConceptorNetwork net;
   net.reservoir = res;
-  const std::vector<Eigen::RowVectorXd> patterns = {Sine(1500, 8.8342522), Periodic5(1500, 12, false)};
+  LoadingParams loading;
+  loading.washout = 100;
+  loading.ridge_out = 0.01;
+  const std::vector<Eigen::RowVectorXd> patterns = {Sine(200, 10.0), Periodic5(200, 12, false)};
   std::vector<DrivenStates> driven(2);
-  LoadIncrementally(net, patterns[0], "sine", 10.0, LoadingParams{}, &driven[0]);
-  const double first_alone = ContinuationNrmse(net, 0, driven[0], 200, 100);
-  LoadIncrementally(net, patterns[1], "p5", 10.0, LoadingParams{}, &driven[1]);
-  EXPECT_LT(first_alone, 0.05);
-  EXPECT_LT(ContinuationNrmse(net, 0, driven[0], 200, 100), 0.1);
-  EXPECT_LT(ContinuationNrmse(net, 1, driven[1], 200, 100), 0.1);
-  EXPECT_GT(Quota(net), 0.0);
-  EXPECT_LT(Quota(net), 1.0);
+  LoadIncrementally(net, patterns[0], "sine", 1000.0, loading, &driven[0]);
+  const double first_alone = ContinuationNrmse(net, 0, driven[0], 10, 80);
+  const double quota_one = Quota(net);
+  LoadIncrementally(net, patterns[1], "p5", 1000.0, loading, &driven[1]);
+  const double first_after = ContinuationNrmse(net, 0, driven[0], 10, 80);
+  const double second = ContinuationNrmse(net, 1, driven[1], 10, 80);
+  EXPECT_LT(first_alone, 0.01);
+  EXPECT_LT(first_after, 0.05);
+  EXPECT_LT(second, 0.05);
+  // A sine occupies about 10 dimensions, a period-5 pattern 5 more.
+  EXPECT_NEAR(quota_one, 0.10, 0.03);
+  EXPECT_NEAR(Quota(net), 0.15, 0.04);
+  // Loading the same pattern again changes nothing: its space is used.
+  const Eigen::MatrixXd D = net.D;
+  LoadIncrementally(net, patterns[0], "sine again", 1000.0, loading);
+  EXPECT_LT((net.D - D).cwiseAbs().maxCoeff(), 1e-3 * D.cwiseAbs().maxCoeff());
+  EXPECT_THROW(LoadIncrementally(net, patterns[0], "x", 0.0, loading), std::invalid_argument);
 }
 
 }  // namespace
