@@ -244,7 +244,8 @@ int Service::run(int argc, char** argv, const Body& body) {
     if (domain_ >= 0) overrides_.push_back("domain_id=" + std::to_string(domain_));
     spec = load_spec(spec_path_, overrides_);
     level = parse_level(log_level_.empty() ? spec.log_level() : log_level_);
-  } catch (const SpecError& e) {
+    for (const auto& check : checks_) check(spec);
+  } catch (const std::exception& e) {
     std::cerr << name_ << ": error: " << e.what() << std::endl;
     return 2;
   }

@@ -147,6 +147,10 @@ class Service {
   CLI::App& cli() { return app_; }
   void declare(TopicDecl topic);
   const std::vector<TopicDecl>& topics() const { return topics_; }
+  // Runs after the spec is resolved, before anything starts: a check that
+  // throws (e.g. std::invalid_argument naming the field) is a bad-input error,
+  // exit code 2.
+  void check_spec(std::function<void(const ExperimentSpec&)> check) { checks_.push_back(std::move(check)); }
 
   // Parses the command line, resolves the spec, and runs `body` with a DDS
   // bus on the spec's domain. Returns the process exit code.
@@ -159,6 +163,7 @@ class Service {
   std::string name_;
   CLI::App app_;
   std::vector<TopicDecl> topics_;
+  std::vector<std::function<void(const ExperimentSpec&)>> checks_;
   std::string spec_path_;
   std::vector<std::string> overrides_;
   bool describe_ = false;

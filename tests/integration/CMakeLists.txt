@@ -1,9 +1,9 @@
 # Multi-process integration tests: real processes over DDS on loopback, each
 # test on its own domain id (see the comment at the top of each file).
-add_library(direx_test_support STATIC ${PROJECT_SOURCE_DIR}/tests/support/process.cc)
+add_library(direx_test_support STATIC ${PROJECT_SOURCE_DIR}/tests/support/support.cc)
 target_include_directories(direx_test_support PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_options(direx_test_support PRIVATE ${DIREX_WARNINGS})
-target_link_libraries(direx_test_support PUBLIC Threads::Threads)
+target_link_libraries(direx_test_support PUBLIC direx_runtime Threads::Threads)
 target_compile_definitions(direx_test_support PRIVATE DIREX_DEFAULT_BIN_DIR="${CMAKE_BINARY_DIR}/bin")
 
 direx_test(demo_test demo_test.cc DEPS direx_runtime direx_test_support LABELS integration)

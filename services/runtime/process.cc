@@ -1,4 +1,4 @@
-#include "tests/support/process.h"
+#include "services/runtime/process.h"
 
 #include <fcntl.h>
 #include <signal.h>
@@ -6,10 +6,12 @@
 #include <unistd.h>
 
 #include <cstdlib>
+#include <deque>
+#include <fstream>
 #include <sstream>
 #include <stdexcept>
 
-namespace direx::testing {
+namespace direx {
 namespace {
 
 void drain(int fd, std::mutex& mutex, std::condition_variable& changed, std::string& buffer,
@@ -30,9 +32,19 @@ void drain(int fd, std::mutex& mutex, std::condition_variable& changed, std::str
 
 }  // namespace
 
-Process::Process(const std::string& program, const std::vector<std::string>& args) : program_(program) {
+Process::Process(const std::string& program, const std::vector<std::string>& args,
+                 const std::string& log_path)
+    : program_(program), log_path_(log_path) {
   int out[2], err[2];
-  if (pipe2(out, O_CLOEXEC) != 0 || pipe2(err, O_CLOEXEC) != 0) throw std::runtime_error("pipe failed");
+  if (!log_path.empty()) {
+    const int fd = open(log_path.c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0644);
+    if (fd < 0) throw std::runtime_error("cannot open log file " + log_path);
+    out[1] = fd;
+    err[1] = fcntl(fd, F_DUPFD_CLOEXEC, 0);
+    out[0] = err[0] = -1;
+  } else if (pipe2(out, O_CLOEXEC) != 0 || pipe2(err, O_CLOEXEC) != 0) {
+    throw std::runtime_error("pipe failed");
+  }
   std::vector<std::string> argv_storage = {program};
   argv_storage.insert(argv_storage.end(), args.begin(), args.end());
   std::vector<char*> argv;
@@ -52,6 +64,10 @@ Process::Process(const std::string& program, const std::vector<std::string>& arg
   }
   close(out[1]);
   close(err[1]);
+  if (!log_path.empty()) {
+    out_closed_ = err_closed_ = true;
+    return;
+  }
   out_thread_ = std::thread(drain, out[0], std::ref(mutex_), std::ref(changed_), std::ref(out_),
                             std::ref(out_closed_));
   err_thread_ = std::thread(drain, err[0], std::ref(mutex_), std::ref(changed_), std::ref(err_),
@@ -126,19 +142,34 @@ std::string Process::stderr_text() {
 
 std::string Process::describe() {
   std::ostringstream s;
-  s << program_ << " (pid " << pid_ << ")\n--- stdout ---\n" << stdout_text() << "\n--- stderr ---\n"
-    << stderr_text();
+  s << program_ << " (pid " << pid_ << ")";
+  if (!log_path_.empty()) {
+    s << ", last lines of " << log_path_ << ":\n" << tail(20);
+  } else {
+    s << "\n--- stdout ---\n" << stdout_text() << "\n--- stderr ---\n" << stderr_text();
+  }
   return s.str();
 }
 
-std::string binary(const std::string& name) {
-  const char* dir = std::getenv("DIREX_BIN_DIR");
-  return std::string(dir != nullptr ? dir : DIREX_DEFAULT_BIN_DIR) + "/" + name;
+std::string Process::tail(int lines) {
+  std::deque<std::string> last;
+  std::string line;
+  if (!log_path_.empty()) {
+    std::ifstream in(log_path_);
+    while (std::getline(in, line)) {
+      last.push_back(line);
+      if (static_cast<int>(last.size()) > lines) last.pop_front();
+    }
+  } else {
+    std::istringstream in(stderr_text());
+    while (std::getline(in, line)) {
+      last.push_back(line);
+      if (static_cast<int>(last.size()) > lines) last.pop_front();
+    }
+  }
+  std::string out;
+  for (const auto& l : last) out += l + "\n";
+  return out;
 }
 
-void clean_shared_memory() {
-  // Output is noise for the test log.
-  [[maybe_unused]] const int rc = std::system("fastdds shm clean >/dev/null 2>&1");
-}
-
-}  // namespace direx::testing
+}  // namespace direx
