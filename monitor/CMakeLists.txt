@@ -43,3 +43,13 @@ direx_library(direx_monitor_bus
   SOURCES recorder.cc replay.cc
   DEPS direx_mcap direx_proto_schema direx_monitor_metrics direx_runtime
   TESTS recorder_test.cc)
+
+# The binary: record, topic list/echo/hz, replay, report.
+add_executable(direx-monitor main.cc)
+target_compile_options(direx-monitor PRIVATE ${DIREX_WARNINGS})
+target_link_libraries(direx-monitor PRIVATE direx_monitor_bus direx_monitor_report direx_runtime)
+
+# A publisher of known streams for the multi-process tests and the benchmark.
+add_executable(direx-monitor-test-publisher ${PROJECT_SOURCE_DIR}/tests/monitor/test_publisher.cc)
+target_compile_options(direx-monitor-test-publisher PRIVATE ${DIREX_WARNINGS})
+target_link_libraries(direx-monitor-test-publisher PRIVATE direx_runtime)

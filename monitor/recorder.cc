@@ -167,6 +167,7 @@ void Recorder::Loop() {
       if (stopped_) break;
       writer_->Flush();
       ++stats_.flushes;
+      stats_.written_at_last_flush = stats_.written;
       stats_.bytes = writer_->bytes_written();
       next_flush += period;
       if (next_flush < std::chrono::steady_clock::now())

@@ -49,8 +49,9 @@ struct RecorderStats {
   std::uint64_t written = 0;   // messages written to the file
   std::uint64_t invalid = 0;   // samples whose bytes were no direx envelope (recorded anyway)
   std::uint64_t flushes = 0;
-  std::uint64_t bytes = 0;  // file size after the last flush
-  std::size_t topics = 0;   // subscribed topics
+  std::uint64_t written_at_last_flush = 0;  // in the file, readable after a kill -9
+  std::uint64_t bytes = 0;                  // file size after the last flush
+  std::size_t topics = 0;                   // subscribed topics
 };
 
 class Recorder {

@@ -55,7 +55,7 @@ TopicSpec SpecOf(const mcap::Channel& channel, const mcap::Schema* schema) {
 }  // namespace
 
 ReplayStats Replay(Bus& bus, const std::string& path, const ReplayOptions& options,
-                   const std::atomic<bool>* stop) {
+                   const std::function<bool()>& should_stop) {
   if (!(options.rate > 0)) throw std::invalid_argument("replay: rate must be > 0");
   mcap::Reader reader(path);
   ReplayStats stats;
@@ -68,7 +68,7 @@ ReplayStats Replay(Bus& bus, const std::string& path, const ReplayOptions& optio
   try {
     const mcap::ScanResult scan = reader.Scan(
         [&](const mcap::Channel& channel, const mcap::Schema* schema, const mcap::MessageView& m) {
-          if (stop != nullptr && stop->load()) throw Stop{};
+          if (should_stop && should_stop()) throw Stop{};
           auto ex = excluded.find(channel.id);
           if (ex == excluded.end()) {
             const auto in = [&](const std::vector<std::string>& v) {

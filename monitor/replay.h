@@ -4,8 +4,8 @@
 // last complete record).
 #pragma once
 
-#include <atomic>
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -37,9 +37,10 @@ struct ReplayStats {
 };
 
 // Throws std::runtime_error naming the file when it cannot be read, and
-// std::invalid_argument for a rate <= 0.
+// std::invalid_argument for a rate <= 0. `should_stop`, if given, is polled
+// before every message.
 ReplayStats Replay(Bus& bus, const std::string& recording_path, const ReplayOptions& options,
-                   const std::atomic<bool>* stop = nullptr);
+                   const std::function<bool()>& should_stop = {});
 
 // The robot_id of a serialized per-robot message (field 1, uint32), or 0.
 std::uint32_t RobotIdOf(std::string_view payload);
