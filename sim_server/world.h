@@ -129,7 +129,7 @@ struct WorldParams {
   double noise_tau = 0.05;    // m <- m + sqrt(tau) sigma U(-1,1) - tau m
   bool fixed_start = false;   // if false, reset(seed) draws a random start
   double start_joint_noise = 0.0;
-  double max_speed = 100.0;   // any |u| beyond this flags divergence
+  double max_speed = 1000.0;  // any |u| (rad/s or m/s) beyond this flags divergence
   SphereParams sphere;
   HexapodParams hexapod;
 };
