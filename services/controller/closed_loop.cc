@@ -191,6 +191,7 @@ SphereSummary SummariseSphere(const Trajectory& tr, double window_s, double thre
   for (std::size_t b = 2; b + 1 < blocks; ++b) {
     if (label[b] != label[b - 1] && label[b - 1] == label[b - 2] && label[b] == label[b + 1]) {
       ++s.axis_switches;
+      s.switch_times.push_back(tr.t[b * block]);
       for (std::size_t j = b - 1; j <= b + 1 && j < blocks; ++j) near_switch[j] = true;
     }
   }

@@ -79,13 +79,19 @@ void RunGnuplot(const std::string& script_path) {
 
 // One PNG per seed: speed, TLE, motors (and joint angles for the hexapod).
 void PlotSeed(const fs::path& csv, const fs::path& png, bool hexapod, int num_motors,
-              int num_sensors, double threshold, int every) {
+              int num_sensors, double threshold, int every,
+              const std::vector<double>& switch_times = {}) {
   const fs::path gp = fs::path(png).replace_extension(".gp");
   std::ofstream s(gp);
   s << "set terminal pngcairo size 800,720 font ',9'\n"
     << "set output '" << png.string() << "'\n"
     << "set datafile separator ','\nset key outside right samplen 2\n"
     << "set multiplot layout 3,1\nset lmargin 10\nset rmargin 16\n";
+  // Changes of the rolling axis (sphere): dashed vertical lines in every panel.
+  for (double t : switch_times) {
+    s << "set arrow from " << t << ", graph 0 to " << t
+      << ", graph 1 nohead dt 3 lc rgb '#cc0000'\n";
+  }
   // Column numbers: 1 t, 2 tle, 3 xi_sq, 4 tle_mean, 5 xi_sq_mean, then y, x, px..
   const int y0 = 6, x0 = 6 + num_motors, px = x0 + num_sensors;
   if (hexapod) {
@@ -315,8 +321,10 @@ int main(int argc, char** argv) {
       }
       summary.flush();
       if (plots) {
+        const std::vector<double> switches =
+            hexapod ? std::vector<double>{} : SummariseSphere(tr, window, threshold).switch_times;
         PlotSeed(csv, fs::path(csv).replace_extension(".png"), hexapod, tr.num_motors,
-                 tr.num_sensors, threshold, std::max(1, 5 / decimate));
+                 tr.num_sensors, threshold, std::max(1, 5 / decimate), switches);
       }
     }
     const int col_px = 6 + num_motors + num_sensors;
