@@ -1,0 +1,57 @@
+// What the launcher observes of a run, assembled per robot into the same
+// Trajectory the in-process experiments use, so that a distributed run is
+// analysed exactly like an in-process one (services/controller/closed_loop.h).
+#pragma once
+
+#include <nlohmann/json.hpp>
+
+#include <cstdint>
+#include <map>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include "direx/idl/controller.pb.h"
+#include "direx/idl/experiment.pb.h"
+#include "direx/idl/motor.pb.h"
+#include "direx/idl/sensor.pb.h"
+#include "services/controller/closed_loop.h"
+
+namespace direx {
+
+// Thread-safe: the three topics arrive on different DDS threads.
+class RunObserver {
+ public:
+  void on_sensors(const SensorSample& s);
+  void on_state(const ControllerState& s);
+  void on_motors(const MotorCommand& m);
+
+  double sim_time() const;
+  // Latest TLE running mean and speed per robot, for the progress line.
+  std::map<uint32_t, std::pair<double, double>> latest() const;
+
+  // Ticks for which sensors, controller state and motors all arrived, in order.
+  std::map<uint32_t, controller::Trajectory> trajectories(double control_dt) const;
+
+ private:
+  struct Row {
+    double t = 0;
+    std::vector<double> sensors;
+    double px = 0, py = 0, pz = 0, vx = 0, vy = 0, up_z = 1;
+    bool has_sensors = false, has_state = false, has_motors = false;
+    double tle = 0, xi_sq = 0, tle_mean = 0, xi_sq_mean = 0;
+    std::vector<double> motors;
+  };
+  mutable std::mutex mutex_;
+  std::map<uint32_t, std::map<uint64_t, Row>> rows_;
+  double sim_time_ = 0;
+};
+
+// Writes RUN_DIR/timeline_<robot>.csv and RUN_DIR/run_summary.json (rolling
+// onset, mean speed, behaviour switches per robot; the thresholds used), and
+// appends a "Behaviour" section to RUN_DIR/report.md. Returns the summary.
+nlohmann::json summarize_run(const std::string& run_dir, const ExperimentSpec& spec,
+                             const std::map<uint32_t, controller::Trajectory>& trajectories,
+                             double wall_seconds);
+
+}  // namespace direx
