@@ -4,7 +4,12 @@ direx_library(direx_learner
   DEPS Eigen3::Eigen direx_idl
   TESTS esn_test.cc conceptor_test.cc learner_metrics_test.cc model_io_test.cc)
 
-add_executable(direx-esn cli/direx_esn.cc cli/experiments.cc)
+add_executable(direx-esn cli/direx_esn.cc cli/experiments.cc cli/sweep.cc)
 set_target_properties(direx-esn PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 target_compile_options(direx-esn PRIVATE ${DIREX_WARNINGS})
 target_link_libraries(direx-esn PRIVATE direx_learner CLI11::CLI11)
+
+# Benchmarks (tests/bench/learner_*.cc); not part of the test run.
+add_executable(learner_bench ${PROJECT_SOURCE_DIR}/tests/bench/learner_bench.cc)
+target_compile_options(learner_bench PRIVATE ${DIREX_WARNINGS})
+target_link_libraries(learner_bench PRIVATE direx_learner benchmark::benchmark)

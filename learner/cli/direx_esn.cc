@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "learner/cli/experiments.h"
+#include "learner/cli/sweep.h"
 
 namespace dl = direx::learner;
 namespace dc = direx::learner::cli;
@@ -149,6 +150,11 @@ int CmdTable(const Common& c) {
     std::cout << "| ESN MG N=1000, h500 | | " << FmtStats(s.nrmse[1]) << " | | |\n";
     std::cout << "| ESN MG N=1000, valid steps | | " << FmtStats(s.valid) << " | | |\n";
   }
+  {
+    const auto s = RunEsnSeeds(dc::DefaultEsnParams("sum", 100), "sum", proto, c, "ESN sum");
+    std::cout << "| ESN sum (0.5 HF + MG) N=100, h84 / h500 | 0.3787 (horizon unclear) | " << FmtStats(s.nrmse[0])
+              << " / " << FmtStats(s.nrmse[1]) << " | - | |\n";
+  }
   for (const std::string pat : {"lf", "hf"}) {
     const auto s = RunEsnSeeds(dc::DefaultEsnParams(pat, 100), pat, proto, c, "ESN " + pat);
     const double thesis = pat == "lf" ? 0.0157 : 0.0021;
@@ -276,9 +282,20 @@ int main(int argc, char** argv) {
   inc->add_option("--ridge-d", i_loading.ridge_D, "ridge of the D update (<= 0: aperture^-2)");
   inc->add_option("--ridge-out", i_loading.ridge_out, "readout ridge (on X X^T / L)");
 
+  // sweep
+  auto* sweep = app.add_subcommand("sweep", "parameter sweep (thesis figures 4.2-4.8) to CSV and PNG");
+  std::string s_param = "spectral_radius", s_patterns = "mg,lf,hf,sum", s_out = ".";
+  sweep->add_option("--param", s_param, "spectral_radius, leak, size, ridge, aperture")->required();
+  sweep->add_option("--patterns", s_patterns, "comma-separated pattern names");
+  sweep->add_option("--out", s_out, "output directory");
+
   CLI11_PARSE(app, argc, argv);
   try {
     if (table->parsed()) return CmdTable(c);
+    if (sweep->parsed()) {
+      dc::RunSweep(s_param, Split(s_patterns), c.seeds, c.first_seed, s_out);
+      return 0;
+    }
     if (esn->parsed()) {
       dl::EsnParams p = dc::DefaultEsnParams(pattern, size);
       ov.Apply(p);

@@ -1,0 +1,77 @@
+// Speed of the ESN hot paths, single core (run with taskset -c 0).
+//   generate: 2,000 closed-loop steps from a trained model;
+//   train:    teacher-forced run over 2,000 samples (100 washout) + ridge solve.
+// Reservoir construction (random W and its spectral radius) is not timed.
+#include <benchmark/benchmark.h>
+
+#include "learner/conceptor.h"
+#include "learner/esn.h"
+#include "learner/signals.h"
+
+namespace dl = direx::learner;
+
+namespace {
+
+dl::EsnParams Params(int n, double density) {
+  dl::EsnParams p;
+  p.reservoir_size = n;
+  p.density = density;
+  p.leak_rate = 0.3;
+  p.spectral_radius = 1.1;
+  p.input_scaling = 0.5;
+  p.bias_scaling = 0.5;
+  p.ridge = 1e-6;
+  p.washout = 100;
+  p.readout_uses_input = true;
+  p.seed = 1;
+  return p;
+}
+
+void BM_Generate(benchmark::State& st) {
+  const int n = static_cast<int>(st.range(0));
+  const double density = static_cast<double>(st.range(1)) / 100.0;
+  const Eigen::RowVectorXd mg = dl::MackeyGlass(2100, 1);
+  dl::EsnState trained;
+  const dl::EsnModel m = dl::TrainPredictor(dl::MakeReservoir(Params(n, density)), mg, &trained);
+  Eigen::MatrixXd out(1, 2000);
+  for (auto _ : st) {
+    dl::EsnState s = trained;
+    dl::Generate(m, s, out);
+    benchmark::DoNotOptimize(out.data());
+  }
+  st.counters["steps/s"] = benchmark::Counter(2000.0 * static_cast<double>(st.iterations()), benchmark::Counter::kIsRate);
+}
+
+void BM_Train(benchmark::State& st) {
+  const int n = static_cast<int>(st.range(0));
+  const double density = static_cast<double>(st.range(1)) / 100.0;
+  const Eigen::RowVectorXd mg = dl::MackeyGlass(2101, 1);
+  const dl::EsnModel res = dl::MakeReservoir(Params(n, density));
+  for (auto _ : st) {
+    dl::EsnState s;
+    const dl::EsnModel m = dl::TrainPredictor(res, mg, &s);
+    benchmark::DoNotOptimize(m.W_out.data());
+  }
+}
+
+void BM_ConceptorStep(benchmark::State& st) {
+  const int n = static_cast<int>(st.range(0));
+  dl::EsnParams p = Params(n, 1.0);
+  p.leak_rate = 1.0;
+  const dl::ConceptorNetwork net =
+      dl::LoadPatterns(dl::MakeReservoir(p), {dl::Sine(1500, 8.83), dl::Sine(1500, 9.83)}, {"a", "b"}, {10, 10},
+                       dl::LoadingParams{});
+  dl::ConceptorState s = dl::MakeConceptorState(net);
+  Eigen::MatrixXd out(1, 2000);
+  for (auto _ : st) {
+    dl::Regenerate(net, s, out);
+    benchmark::DoNotOptimize(out.data());
+  }
+}
+
+}  // namespace
+
+BENCHMARK(BM_Generate)->Args({100, 100})->Args({1000, 100})->Args({1000, 10})->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Train)->Args({100, 100})->Args({1000, 100})->Args({1000, 10})->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_ConceptorStep)->Arg(100)->Arg(1000)->Unit(benchmark::kMillisecond);
+BENCHMARK_MAIN();
