@@ -164,11 +164,12 @@ SphereSummary SummariseSphere(const Trajectory& tr, double window_s, double thre
   const auto block = static_cast<std::size_t>(std::llround(1.0 / tr.control_dt));
   const std::size_t blocks = N / block;
   std::vector<int> label(blocks, -1);
-  std::vector<double> block_tle(blocks, kNaN);
+  std::vector<double> block_tle(blocks, kNaN), block_tle_mean(blocks, kNaN);
   for (std::size_t b = 0; b < blocks; ++b) {
     const std::size_t from = b * block, to = from + block;
     std::vector<double> tle(tr.tle.begin() + static_cast<std::ptrdiff_t>(from),
                             tr.tle.begin() + static_cast<std::ptrdiff_t>(to));
+    block_tle_mean[b] = Mean(tle);
     block_tle[b] = Median(tle);
     const double speed_end = ws[to - 1];
     if (!std::isfinite(speed_end) || speed_end < threshold) continue;
@@ -195,14 +196,18 @@ SphereSummary SummariseSphere(const Trajectory& tr, double window_s, double thre
       for (std::size_t j = b - 1; j <= b + 1 && j < blocks; ++j) near_switch[j] = true;
     }
   }
-  std::vector<double> rolling_tle, switch_tle;
+  std::vector<double> rolling_tle, switch_tle, rolling_mean, switch_mean;
   for (std::size_t b = 0; b < blocks; ++b) {
     if (near_switch[b]) {
       switch_tle.push_back(block_tle[b]);
+      if (std::isfinite(block_tle_mean[b])) switch_mean.push_back(block_tle_mean[b]);
     } else if (label[b] >= 0) {
       rolling_tle.push_back(block_tle[b]);
+      if (std::isfinite(block_tle_mean[b])) rolling_mean.push_back(block_tle_mean[b]);
     }
   }
+  s.tle_rolling_mean = Mean(rolling_mean);
+  s.tle_switch_mean = Mean(switch_mean);
   s.tle_rolling_median = Median(rolling_tle);
   s.tle_switch_median = Median(switch_tle);
 

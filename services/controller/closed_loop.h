@@ -64,6 +64,8 @@ struct SphereSummary {
   double tle_median;         // median TLE over the run
   double tle_rolling_median; // median TLE while rolling (window speed above threshold)
   double tle_switch_median;  // median TLE within ±1 s of a change of the rolling axis
+  double tle_rolling_mean;   // mean TLE while rolling, away from switches (spikes count)
+  double tle_switch_mean;    // mean TLE within ±1 s of a switch
   int axis_switches;         // changes of the dominant rolling axis lasting ≥ 2 s
   std::vector<double> switch_times;  // s, the start of the block after each switch
   double max_motor_amplitude;  // largest per-motor s.d. × √2 over the last half

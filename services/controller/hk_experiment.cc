@@ -256,10 +256,10 @@ int main(int argc, char** argv) {
       summary << "seed,onset_s,rolling_fraction,mean_speed,net_distance,path_length,"
                  "tle_median,tle_rolling_median,tle_switch_median,axis_switches,"
                  "max_motor_amplitude,divergences,nonfinite,onset_half_threshold_s,"
-                 "onset_double_threshold_s\n";
+                 "onset_double_threshold_s,tle_rolling_mean,tle_switch_mean\n";
     }
     std::vector<fs::path> csvs;
-    std::vector<double> col_a, col_b, col_c, col_d, col_e, col_f, onset_half, onset_double, upright;
+    std::vector<double> col_a, col_b, col_c, col_d, col_e, col_f, onset_half, onset_double, upright, switch_ratio;
     int num_motors = 0, num_sensors = 0;
     for (std::size_t si = 0; si < seeds.size(); ++si) {
       cfg.seed = seeds[si];
@@ -309,7 +309,9 @@ int main(int argc, char** argv) {
                 << ',' << s.axis_switches << ',' << s.max_motor_amplitude << ','
                 << tr.divergences << ',' << nonfinite << ','
                 << OnsetTime(tr, window, 0.5 * threshold) << ','
-                << OnsetTime(tr, window, 2.0 * threshold) << '\n';
+                << OnsetTime(tr, window, 2.0 * threshold) << ',' << s.tle_rolling_mean << ','
+                << s.tle_switch_mean << '\n';
+        switch_ratio.push_back(s.tle_switch_mean / s.tle_rolling_mean);
         onset_half.push_back(OnsetTime(tr, window, 0.5 * threshold));
         onset_double.push_back(OnsetTime(tr, window, 2.0 * threshold));
         col_a.push_back(s.onset_s);
@@ -360,6 +362,7 @@ int main(int argc, char** argv) {
       std::printf("  mean speed [m/s]            median %.3f  (%s)\n", MedianOf(col_c), MinMax(col_c).c_str());
       std::printf("  TLE median, rolling         median %.3g  (%s)\n", MedianOf(col_d), MinMax(col_d).c_str());
       std::printf("  TLE median, near switches   median %.3g  (%s)\n", MedianOf(col_e), MinMax(col_e).c_str());
+      std::printf("  mean TLE near switches / mean TLE while rolling: median %.3g  (%s)\n", MedianOf(switch_ratio), MinMax(switch_ratio).c_str());
       std::printf("  max motor amplitude         median %.3f  (%s)\n", MedianOf(col_f), MinMax(col_f).c_str());
     }
     std::printf("  written: %s/summary.csv\n", out_dir.c_str());
