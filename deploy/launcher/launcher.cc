@@ -307,8 +307,15 @@ int run(const std::string& spec_path, const std::vector<std::string>& overrides,
       break;
     }
     if (const Child* c = dead_child()) {
-      std::cerr << "\ndirex: error: " << c->name << " died with exit status "
-                << c->process->wait_exit(std::chrono::seconds(1)).value_or(-1) << "; last lines of its log:\n"
+      // A service that ends by itself with success (the sim at its end time)
+      // ends the run; any other exit is a failure.
+      const int status = c->process->wait_exit(std::chrono::seconds(1)).value_or(-1);
+      if (status == 0) {
+        why = c->name + " finished";
+        break;
+      }
+      std::cerr << "\ndirex: error: " << c->name << " died with exit status " << status
+                << "; last lines of its log:\n"
                 << c->process->tail(15);
       why = c->name + " died";
       code = 1;
