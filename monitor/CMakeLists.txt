@@ -53,3 +53,11 @@ target_link_libraries(direx-monitor PRIVATE direx_monitor_bus direx_monitor_repo
 add_executable(direx-monitor-test-publisher ${PROJECT_SOURCE_DIR}/tests/monitor/test_publisher.cc)
 target_compile_options(direx-monitor-test-publisher PRIVATE ${DIREX_WARNINGS})
 target_link_libraries(direx-monitor-test-publisher PRIVATE direx_runtime)
+
+# Multi-process tests of the binary on Fast DDS (loopback/SHM only).
+direx_test(monitor_cli_test ${PROJECT_SOURCE_DIR}/tests/monitor/monitor_cli_test.cc
+  DEPS direx_mcap nlohmann_json::nlohmann_json)
+add_dependencies(monitor_cli_test direx-monitor direx-monitor-test-publisher)
+target_compile_definitions(monitor_cli_test PRIVATE
+  DIREX_MONITOR_BIN_DIR="${CMAKE_BINARY_DIR}/bin"
+  DIREX_MONITOR_TEST_DIR="${PROJECT_SOURCE_DIR}/tests/monitor")

@@ -189,7 +189,8 @@ int TopicList(int argc, char** argv) {
     };
     std::map<std::string, Row> rows;
     for (const auto& e : ctx.bus().discovered_endpoints()) {
-      if (e.participant_name == self) continue;  // this tool's own health and schema endpoints
+      // This tool's own health and schema endpoints: local ones carry no name.
+      if (e.participant_name == self || e.participant_name.empty()) continue;
       Row& r = rows[e.topic];
       r.types.insert(e.type);
       (e.is_writer ? r.publishers : r.subscribers).insert(e.participant_name);

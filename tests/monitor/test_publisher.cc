@@ -25,7 +25,7 @@ int main(int argc, char** argv) {
   cli.add_option("--count", count, "Sensor samples to publish");
   cli.add_option("--rate", rate_hz, "Samples per second (0: as fast as possible)");
   cli.add_option("--garbage", garbage, "Garbage samples to publish on 'garbage' first");
-  cli.add_option("--wait-readers", wait_readers, "Wait for this many readers of 'sensors' first");
+  cli.add_option("--wait-readers", wait_readers, "Wait for this many readers of each stream first");
   cli.add_flag("--no-state", no_state, "Publish no controller_state (sensors only)");
   cli.add_flag("--linger", linger, "Keep running until stopped after the last sample");
   service.declare(direx::publishes<direx::SensorSample>("sensors", direx::Qos::kStream, rate_hz,
@@ -38,9 +38,13 @@ int main(int argc, char** argv) {
     auto sensors = ctx.publisher<direx::SensorSample>("sensors");
     auto state = ctx.publisher<direx::ControllerState>("controller_state");
     auto bad = ctx.publisher<direx::SensorSample>("garbage");
+    // Volatile topics deliver nothing written before a reader matched.
+    const auto wait = std::chrono::seconds(20);
     if (wait_readers > 0 &&
-        !sensors->writer().wait_for_readers(wait_readers, std::chrono::seconds(20))) {
-      ctx.log().error("fewer than {} readers of 'sensors' after 20 s", wait_readers);
+        (!sensors->writer().wait_for_readers(wait_readers, wait) ||
+         (!no_state && !state->writer().wait_for_readers(wait_readers, wait)))) {
+      ctx.log().error("fewer than {} readers of 'sensors' or 'controller_state' after 20 s",
+                      wait_readers);
       return 1;
     }
     if (garbage > 0) bad->writer().wait_for_readers(1, std::chrono::seconds(20));
