@@ -13,3 +13,12 @@ direx_test(sim_accuracy_long_test ${PROJECT_SOURCE_DIR}/tests/sim_server/sim_acc
 add_executable(sim_bench ${PROJECT_SOURCE_DIR}/tests/bench/sim_bench.cc)
 target_compile_options(sim_bench PRIVATE ${DIREX_WARNINGS})
 target_link_libraries(sim_bench PRIVATE direx_sim benchmark::benchmark)
+
+# direx-sim: the models as a service on the DDS runtime.
+direx_library(direx_sim_runner
+  SOURCES runner.cc
+  DEPS direx_sim direx_runtime
+  TESTS sim_runner_test.cc)
+add_executable(direx-sim sim_main.cc)
+target_compile_options(direx-sim PRIVATE ${DIREX_WARNINGS})
+target_link_libraries(direx-sim PRIVATE direx_sim_runner)

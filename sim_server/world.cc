@@ -241,6 +241,7 @@ bool World::step(const double* motors, std::size_t count) { return impl_->step(m
 const std::vector<double>& World::sensors() const { return impl_->noisy; }
 const std::vector<double>& World::cleanSensors() const { return impl_->clean; }
 const TaskSignals& World::task() const { return impl_->task; }
+const std::vector<double>& World::command() const { return impl_->command; }
 const std::vector<std::string>& World::bodyNames() const { return impl_->model.names; }
 int World::numMotors() const { return impl_->model.num_motors; }
 int World::numSensors() const { return impl_->model.num_sensors; }

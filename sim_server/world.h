@@ -214,6 +214,9 @@ class World {
   const std::vector<std::string>& bodyNames() const;
   void poses(std::vector<Pose>& out) const;
 
+  // The command currently held (after repair), numMotors() values.
+  const std::vector<double>& command() const;
+
   // Raw joint positions behind each motor (m for the sphere, rad for the hexapod),
   // and the targets they are driven to.
   void motorPositions(std::vector<double>& out) const;

@@ -1,0 +1,408 @@
+#include "sim_server/runner.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <deque>
+#include <map>
+#include <stdexcept>
+#include <string>
+
+#include "direx/idl/episode.pb.h"
+#include "direx/idl/motor.pb.h"
+#include "direx/idl/pose.pb.h"
+#include "direx/idl/sensor.pb.h"
+#include "direx/idl/sim_control.pb.h"
+#include "services/runtime/seed.h"
+#include "services/runtime/topic.h"
+
+namespace direx::sim {
+
+using Clock = std::chrono::steady_clock;
+
+std::vector<TopicDecl> simTopics() {
+  return {
+      publishes<SensorSample>("sensors", Qos::kStream, 100, "x_t and task signals of every robot, every step"),
+      publishes<PoseFrame>("poses", Qos::kStream, 25, "body poses for viewers, every sim.pose_decimation steps"),
+      publishes<Episode>("episodes", Qos::kLatched, 0, "episode START/END (reset, divergence, stop)"),
+      subscribes<MotorCommand>("motors", Qos::kCommand, 100, "y_t of the strongest live writer",
+                               /*exclusive_ownership=*/true),
+      subscribes<SimControl>("sim_control", Qos::kCommand, 0, "reset, pause, resume, step, real-time factor"),
+  };
+}
+
+RunnerOptions optionsFromSpec(const ExperimentSpec& spec) {
+  RunnerOptions o;
+  o.mode = spec.time_mode();
+  if (spec.sim().lockstep_timeout_s() > 0) o.lockstep_timeout_s = spec.sim().lockstep_timeout_s();
+  o.real_time_factor = std::max(0.0, spec.sim().real_time_factor());
+  if (spec.sim().pose_decimation() > 0) o.pose_decimation = spec.sim().pose_decimation();
+  const double dt = spec.sim().control_dt() > 0 ? spec.sim().control_dt() : 0.01;
+  if (spec.duration_s() > 0) o.max_ticks = static_cast<uint64_t>(std::llround(spec.duration_s() / dt));
+  return o;
+}
+
+namespace {
+
+const TopicSpec& topicNamed(const std::vector<TopicDecl>& topics, const std::string& name) {
+  for (const TopicDecl& t : topics)
+    if (t.spec.name == name) return t.spec;
+  throw std::logic_error("sim topic " + name + " not declared");
+}
+
+void setVec(Vec3* out, const Vec3d& v) {
+  out->set_x(v.x);
+  out->set_y(v.y);
+  out->set_z(v.z);
+}
+
+}  // namespace
+
+struct SimRunner::Impl {
+  struct Robot {
+    uint32_t id = 0;
+    uint64_t seed = 0;     // the robot's seed; episode seeds derive from it
+    uint64_t episode = 0;  // 1 for the first
+    uint64_t episode_seed = 0;
+    std::unique_ptr<World> world;
+    direx::sim::Counters seen;
+    // Incoming command (guarded by Impl::mutex).
+    bool fresh = false;
+    uint64_t command_tick = 0;
+    std::vector<double> incoming;
+    // Command applied this iteration.
+    std::vector<double> command;
+    SensorSample sample;
+    PoseFrame frame;
+  };
+
+  Impl(Bus& b, const ExperimentSpec& s, const std::vector<uint32_t>& ids, const RunnerOptions& o, direx::Counters& c)
+      : bus(b), spec(s), options(o), counters(c), topics(simTopics()) {
+    for (const RobotSpec& r : spec.robots()) {
+      if (!ids.empty() && std::find(ids.begin(), ids.end(), r.id()) == ids.end()) continue;
+      auto robot = std::make_unique<Robot>();
+      robot->id = r.id();
+      robot->seed = r.seed() != 0 ? r.seed() : derive_seed(spec.seed(), "sim", r.id());
+      const RobotKind kind = r.kind() == HEXAPOD ? RobotKind::kHexapod : RobotKind::kSphere;
+      robot->world = std::make_unique<World>(spec.sim(), kind, robot->seed);
+      robot->incoming.reserve(64);
+      robot->command.assign(static_cast<std::size_t>(robot->world->numMotors()), 0.0);
+      robot->sample.set_robot_id(r.id());
+      robot->sample.set_num_motors(static_cast<uint32_t>(robot->world->numMotors()));
+      robot->sample.mutable_values()->Resize(robot->world->numSensors(), 0.0);
+      robot->frame.set_robot_id(r.id());
+      for (const std::string& name : robot->world->bodyNames()) robot->frame.add_bodies()->set_name(name);
+      index[r.id()] = robots.size();
+      robots.push_back(std::move(robot));
+    }
+    for (uint32_t id : ids)
+      if (index.count(id) == 0) throw std::invalid_argument("--robots: robot " + std::to_string(id) + " is not in the spec");
+    if (robots.empty()) throw std::invalid_argument("robots: direx-sim has no robot to serve");
+    dt = robots.front()->world->params().control_dt;
+    rtf = options.real_time_factor;
+
+    sensors = std::make_unique<Publisher<SensorSample>>(bus, topicNamed(topics, "sensors"));
+    poses = std::make_unique<Publisher<PoseFrame>>(bus, topicNamed(topics, "poses"));
+    episodes = std::make_unique<Publisher<Episode>>(bus, topicNamed(topics, "episodes"));
+    motors = std::make_unique<Subscriber<MotorCommand>>(
+        bus, topicNamed(topics, "motors"), [this](const MotorCommand& m, const SampleInfo&) { onMotors(m); },
+        &counters);
+    control = std::make_unique<Subscriber<SimControl>>(
+        bus, topicNamed(topics, "sim_control"), [this](const SimControl& msg, const SampleInfo&) { onControl(msg); },
+        &counters);
+    for (auto& r : robots) startEpisode(*r, r->seed, 0);
+  }
+
+  // ---- bus callbacks (bus threads)
+
+  void onMotors(const MotorCommand& m) {
+    auto it = index.find(m.robot_id());
+    if (it == index.end()) {
+      ++counters["commands_unknown_robot"];
+      return;
+    }
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      Robot& r = *robots[it->second];
+      r.incoming.assign(m.values().begin(), m.values().end());
+      r.command_tick = m.tick();
+      r.fresh = true;
+    }
+    cv.notify_all();
+  }
+
+  void onControl(const SimControl& c) {
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      controls.push_back(c);
+    }
+    cv.notify_all();
+  }
+
+  // ---- episodes
+
+  void publishEpisode(const Robot& r, Episode::Event event, Episode::EndReason reason, uint64_t request_id) {
+    Episode e;
+    e.set_robot_id(r.id);
+    e.set_episode(r.episode);
+    e.set_event(event);
+    e.set_reason(reason);
+    e.set_tick(r.world->tick());
+    e.set_sim_time(r.world->time());
+    e.set_seed(r.episode_seed);
+    e.set_request_id(request_id);
+    episodes->publish(e);
+  }
+
+  void startEpisode(Robot& r, uint64_t seed, uint64_t request_id) {
+    if (r.episode > 0) r.world->reset(seed);  // the first episode was reset by the constructor
+    ++r.episode;
+    r.episode_seed = seed;
+    r.seen = r.world->counters();
+    publishEpisode(r, Episode::START, Episode::NONE, request_id);
+  }
+
+  void endAndRestart(Robot& r, Episode::EndReason reason, uint64_t seed, uint64_t request_id) {
+    publishEpisode(r, Episode::END, reason, request_id);
+    ++counters["resets"];
+    startEpisode(r, seed, request_id);
+  }
+
+  uint64_t nextSeed(const Robot& r) const { return derive_seed(r.seed, "episode", r.episode + 1); }
+
+  // ---- controls (run thread)
+
+  void processControls() {
+    std::deque<SimControl> todo;
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      todo.swap(controls);
+    }
+    for (const SimControl& c : todo) {
+      ++counters["controls"];
+      switch (c.command()) {
+        case SimControl::RESET: {
+          auto it = index.find(c.robot_id());
+          if (it == index.end()) {
+            ++counters["controls_unknown_robot"];
+            break;
+          }
+          Robot& r = *robots[it->second];
+          endAndRestart(r, Episode::RESET, c.seed() != 0 ? c.seed() : nextSeed(r), c.request_id());
+          break;
+        }
+        case SimControl::PAUSE:
+          paused = true;
+          budget = 0;
+          break;
+        case SimControl::RESUME:
+          paused = false;
+          restartPacing();
+          break;
+        case SimControl::STEP:
+          if (paused) budget += c.steps();
+          break;
+        case SimControl::SET_RTF:
+          rtf = std::max(0.0, c.rtf());
+          restartPacing();
+          break;
+        default:
+          ++counters["controls_unknown"];
+      }
+    }
+  }
+
+  void restartPacing() {
+    pace_origin = Clock::now();
+    pace_ticks = 0;
+  }
+
+  // ---- one iteration
+
+  void publishObservations(double achieved, double lag) {
+    const bool pose_tick = options.pose_decimation > 0 && iterations % options.pose_decimation == 0;
+    for (auto& rp : robots) {
+      Robot& r = *rp;
+      const World& w = *r.world;
+      SensorSample& s = r.sample;
+      s.set_tick(w.tick());
+      s.set_sim_time(w.time());
+      s.set_episode(r.episode);
+      s.set_diverged(w.diverged());
+      const std::vector<double>& x = w.sensors();
+      for (int i = 0; i < s.values_size(); ++i) s.set_values(i, x[static_cast<std::size_t>(i)]);
+      const TaskSignals& t = w.task();
+      direx::TaskSignals* ts = s.mutable_task();
+      setVec(ts->mutable_position(), t.position);
+      setVec(ts->mutable_velocity(), t.velocity);
+      setVec(ts->mutable_angular_velocity(), t.angular_velocity);
+      ts->set_heading(t.heading);
+      ts->set_body_height(t.body_height);
+      setVec(ts->mutable_up(), t.up);
+      s.set_achieved_rtf(achieved);
+      s.set_lag_s(lag);
+      s.set_publish_time_ns(static_cast<uint64_t>(wall_time_ns()));
+      sensors->publish(s);
+      if (pose_tick) {
+        w.poses(pose_buffer);
+        r.frame.set_tick(w.tick());
+        r.frame.set_sim_time(w.time());
+        for (int i = 0; i < r.frame.bodies_size(); ++i) {
+          const Pose& p = pose_buffer[static_cast<std::size_t>(i)];
+          BodyPose* b = r.frame.mutable_bodies(i);
+          setVec(b->mutable_p(), p.p);
+          b->mutable_q()->set_w(p.q.w);
+          b->mutable_q()->set_x(p.q.x);
+          b->mutable_q()->set_y(p.q.y);
+          b->mutable_q()->set_z(p.q.z);
+        }
+        poses->publish(r.frame);
+      }
+    }
+  }
+
+  // Lock-step: every robot's command for its current tick, or the held one.
+  void collectLockStep(const std::function<bool()>& stop) {
+    const Clock::time_point deadline =
+        Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(options.lockstep_timeout_s));
+    std::unique_lock<std::mutex> lock(mutex);
+    for (auto& rp : robots) {
+      Robot& r = *rp;
+      const uint64_t tick = r.world->tick();
+      const bool got = cv.wait_until(lock, deadline, [&] { return (r.fresh && r.command_tick == tick) || stop(); });
+      if (got && r.fresh && r.command_tick == tick) {
+        r.command.assign(r.incoming.begin(), r.incoming.end());
+        r.fresh = false;
+      } else {
+        ++counters["lockstep_miss"];
+        r.command = r.world->command();  // hold the last
+      }
+    }
+  }
+
+  // Free-running: the latest command of each robot.
+  void collectLatest() {
+    std::lock_guard<std::mutex> lock(mutex);
+    for (auto& rp : robots) {
+      Robot& r = *rp;
+      if (r.fresh) {
+        r.command.assign(r.incoming.begin(), r.incoming.end());
+        r.fresh = false;
+      } else {
+        ++counters["stale_ticks"];
+        r.command = r.world->command();
+      }
+    }
+  }
+
+  void stepAll() {
+    for (auto& rp : robots) {
+      Robot& r = *rp;
+      r.world->step(r.command.data(), r.command.size());
+      const direx::sim::Counters& c = r.world->counters();
+      counters["bad_command_length"] += c.bad_length - r.seen.bad_length;
+      counters["bad_command_nonfinite"] += c.non_finite - r.seen.non_finite;
+      counters["bad_command_clipped"] += c.clipped - r.seen.clipped;
+      r.seen = c;
+      if (r.world->diverged()) {
+        ++counters["divergences"];
+        endAndRestart(r, Episode::DIVERGED, nextSeed(r), 0);
+      }
+    }
+    ++counters["steps"];
+    ++iterations;
+    ++pace_ticks;
+  }
+
+  void run(const std::function<bool()>& stop) {
+    if (options.mode == LOCK_STEP && options.start_timeout_s > 0) {
+      // Samples written before a reader matched are lost: start when both sides are there.
+      const auto timeout = std::chrono::milliseconds(static_cast<int64_t>(options.start_timeout_s * 1000));
+      if (!sensors->writer().wait_for_readers(1, timeout) || !motors->reader().wait_for_writers(1, timeout))
+        ++counters["start_without_peers"];
+    }
+    restartPacing();
+    const Clock::time_point t0 = Clock::now();
+    uint64_t ticks0 = 0;
+    while (!stop() && (options.max_ticks == 0 || iterations < options.max_ticks)) {
+      processControls();
+      if (paused && budget == 0) {
+        std::unique_lock<std::mutex> lock(mutex);
+        cv.wait_for(lock, std::chrono::milliseconds(50), [&] { return !controls.empty() || stop(); });
+        continue;
+      }
+      if (paused) --budget;
+      // Achieved factor since the last pacing change; lag behind the schedule.
+      const Clock::time_point now = Clock::now();
+      const double wall = std::chrono::duration<double>(now - t0).count();
+      const double achieved = wall > 0 ? static_cast<double>(iterations - ticks0) * dt / wall : 0.0;
+      double lag = 0;
+      if (options.mode == FREE_RUNNING && rtf > 0) {
+        const double scheduled = static_cast<double>(pace_ticks) * dt / rtf;
+        lag = std::max(0.0, std::chrono::duration<double>(now - pace_origin).count() - scheduled);
+      }
+      publishObservations(achieved, lag);
+      if (options.mode == LOCK_STEP) {
+        collectLockStep(stop);
+      } else {
+        collectLatest();
+      }
+      stepAll();
+      if (options.mode == FREE_RUNNING && rtf > 0) {
+        const Clock::time_point due =
+            pace_origin + std::chrono::duration_cast<Clock::duration>(
+                              std::chrono::duration<double>(static_cast<double>(pace_ticks) * dt / rtf));
+        std::unique_lock<std::mutex> lock(mutex);
+        // Woken early by controls (SET_RTF, PAUSE) and by a stop.
+        cv.wait_until(lock, due, [&] { return !controls.empty() || stop(); });
+      }
+    }
+    for (auto& r : robots) publishEpisode(*r, Episode::END, Episode::STOPPED, 0);
+  }
+
+  Bus& bus;
+  ExperimentSpec spec;
+  RunnerOptions options;
+  direx::Counters& counters;
+  std::vector<TopicDecl> topics;
+  std::vector<std::unique_ptr<Robot>> robots;
+  std::map<uint32_t, std::size_t> index;  // fixed after construction
+  double dt = 0.01;
+  double rtf = 0;
+  bool paused = false;
+  uint64_t budget = 0;  // STEP while paused
+  uint64_t iterations = 0;
+  uint64_t pace_ticks = 0;
+  Clock::time_point pace_origin;
+  std::vector<Pose> pose_buffer;
+
+  std::mutex mutex;  // incoming commands and controls
+  std::condition_variable cv;
+  std::deque<SimControl> controls;
+
+  std::unique_ptr<Publisher<SensorSample>> sensors;
+  std::unique_ptr<Publisher<PoseFrame>> poses;
+  std::unique_ptr<Publisher<Episode>> episodes;
+  std::unique_ptr<Subscriber<MotorCommand>> motors;
+  std::unique_ptr<Subscriber<SimControl>> control;
+};
+
+SimRunner::SimRunner(Bus& bus, const ExperimentSpec& spec, const std::vector<uint32_t>& robots,
+                     const RunnerOptions& options, direx::Counters& counters)
+    : impl_(std::make_unique<Impl>(bus, spec, robots, options, counters)) {}
+
+SimRunner::~SimRunner() {
+  // Subscribers first: no callback may run into a half-destroyed Impl.
+  impl_->motors.reset();
+  impl_->control.reset();
+}
+
+void SimRunner::run(const std::function<bool()>& stop) { impl_->run(stop); }
+
+const World& SimRunner::world(uint32_t robot_id) const {
+  return *impl_->robots.at(impl_->index.at(robot_id))->world;
+}
+
+uint64_t SimRunner::iterations() const { return impl_->iterations; }
+
+}  // namespace direx::sim

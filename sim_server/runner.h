@@ -1,0 +1,82 @@
+// The loop of direx-sim over a Bus: N robots (one World each) keyed by robot_id.
+//
+// Topics (simTopics() is the table the service declares):
+//   publishes   sensors      SensorSample  stream   x_t of every robot, every control step
+//               poses        PoseFrame     stream   body poses every pose_decimation steps
+//               episodes     Episode       latched  START / END events
+//   subscribes  motors       MotorCommand  command  exclusive ownership: the strongest live
+//                                                   writer drives the robot (DDS failover)
+//               sim_control  SimControl    command  RESET (one robot), PAUSE, RESUME,
+//                                                   STEP, SET_RTF (the whole process)
+//
+// One iteration: publish x_t of every robot, collect the commands, step every
+// robot one control period.
+// * Lock-step: wait for the MotorCommand with tick == t of every robot, up to
+//   lockstep_timeout_s (one deadline per iteration); on a timeout hold the last
+//   command and count `lockstep_miss`. With the same spec, seeds and commands the
+//   sensor stream is bit-identical across runs.
+// * Free-running: use the latest command of each robot whatever its tick (count
+//   `stale_ticks` when none arrived), pace to real_time_factor (0 = as fast as
+//   possible) and report the achieved factor and the lag in every sample.
+// A diverged robot ends its episode (END, DIVERGED) and restarts from a derived
+// seed. Commands are repaired by World (clip, NaN, length) and counted:
+// bad_command_length, bad_command_nonfinite, bad_command_clipped.
+#ifndef DIREX_SIM_SERVER_RUNNER_H_
+#define DIREX_SIM_SERVER_RUNNER_H_
+
+#include <condition_variable>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <mutex>
+#include <vector>
+
+#include "direx/idl/experiment.pb.h"
+#include "services/runtime/bus.h"
+#include "services/runtime/counters.h"
+#include "services/runtime/service.h"
+#include "sim_server/world.h"
+
+namespace direx::sim {
+
+std::vector<TopicDecl> simTopics();
+
+struct RunnerOptions {
+  TimeMode mode = LOCK_STEP;
+  double lockstep_timeout_s = 1.0;
+  double real_time_factor = 0;   // free-running; 0 = as fast as possible
+  uint32_t pose_decimation = 4;  // 25 Hz at 100 Hz control; 0 = no poses
+  uint64_t max_ticks = 0;        // iterations before run() returns; 0 = until stopped
+  double start_timeout_s = 10;   // lock-step: wait this long for a motors writer and a sensors reader
+};
+
+// From the spec: time_mode, sim.lockstep_timeout_s, sim.real_time_factor,
+// sim.pose_decimation and duration_s (simulated seconds -> max_ticks).
+RunnerOptions optionsFromSpec(const ExperimentSpec& spec);
+
+class SimRunner {
+ public:
+  // `robots` selects ids of spec.robots() (empty = all). Throws
+  // std::invalid_argument for an unknown id or a bad sim config.
+  SimRunner(Bus& bus, const ExperimentSpec& spec, const std::vector<uint32_t>& robots,
+            const RunnerOptions& options, direx::Counters& counters);
+  ~SimRunner();
+  SimRunner(const SimRunner&) = delete;
+  SimRunner& operator=(const SimRunner&) = delete;
+
+  // Runs until `stop()` returns true or max_ticks iterations are done; then
+  // publishes END (STOPPED) for every robot.
+  void run(const std::function<bool()>& stop);
+
+  const World& world(uint32_t robot_id) const;
+  uint64_t iterations() const;
+
+  struct Impl;
+
+ private:
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace direx::sim
+
+#endif  // DIREX_SIM_SERVER_RUNNER_H_

@@ -1,0 +1,268 @@
+// The direx-sim loop on the in-memory bus: lock-step determinism, misses,
+// ownership failover, controls, free-running pacing, bad commands, divergence.
+#include "sim_server/runner.h"
+
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <memory>
+#include <mutex>
+#include <vector>
+
+#include "direx/idl/episode.pb.h"
+#include "direx/idl/motor.pb.h"
+#include "direx/idl/pose.pb.h"
+#include "direx/idl/sensor.pb.h"
+#include "direx/idl/sim_control.pb.h"
+#include "services/runtime/memory_bus.h"
+#include "services/runtime/topic.h"
+
+namespace direx::sim {
+namespace {
+
+const TopicSpec& topic(const std::string& name) {
+  static const std::vector<TopicDecl> topics = simTopics();
+  for (const TopicDecl& t : topics)
+    if (t.spec.name == name) return t.spec;
+  throw std::logic_error(name);
+}
+
+ExperimentSpec spec(std::vector<RobotKind> kinds, TimeMode mode = LOCK_STEP) {
+  ExperimentSpec s;
+  s.set_seed(5);
+  s.set_time_mode(mode);
+  uint32_t id = 1;
+  for (RobotKind k : kinds) {
+    RobotSpec* r = s.add_robots();
+    r->set_id(id++);
+    r->set_kind(k == RobotKind::kHexapod ? HEXAPOD : SPHERE);
+  }
+  return s;
+}
+
+RunnerOptions quick(TimeMode mode = LOCK_STEP) {
+  RunnerOptions o;
+  o.mode = mode;
+  o.lockstep_timeout_s = 1.0;
+  o.start_timeout_s = 0;
+  o.pose_decimation = 4;
+  return o;
+}
+
+// Answers every sensor sample with y = 0.8 sin(0.05 t + i + x_0) on `motors`.
+struct FakeController {
+  FakeController(Bus& bus, int32_t strength, double offset = 0)
+      : motors(bus, topic("motors"), WriterOptions{strength}),
+        sensors(bus, topic("sensors"), [this, offset](const SensorSample& s, const SampleInfo&) {
+          MotorCommand m;
+          m.set_robot_id(s.robot_id());
+          m.set_tick(s.tick());
+          for (uint32_t i = 0; i < s.num_motors(); ++i)
+            m.add_values(offset + 0.8 * std::sin(0.05 * static_cast<double>(s.tick()) + i + s.values(0)));
+          if (mangle) mangle(m);
+          motors.publish(m);
+        }) {}
+  std::function<void(MotorCommand&)> mangle;
+  Publisher<MotorCommand> motors;
+  Subscriber<SensorSample> sensors;
+};
+
+// Everything the sim publishes, hashed without the wall-clock fields.
+struct Recorder {
+  explicit Recorder(Bus& bus)
+      : sensors(bus, topic("sensors"),
+                [this](const SensorSample& s, const SampleInfo&) {
+                  SensorSample copy = s;
+                  copy.clear_publish_time_ns();
+                  copy.clear_achieved_rtf();
+                  copy.clear_lag_s();
+                  const std::string bytes = copy.SerializeAsString();
+                  std::lock_guard<std::mutex> lock(mutex);
+                  for (unsigned char c : bytes) hash = (hash ^ c) * 1099511628211ULL;
+                  ++samples;
+                  last = s;
+                }),
+        poses(bus, topic("poses"), [this](const PoseFrame&, const SampleInfo&) { ++frames; }),
+        episodes(bus, topic("episodes"), [this](const Episode& e, const SampleInfo&) {
+          std::lock_guard<std::mutex> lock(mutex);
+          events.push_back(e);
+        }) {}
+  std::mutex mutex;
+  uint64_t hash = 1469598103934665603ULL;
+  uint64_t samples = 0, frames = 0;
+  SensorSample last;
+  std::vector<Episode> events;
+  Subscriber<SensorSample> sensors;
+  Subscriber<PoseFrame> poses;
+  Subscriber<Episode> episodes;
+};
+
+auto never = [] { return false; };
+
+TEST(SimRunnerTest, LockStepStreamsAreBitIdenticalAcrossRuns) {
+  uint64_t hashes[2];
+  for (int run = 0; run < 2; ++run) {
+    auto bus = make_memory_bus();
+    Recorder rec(*bus);
+    FakeController ctrl(*bus, 1);
+    direx::Counters counters;
+    RunnerOptions o = quick();
+    o.max_ticks = 150;
+    SimRunner runner(*bus, spec({RobotKind::kSphere, RobotKind::kHexapod}), {}, o, counters);
+    runner.run(never);
+    EXPECT_EQ(counters["lockstep_miss"].load(), 0u);
+    EXPECT_EQ(counters["steps"].load(), 150u);
+    EXPECT_EQ(rec.samples, 300u);
+    EXPECT_EQ(rec.frames, 2u * 38u);  // ticks 0, 4, ..., 148
+    EXPECT_EQ(runner.world(2).tick(), 150u);
+    EXPECT_EQ(rec.last.num_motors(), 12u);
+    hashes[run] = rec.hash;
+  }
+  EXPECT_EQ(hashes[0], hashes[1]);
+}
+
+TEST(SimRunnerTest, MissingCommandsAreHeldAndCounted) {
+  auto bus = make_memory_bus();
+  direx::Counters counters;
+  RunnerOptions o = quick();
+  o.lockstep_timeout_s = 0.002;
+  o.max_ticks = 10;
+  SimRunner runner(*bus, spec({RobotKind::kSphere}), {}, o, counters);
+  runner.run(never);
+  EXPECT_EQ(counters["lockstep_miss"].load(), 10u);
+  EXPECT_EQ(runner.world(1).tick(), 10u);  // never blocks for good
+  EXPECT_EQ(runner.world(1).command(), std::vector<double>(3, 0.0));
+}
+
+TEST(SimRunnerTest, TheStrongestLiveWriterDrivesAndFailsOver) {
+  auto bus = make_memory_bus();
+  direx::Counters counters;
+  auto weak = std::make_unique<FakeController>(*bus, 1, -5.0);   // commands clip to -1
+  auto strong = std::make_unique<FakeController>(*bus, 9, +5.0);  // commands clip to +1
+  SimRunner runner(*bus, spec({RobotKind::kSphere}), {}, quick(), counters);
+  runner.run([&] { return runner.iterations() >= 5; });
+  EXPECT_EQ(runner.world(1).command(), std::vector<double>(3, 1.0));
+  strong.reset();  // the strong writer leaves: the weak one takes over
+  runner.run([&] { return runner.iterations() >= 10; });
+  EXPECT_EQ(runner.world(1).command(), std::vector<double>(3, -1.0));
+  EXPECT_EQ(counters["lockstep_miss"].load(), 0u);
+}
+
+TEST(SimRunnerTest, ControlsResetPauseAndStep) {
+  auto bus = make_memory_bus();
+  Recorder rec(*bus);
+  FakeController ctrl(*bus, 1);
+  Publisher<SimControl> control(*bus, topic("sim_control"));
+  direx::Counters counters;
+  SimRunner runner(*bus, spec({RobotKind::kSphere, RobotKind::kSphere}), {}, quick(), counters);
+  runner.run([&] { return runner.iterations() >= 20; });
+  ASSERT_EQ(runner.world(1).tick(), 20u);
+
+  SimControl reset;
+  reset.set_robot_id(1);
+  reset.set_command(SimControl::RESET);
+  reset.set_seed(99);
+  reset.set_request_id(7);
+  control.publish(reset);
+  SimControl pause;
+  pause.set_command(SimControl::PAUSE);
+  control.publish(pause);
+  SimControl step;
+  step.set_command(SimControl::STEP);
+  step.set_steps(3);
+  control.publish(step);
+  int polls = 0;
+  // Stop a few polls after the budget is used up: a fourth step would show.
+  runner.run([&] { return runner.iterations() >= 23 && ++polls > 5; });
+  EXPECT_EQ(runner.iterations(), 23u);
+  EXPECT_EQ(runner.world(1).tick(), 3u);   // reset, then 3 steps
+  EXPECT_EQ(runner.world(2).tick(), 23u);  // not reset
+
+  std::lock_guard<std::mutex> lock(rec.mutex);
+  bool ended = false, started = false;
+  for (const Episode& e : rec.events) {
+    if (e.robot_id() != 1 || e.request_id() != 7) continue;
+    if (e.event() == Episode::END && e.reason() == Episode::RESET) ended = true;
+    if (e.event() == Episode::START) {
+      started = true;
+      EXPECT_EQ(e.seed(), 99u);
+      EXPECT_EQ(e.episode(), 2u);
+    }
+  }
+  EXPECT_TRUE(ended);
+  EXPECT_TRUE(started);
+}
+
+TEST(SimRunnerTest, FreeRunningPacesToTheRealTimeFactor) {
+  auto bus = make_memory_bus();
+  Recorder rec(*bus);
+  direx::Counters counters;
+  RunnerOptions o = quick(FREE_RUNNING);
+  o.real_time_factor = 5;
+  o.max_ticks = 50;  // 0.5 s simulated = 0.1 s at 5x
+  SimRunner runner(*bus, spec({RobotKind::kSphere}, FREE_RUNNING), {}, o, counters);
+  const auto t0 = std::chrono::steady_clock::now();
+  runner.run(never);
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  EXPECT_GE(wall, 0.49 / 5);               // never faster than the factor
+  EXPECT_LT(rec.last.achieved_rtf(), 5.5);
+  EXPECT_GT(rec.last.achieved_rtf(), 1.0);  // the sphere runs >100x: pacing dominates
+  EXPECT_GE(rec.last.lag_s(), 0.0);
+  EXPECT_EQ(counters["stale_ticks"].load(), 50u);  // no controller: the last command held
+}
+
+TEST(SimRunnerTest, BadCommandsAreCountedNotFatal) {
+  auto bus = make_memory_bus();
+  FakeController ctrl(*bus, 1);
+  int n = 0;
+  ctrl.mangle = [&](MotorCommand& m) {
+    switch (n++ % 3) {
+      case 0: m.add_values(0.1); break;  // wrong length
+      case 1: m.set_values(0, std::numeric_limits<double>::quiet_NaN()); break;
+      default: m.set_values(1, 7.0);  // out of range
+    }
+  };
+  direx::Counters counters;
+  RunnerOptions o = quick();
+  o.max_ticks = 30;
+  SimRunner runner(*bus, spec({RobotKind::kHexapod}), {}, o, counters);
+  runner.run(never);
+  EXPECT_EQ(counters["bad_command_length"].load(), 10u);
+  EXPECT_EQ(counters["bad_command_nonfinite"].load(), 10u);
+  EXPECT_EQ(counters["bad_command_clipped"].load(), 10u);
+  EXPECT_EQ(runner.world(1).tick(), 30u);
+}
+
+TEST(SimRunnerTest, ADivergedRobotEndsItsEpisodeAndRestarts) {
+  auto bus = make_memory_bus();
+  Recorder rec(*bus);
+  direx::Counters counters;
+  ExperimentSpec s = spec({RobotKind::kHexapod});
+  s.mutable_sim()->set_fixed_step(0.01);
+  s.mutable_sim()->mutable_hexapod()->mutable_contact()->set_stiffness(1e8);
+  s.mutable_sim()->set_max_speed(1e300);
+  RunnerOptions o = quick();
+  o.lockstep_timeout_s = 0.001;
+  o.max_ticks = 100;
+  SimRunner runner(*bus, s, {}, o, counters);
+  runner.run(never);
+  EXPECT_GE(counters["divergences"].load(), 1u);
+  std::lock_guard<std::mutex> lock(rec.mutex);
+  bool diverged_end = false;
+  for (const Episode& e : rec.events)
+    if (e.event() == Episode::END && e.reason() == Episode::DIVERGED) diverged_end = true;
+  EXPECT_TRUE(diverged_end);
+  EXPECT_GT(rec.last.episode(), 1u);
+  for (double x : rec.last.values()) EXPECT_TRUE(std::isfinite(x));
+}
+
+TEST(SimRunnerTest, UnknownRobotIdsAreRejected) {
+  auto bus = make_memory_bus();
+  direx::Counters counters;
+  EXPECT_THROW(SimRunner(*bus, spec({RobotKind::kSphere}), {7}, quick(), counters), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace direx::sim
