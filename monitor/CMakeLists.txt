@@ -61,3 +61,16 @@ add_dependencies(monitor_cli_test direx-monitor direx-monitor-test-publisher)
 target_compile_definitions(monitor_cli_test PRIVATE
   DIREX_MONITOR_BIN_DIR="${CMAKE_BINARY_DIR}/bin"
   DIREX_MONITOR_TEST_DIR="${PROJECT_SOURCE_DIR}/tests/monitor")
+
+# Throughput benchmark of the recorder beside a raw DDS receiver (timed CLI).
+add_executable(monitor_throughput_bench ${PROJECT_SOURCE_DIR}/tests/bench/monitor_throughput_bench.cc)
+target_compile_options(monitor_throughput_bench PRIVATE ${DIREX_WARNINGS})
+target_link_libraries(monitor_throughput_bench PRIVATE direx_mcap nlohmann_json::nlohmann_json)
+set_target_properties(monitor_throughput_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)
+add_dependencies(monitor_throughput_bench direx-monitor direx-monitor-test-publisher)
+
+# Recorder cost without DDS (Google Benchmark).
+add_executable(monitor_recorder_bench ${PROJECT_SOURCE_DIR}/tests/bench/monitor_recorder_bench.cc)
+target_compile_options(monitor_recorder_bench PRIVATE ${DIREX_WARNINGS})
+target_link_libraries(monitor_recorder_bench PRIVATE direx_monitor_bus benchmark::benchmark)
+set_target_properties(monitor_recorder_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)

@@ -20,12 +20,15 @@ int main(int argc, char** argv) {
   std::uint64_t count = 1000, garbage = 0;
   double rate_hz = 1000;
   std::size_t wait_readers = 0;
+  std::uint64_t batch = 1;
   bool linger = false, no_state = false;
   auto& cli = service.cli();
   cli.add_option("--count", count, "Sensor samples to publish");
   cli.add_option("--rate", rate_hz, "Samples per second (0: as fast as possible)");
   cli.add_option("--garbage", garbage, "Garbage samples to publish on 'garbage' first");
   cli.add_option("--wait-readers", wait_readers, "Wait for this many readers of each stream first");
+  cli.add_option("--batch", batch, "Sleep once per this many samples (high rates)")
+      ->check(CLI::PositiveNumber);
   cli.add_flag("--no-state", no_state, "Publish no controller_state (sensors only)");
   cli.add_flag("--linger", linger, "Keep running until stopped after the last sample");
   service.declare(direx::publishes<direx::SensorSample>("sensors", direx::Qos::kStream, rate_hz,
@@ -78,7 +81,7 @@ int main(int argc, char** argv) {
         c.set_tle(1.0 / (1.0 + t));
         state->publish(c);
       }
-      if (period.count() > 0) {
+      if (period.count() > 0 && (sent + 1) % batch == 0) {
         std::this_thread::sleep_until(
             start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
                         period * static_cast<double>(sent + 1)));
