@@ -14,6 +14,7 @@
 
 #include "learner/cli/experiments.h"
 #include "learner/cli/sweep.h"
+#include "learner/model_io.h"
 
 namespace dl = direx::learner;
 namespace dc = direx::learner::cli;
@@ -258,6 +259,17 @@ int main(int argc, char** argv) {
   con->add_option("--ridge-out", c_ro, "readout ridge (raw)");
   con->add_option("--size", c_size, "reservoir size");
   con->add_option("--validation-horizon", c_vh, "closed-loop validation horizon");
+  std::string c_save;
+  con->add_option("--save", c_save, "save the network of --first-seed (all patterns in one reservoir) to this file");
+
+  // regenerate
+  auto* regen = app.add_subcommand("regenerate", "load a saved model and regenerate a primitive or a blend (CSV)");
+  std::string r_model, r_weights;
+  int r_primitive = 0, r_steps = 200;
+  regen->add_option("--model", r_model, "model file (direx.Model, binary protobuf)")->required();
+  regen->add_option("--primitive", r_primitive, "primitive index");
+  regen->add_option("--blend", r_weights, "comma-separated convex weights, one per primitive (overrides --primitive)");
+  regen->add_option("--steps", r_steps, "steps to regenerate");
 
   // jaeger
   auto* jd = app.add_subcommand("jaeger", "Jaeger's 4-pattern demo, phase-aligned NRMSE");
@@ -325,6 +337,16 @@ int main(int argc, char** argv) {
       proto.criterion = criterion;
       proto.fixed_aperture = c_alpha;
       const auto names = Split(patterns);
+      if (!c_save.empty()) {
+        dl::ConceptorNetwork net;
+        dc::RunConceptors(proto, names, c.first_seed, &net);
+        direx::Model model;
+        dl::ToProto(net, &model);
+        model.set_version(1);
+        model.set_created_by("direx-esn conceptor");
+        dl::SaveModel(model, c_save);
+        std::cout << "saved " << names.size() << " primitives to " << c_save << "\n";
+      }
       const auto s = RunConceptorSeeds(proto, names, one, c, "conceptor");
       for (size_t j = 0; j < names.size(); ++j)
         std::cout << names[j] << ": NRMSE h" << proto.horizon << " " << FmtStats(s.nrmse[j]) << "  aperture "
@@ -346,6 +368,25 @@ int main(int argc, char** argv) {
       for (size_t j = 0; j < 4; ++j)
         std::cout << names[j] << ": aligned NRMSE " << FmtStats(dc::Summarise(e[j])) << "  aperture "
                   << FmtStats(dc::Summarise(a[j])) << "\n";
+      return 0;
+    }
+    if (regen->parsed()) {
+      const dl::ConceptorNetwork net = dl::NetworkFromProto(dl::LoadModelFile(r_model));
+      dl::ConceptorState state = dl::MakeConceptorState(net);
+      if (!r_weights.empty()) {
+        const auto w = Split(r_weights);
+        Eigen::VectorXd weights(static_cast<Eigen::Index>(w.size()));
+        for (size_t i = 0; i < w.size(); ++i) weights(static_cast<Eigen::Index>(i)) = std::stod(w[i]);
+        dl::SelectBlend(net, state, weights);
+      } else {
+        dl::SelectPrimitive(net, state, r_primitive);
+      }
+      state.x.setConstant(0.1);
+      std::cout << "step,y\n";
+      for (int t = 0; t < r_steps; ++t) {
+        dl::ConceptorStep(net, state);
+        std::cout << t << "," << state.y(0) << "\n";
+      }
       return 0;
     }
     if (morph->parsed()) {

@@ -129,7 +129,7 @@ ConceptorProtocol DefaultConceptorProtocol(bool all_in_one) {
 }
 
 ConceptorResult RunConceptors(const ConceptorProtocol& c, const std::vector<std::string>& names,
-                              std::uint64_t seed) {
+                              std::uint64_t seed, ConceptorNetwork* network) {
   EsnParams params = c.reservoir;
   params.seed = seed;
   const EsnModel reservoir = MakeReservoir(params);
@@ -165,6 +165,7 @@ ConceptorResult RunConceptors(const ConceptorProtocol& c, const std::vector<std:
     r.nrmse.push_back(std::isfinite(e) ? e : std::numeric_limits<double>::infinity());
     r.apertures.push_back(net.primitives[j].aperture);
   }
+  if (network) *network = std::move(net);
   return r;
 }
 

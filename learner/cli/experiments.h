@@ -72,8 +72,9 @@ struct ConceptorResult {
 };
 
 /// Loads `patterns` into one reservoir (seeded) and scores each.
+/// `network`, if given, receives the loaded network with the chosen apertures.
 ConceptorResult RunConceptors(const ConceptorProtocol& protocol, const std::vector<std::string>& patterns,
-                              std::uint64_t seed);
+                              std::uint64_t seed, ConceptorNetwork* network = nullptr);
 
 /// Jaeger's 4-pattern demo: phase-aligned NRMSE per pattern, at the fixed
 /// aperture (criterion "fixed") or the selected one.
