@@ -165,7 +165,7 @@ int main(int argc, char** argv) {
       "Example: direx-hk-experiment --robot sphere --seeds 1-10 --seconds 60 --out runs/hk"};
   std::string robot = "sphere", form = "sox", seeds_text = "1", out_dir = "runs/hk";
   std::string noise_kind = "colored";
-  double seconds = 60, eps_c = -1, eps_a = -1, init_c = -1, sense = 1.0, damping = 1e-5;
+  double seconds = 60, eps_c = -1, eps_a = -1, init_c = std::nan(""), sense = 1.0, damping = 1e-5;
   double causeaware = -1, creativity = 0, noise = 0.1, noise_tau = 0.25, control_dt = 0.01;
   double window = 5.0, threshold = 0.2, adapt_rate = 0, sim_step = 0;
   bool logarithmic = false, extended = true, plots = true, quiet = false, use_sd = false;
@@ -222,7 +222,7 @@ int main(int argc, char** argv) {
     if (p.form == Form::kSox) {
       if (eps_c >= 0) p.sox.eps_c = eps_c;
       if (eps_a >= 0) p.sox.eps_a = eps_a;
-      if (init_c > -1) p.sox.init_feedback_strength = init_c;
+      if (!std::isnan(init_c)) p.sox.init_feedback_strength = init_c;
       p.sox.sense = sense;
       p.sox.damping = damping;
       p.sox.creativity = creativity;
@@ -232,7 +232,7 @@ int main(int argc, char** argv) {
     } else {
       if (eps_c >= 0) p.motor.eps_c = eps_c;
       if (eps_a >= 0) p.motor.eps_a = eps_a;
-      if (init_c > -1) p.motor.c_init = init_c;
+      if (!std::isnan(init_c)) p.motor.c_init = init_c;
       p.motor.root_e = root_e;
       p.motor.loga_e = loga_e;
       p.motor.adapt_rate = adapt_rate;
@@ -244,8 +244,46 @@ int main(int argc, char** argv) {
     cfg.noise.strength = noise;
     cfg.noise.tau = noise_tau;
     cfg.noise.Validate();
+    {
+      // Fail before any run if a parameter is out of range (sizes come from the robot).
+      Params check = p;
+      check.num_sensors = check.num_motors = 1;
+      check.Validate();
+    }
 
     fs::create_directories(out_dir);
+    // The resolved configuration, saved with the results.
+    {
+      std::ofstream resolved(fs::path(out_dir) / "config.txt");
+      resolved << "command:";
+      for (int i = 0; i < argc; ++i) resolved << ' ' << argv[i];
+      resolved << "\n" << app.config_to_str(true, false);
+      const Params& q = cfg.controller;
+      resolved << "# resolved controller\nform=" << FormName(q.form) << "\nwarmup="
+               << q.EffectiveWarmup() << "\ns4delay=" << q.s4delay << "\ns4avg=" << q.s4avg
+               << "\nrunning_mean_s=" << q.running_mean_s << "\n";
+      if (q.form == Form::kSox) {
+        resolved << "sox.eps_c=" << q.sox.eps_c << "\nsox.eps_a=" << q.sox.eps_a
+                 << "\nsox.init_feedback_strength=" << q.sox.init_feedback_strength
+                 << "\nsox.sense=" << q.sox.sense << "\nsox.creativity=" << q.sox.creativity
+                 << "\nsox.damping=" << q.sox.damping << "\nsox.causeaware=" << q.sox.causeaware
+                 << "\nsox.harmony=" << q.sox.harmony << "\nsox.logarithmic=" << q.sox.logarithmic
+                 << "\nsox.use_extended_model=" << q.sox.use_extended_model
+                 << "\nsox.clip_model=" << q.sox.clip_model
+                 << "\nsox.clip_controller=" << q.sox.clip_controller << "\n";
+      } else {
+        resolved << "motor.eps_c=" << q.motor.eps_c << "\nmotor.eps_a=" << q.motor.eps_a
+                 << "\nmotor.c_init=" << q.motor.c_init << "\nmotor.root_e=" << q.motor.root_e
+                 << "\nmotor.loga_e=" << q.motor.loga_e << "\nmotor.adapt_rate=" << q.motor.adapt_rate
+                 << "\nmotor.use_s=" << q.motor.use_s << "\nmotor.use_sd=" << q.motor.use_sd
+                 << "\nmotor.squash_size=" << q.motor.squash_size << "\nmotor.noise_b=" << q.motor.noise_b
+                 << "\n";
+      }
+      resolved << "noise.kind=" << noise_kind << "\nnoise.strength=" << cfg.noise.strength
+               << "\nnoise.tau=" << cfg.noise.tau << "\nworld.control_dt=" << cfg.world.control_dt
+               << "\nworld.fixed_step=" << cfg.world.integrator.fixed_step
+               << "\nworld.fixed_start=" << cfg.world.fixed_start << "\n";
+    }
     std::ofstream summary(fs::path(out_dir) / "summary.csv");
     if (!summary) throw std::runtime_error("cannot write " + out_dir + "/summary.csv");
     if (hexapod) {
