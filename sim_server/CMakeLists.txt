@@ -22,3 +22,8 @@ direx_library(direx_sim_runner
 add_executable(direx-sim sim_main.cc)
 target_compile_options(direx-sim PRIVATE ${DIREX_WARNINGS})
 target_link_libraries(direx-sim PRIVATE direx_sim_runner)
+
+# The numbers of docs/results/sim.md.
+add_executable(sim_results ${PROJECT_SOURCE_DIR}/tests/bench/sim_results.cc)
+target_compile_options(sim_results PRIVATE ${DIREX_WARNINGS})
+target_link_libraries(sim_results PRIVATE direx_sim)

@@ -358,6 +358,9 @@ struct SimRunner::Impl {
       }
     }
     for (auto& r : robots) publishEpisode(*r, Episode::END, Episode::STOPPED, 0);
+    // Let reliable readers have the last samples before the process goes.
+    sensors->writer().wait_for_acknowledgments(std::chrono::seconds(1));
+    episodes->writer().wait_for_acknowledgments(std::chrono::seconds(1));
   }
 
   Bus& bus;

@@ -5,10 +5,12 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <unistd.h>
 #include <cmath>
 #include <limits>
 #include <memory>
 #include <mutex>
+#include <thread>
 #include <vector>
 
 #include "direx/idl/episode.pb.h"
@@ -16,6 +18,7 @@
 #include "direx/idl/pose.pb.h"
 #include "direx/idl/sensor.pb.h"
 #include "direx/idl/sim_control.pb.h"
+#include "services/runtime/dds_bus.h"
 #include "services/runtime/memory_bus.h"
 #include "services/runtime/topic.h"
 
@@ -262,6 +265,42 @@ TEST(SimRunnerTest, UnknownRobotIdsAreRejected) {
   auto bus = make_memory_bus();
   direx::Counters counters;
   EXPECT_THROW(SimRunner(*bus, spec({RobotKind::kSphere}), {7}, quick(), counters), std::invalid_argument);
+}
+
+// The same loop over Fast DDS: two participants in this process (sim and
+// controller), lock-step, twice. Exclusive ownership and the command QoS are the
+// real ones here.
+TEST(SimRunnerTest, LockStepOverFastDdsIsMissFreeAndDeterministic) {
+  const uint32_t domain = 60 + static_cast<uint32_t>(getpid() % 40);
+  uint64_t hashes[2];
+  for (int run = 0; run < 2; ++run) {
+    DdsOptions sim_options, peer_options;
+    sim_options.domain_id = peer_options.domain_id = domain;
+    sim_options.participant_name = "sim_runner_test.sim";
+    peer_options.participant_name = "sim_runner_test.peer";
+    auto sim_bus = make_dds_bus(sim_options);
+    auto peer_bus = make_dds_bus(peer_options);
+    Recorder rec(*peer_bus);
+    FakeController ctrl(*peer_bus, 3);
+    direx::Counters counters;
+    RunnerOptions o = quick();
+    o.max_ticks = 100;
+    o.lockstep_timeout_s = 2.0;
+    SimRunner runner(*sim_bus, spec({RobotKind::kSphere, RobotKind::kHexapod}), {}, o, counters);
+    // Both directions matched before the first sample, or it would be lost.
+    ASSERT_TRUE(ctrl.motors.writer().wait_for_readers(1, std::chrono::seconds(10)));
+    ASSERT_TRUE(ctrl.sensors.reader().wait_for_writers(1, std::chrono::seconds(10)));
+    ASSERT_TRUE(rec.sensors.reader().wait_for_writers(1, std::chrono::seconds(10)));
+    runner.run(never);
+    EXPECT_EQ(counters["lockstep_miss"].load(), 0u);
+    EXPECT_EQ(runner.world(1).tick(), 100u);
+    // Reliable delivery: every sample reached the recorder.
+    for (int i = 0; i < 200 && rec.sensors.received() < 200; ++i)
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    EXPECT_EQ(rec.sensors.received(), 200u);
+    hashes[run] = rec.hash;
+  }
+  EXPECT_EQ(hashes[0], hashes[1]);
 }
 
 }  // namespace
