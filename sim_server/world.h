@@ -119,7 +119,9 @@ struct HexapodParams {
   ContactParams contact{5e5, 0.2, 0.9, 0.05, 1000.0, 2.5};
 };
 
-// All parameters of one World. Immutable after construction.
+// All parameters of one World. Immutable after construction. Start from
+// defaultParams(robot): the member defaults below are the sphere's, and the
+// hexapod needs its own fixed step (1 ms).
 struct WorldParams {
   RobotKind robot = RobotKind::kSphere;
   double control_dt = 0.01;
