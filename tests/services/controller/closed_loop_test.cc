@@ -64,5 +64,26 @@ TEST(ClosedLoop, OnsetWithinTwentySeconds) {
   }
 }
 
+// The onset above would also happen with a fixed C = I in this sim (docs/results/controller.md
+// §3.1), so this test checks what the learning adds: with the same noise and seed, the
+// motor-space form starts rolling earlier than the fixed loop (10/10 seeds in the CLI run).
+TEST(ClosedLoop, MotorSpaceLearningStartsRollingEarlierThanFixedC) {
+  for (std::uint64_t seed : {1u, 2u}) {
+    LoopConfig learning = SphereConfig(20.0, seed);
+    learning.controller.form = Form::kMotorSpace;
+    learning.noise.strength = 0.1;
+    learning.noise.tau = 0.25;
+    LoopConfig fixed = learning;
+    fixed.controller.motor.eps_c = 0.0;
+    const double onset_learning = OnsetTime(RunClosedLoop(learning), kWindow, kThreshold);
+    const double onset_fixed = OnsetTime(RunClosedLoop(fixed), kWindow, kThreshold);
+    ASSERT_TRUE(std::isfinite(onset_learning)) << "seed " << seed;
+    // A fixed loop that never rolls within 20 s also counts as later.
+    if (std::isfinite(onset_fixed)) {
+      EXPECT_LT(onset_learning + 1.0, onset_fixed) << "seed " << seed;
+    }
+  }
+}
+
 }  // namespace
 }  // namespace direx::controller
