@@ -60,6 +60,10 @@ void Recorder::OnEndpoint(const DiscoveredEndpoint& e) {
     spec.exclusive_ownership = e.exclusive_ownership;
     pending_[e.topic] = spec;
   }
+  {
+    std::lock_guard<std::mutex> lock(loop_mutex_);
+    wake_ = true;
+  }
   loop_cv_.notify_all();
 }
 
@@ -80,19 +84,23 @@ void Recorder::SubscribePending() {
     for (const auto& [name, spec] : pending_) todo.push_back(spec);
   }
   for (const TopicSpec& spec : todo) {
+    if (stop_) return;
     const std::string schema = SchemaFor(spec.type);
     if (schema.empty()) continue;  // wait for a schema announcement
-    std::uint16_t channel = 0;
+    auto info = std::make_unique<ChannelInfo>();
+    info->topic = spec.name;
+    info->type = spec.type;
     {
       std::lock_guard<std::mutex> lock(write_mutex_);
       const auto schema_id = writer_->AddSchema(spec.type, "protobuf", schema);
-      channel = writer_->AddChannel(
+      info->id = writer_->AddChannel(
           schema_id, spec.name, "protobuf",
           {{"qos", std::string(to_string(spec.qos))},
            {"keyed", spec.keyed ? "true" : "false"},
            {"exclusive_ownership", spec.exclusive_ownership ? "true" : "false"}});
     }
-    // Outside the write lock: a bus may deliver latched samples at once.
+    const ChannelInfo* channel = info.get();
+    channel_infos_.push_back(std::move(info));
     auto reader =
         bus_.create_reader(spec, [this, channel](const RawSample& s) { OnSample(channel, s); });
     std::size_t topics = 0;
@@ -111,8 +119,8 @@ void Recorder::SubscribePending() {
   }
 }
 
-void Recorder::OnSample(std::uint16_t channel, const RawSample& s) {
-  if (s.valid && s.type == "direx.SchemaAnnouncement") {
+void Recorder::OnSample(const ChannelInfo* channel, const RawSample& s) {
+  if (s.valid && channel->type == "direx.SchemaAnnouncement") {
     SchemaAnnouncement a;
     if (a.ParseFromArray(s.payload.data(), static_cast<int>(s.payload.size()))) {
       const std::string files = a.files().SerializeAsString();
@@ -121,57 +129,87 @@ void Recorder::OnSample(std::uint16_t channel, const RawSample& s) {
         std::lock_guard<std::mutex> lock(topics_mutex_);
         for (const auto& t : a.topics()) added |= announced_.emplace(t.type(), files).second;
       }
-      if (added) loop_cv_.notify_all();
+      if (added) {
+        {
+          std::lock_guard<std::mutex> lock(loop_mutex_);
+          wake_ = true;
+        }
+        loop_cv_.notify_all();
+      }
     }
   }
-  const std::uint64_t now = static_cast<std::uint64_t>(wall_time_ns());
-  const std::uint64_t log_time =
-      s.info.reception_time_ns > 0 ? static_cast<std::uint64_t>(s.info.reception_time_ns) : now;
-  const std::uint64_t publish_time =
+  Queued q;
+  q.channel = channel;
+  q.valid = s.valid;
+  q.sequence = static_cast<std::uint32_t>(s.info.writer_sequence);
+  q.log_time = s.info.reception_time_ns > 0 ? static_cast<std::uint64_t>(s.info.reception_time_ns)
+                                            : static_cast<std::uint64_t>(wall_time_ns());
+  q.publish_time =
       s.info.source_time_ns > 0 ? static_cast<std::uint64_t>(s.info.source_time_ns) : 0;
-  std::lock_guard<std::mutex> lock(write_mutex_);
-  if (stopped_) return;
-  ++stats_.received;
-  ReceivedMessage m;
-  m.topic = s.topic;
-  m.type = s.type;
-  m.log_time_ns = log_time;
-  m.publish_time_ns = publish_time;
-  m.payload = s.payload;
-  m.valid = s.valid;
-  metrics_->Add(m);
-  if (!s.valid) {
-    // Bytes that are not a direx envelope stay out of the protobuf channel:
-    // counted as bad payloads, not recorded.
-    ++stats_.invalid;
-    return;
+  q.size = s.payload.size();
+  std::lock_guard<std::mutex> lock(queue_mutex_);
+  q.offset = incoming_.bytes.size();
+  incoming_.bytes.append(s.payload.data(), s.payload.size());
+  incoming_.items.push_back(q);
+}
+
+void Recorder::Drain() {
+  {
+    std::lock_guard<std::mutex> lock(queue_mutex_);
+    std::swap(incoming_, draining_);
   }
-  writer_->Write(channel, static_cast<std::uint32_t>(s.info.writer_sequence), log_time,
-                 publish_time ? publish_time : log_time, s.payload);
-  ++stats_.written;
+  std::lock_guard<std::mutex> lock(write_mutex_);
+  for (const Queued& q : draining_.items) {
+    const std::string_view payload(draining_.bytes.data() + q.offset, q.size);
+    ++stats_.received;
+    ReceivedMessage m;
+    m.topic = q.channel->topic;
+    m.type = q.channel->type;
+    m.log_time_ns = q.log_time;
+    m.publish_time_ns = q.publish_time;
+    m.payload = payload;
+    m.valid = q.valid;
+    metrics_->Add(m);
+    if (!q.valid) {
+      // Bytes that are not a direx envelope stay out of the protobuf channel:
+      // counted as bad payloads, not recorded.
+      ++stats_.invalid;
+      continue;
+    }
+    writer_->Write(q.channel->id, q.sequence, q.log_time,
+                   q.publish_time ? q.publish_time : q.log_time, payload);
+    ++stats_.written;
+  }
+  // Keep the capacity: no allocation per batch once the rate is steady.
+  draining_.items.clear();
+  draining_.bytes.clear();
 }
 
 void Recorder::Loop() {
   const auto period = std::chrono::duration_cast<std::chrono::steady_clock::duration>(
       std::chrono::duration<double>(options_.flush_period_s));
+  const auto drain_period =
+      std::min<std::chrono::steady_clock::duration>(period, std::chrono::milliseconds(50));
   auto next_flush = std::chrono::steady_clock::now() + period;
   while (!stop_) {
     SubscribePending();
     {
       std::unique_lock<std::mutex> lock(loop_mutex_);
-      loop_cv_.wait_until(lock, std::min(next_flush, std::chrono::steady_clock::now() +
-                                                         std::chrono::milliseconds(100)));
+      loop_cv_.wait_until(lock,
+                          std::min(next_flush, std::chrono::steady_clock::now() + drain_period),
+                          [&] { return wake_ || stop_; });
+      wake_ = false;
     }
+    Drain();
     if (std::chrono::steady_clock::now() >= next_flush) {
       std::lock_guard<std::mutex> lock(write_mutex_);
-      if (stopped_) break;
       writer_->Flush();
       ++stats_.flushes;
       stats_.written_at_last_flush = stats_.written;
       stats_.bytes = writer_->bytes_written();
       next_flush += period;
-      if (next_flush < std::chrono::steady_clock::now())
-        next_flush = std::chrono::steady_clock::now() + period;
+      const auto now = std::chrono::steady_clock::now();
+      if (next_flush < now) next_flush = now + period;
     }
   }
 }
@@ -182,15 +220,20 @@ void Recorder::Stop() {
     std::lock_guard<std::mutex> lock(hook_->mutex);
     hook_->recorder = nullptr;
   }
+  {
+    std::lock_guard<std::mutex> lock(loop_mutex_);
+    wake_ = true;
+  }
   loop_cv_.notify_all();
   if (loop_.joinable()) loop_.join();
-  // No callbacks after the readers are gone.
+  // No callbacks after the readers are gone; then write what they queued.
   std::vector<std::unique_ptr<Reader>> readers;
   {
     std::lock_guard<std::mutex> lock(topics_mutex_);
     readers.swap(readers_);
   }
   readers.clear();
+  Drain();
   std::lock_guard<std::mutex> lock(write_mutex_);
   stopped_ = true;
   writer_->Close();

@@ -8,9 +8,10 @@
 // descriptors linked into this binary or from a SchemaAnnouncement on the
 // latched `schema` topic (so foreign types record too).
 //
-// Threads: bus threads deliver samples; one recorder thread subscribes to
-// newly discovered topics and flushes the file every flush period, so after a
-// kill -9 the file holds everything received up to the last flush.
+// Threads: bus threads deliver samples into a queue; one recorder thread
+// subscribes to newly discovered topics, writes the queued samples every
+// 50 ms, and flushes the file every flush period, so after a kill -9 the file
+// holds everything received up to the last flush.
 #pragma once
 
 #include <atomic>
@@ -81,7 +82,16 @@ class Recorder {
   void Loop();
   // Subscribes to pending topics whose schema is known; called on the loop thread.
   void SubscribePending();
-  void OnSample(std::uint16_t channel, const RawSample& sample);
+  struct ChannelInfo {
+    std::uint16_t id = 0;
+    std::string topic;
+    std::string type;
+  };
+  // Bus threads only queue samples; the loop thread writes them.
+  void OnSample(const ChannelInfo* channel, const RawSample& sample);
+  // Writes the queued samples to the file and the metrics (loop thread, or
+  // Stop() after the loop ended).
+  void Drain();
   bool Wanted(const std::string& topic) const;
   // The FileDescriptorSet for a type, or empty if unknown yet.
   std::string SchemaFor(const std::string& type);
@@ -109,9 +119,31 @@ class Recorder {
   };
   std::shared_ptr<Hook> hook_;
 
+  // Samples received on bus threads wait here for the loop thread, so that a
+  // slow disk never blocks a bus callback (a blocked DDS reader loses samples
+  // once the writer's history wraps).
+  struct Queued {
+    const ChannelInfo* channel;
+    bool valid;
+    std::uint32_t sequence;
+    std::uint64_t log_time;
+    std::uint64_t publish_time;  // 0 = unknown
+    std::size_t offset;          // payload in Batch::bytes
+    std::size_t size;
+  };
+  struct Batch {
+    std::vector<Queued> items;
+    std::string bytes;
+  };
+  std::mutex queue_mutex_;
+  Batch incoming_;                                           // filled by bus threads
+  Batch draining_;                                           // owned by the loop thread
+  std::vector<std::unique_ptr<ChannelInfo>> channel_infos_;  // loop thread; stable addresses
+
   std::atomic<bool> stop_{false};
   std::mutex loop_mutex_;
   std::condition_variable loop_cv_;
+  bool wake_ = false;  // under loop_mutex_: discovery or schema news
   std::thread loop_;
   bool stopped_ = false;
 };
