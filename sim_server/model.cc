@@ -60,7 +60,9 @@ MassProperties cylinder(double mass, double radius, double length, const Vec3& s
 
 // Bristle saturation rate bound: below 1/h the fixed-step update cannot overshoot.
 double rateLimit(const WorldParams& p) {
-  return p.integrator.kind == IntegratorKind::kSemiExplicitEuler ? 1.0 / p.integrator.fixed_step : 1e4;
+  const bool fixed = p.integrator.kind == IntegratorKind::kSemiExplicitEuler ||
+                     p.integrator.kind == IntegratorKind::kSimbodySemiExplicitEuler;
+  return fixed ? 1.0 / p.integrator.fixed_step : 1e4;
 }
 
 }  // namespace

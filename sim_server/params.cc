@@ -45,6 +45,7 @@ IntegratorKind integratorFromName(const std::string& name) {
   if (name == "runge_kutta3") return IntegratorKind::kRungeKutta3;
   if (name == "cpodes") return IntegratorKind::kCpodes;
   if (name == "verlet") return IntegratorKind::kVerlet;
+  if (name == "simbody_semi_explicit_euler") return IntegratorKind::kSimbodySemiExplicitEuler;
   throw std::invalid_argument("SimConfig.integrator: unknown integrator \"" + name + "\"");
 }
 
@@ -54,7 +55,8 @@ void validateParams(const WorldParams& p) {
   if (!(p.control_dt > 0)) throw std::invalid_argument("WorldParams.control_dt must be positive");
   // A fixed step must tile the control period, or the last step of every period
   // would be a sliver.
-  if (p.integrator.kind == IntegratorKind::kSemiExplicitEuler) {
+  if (p.integrator.kind == IntegratorKind::kSemiExplicitEuler ||
+      p.integrator.kind == IntegratorKind::kSimbodySemiExplicitEuler) {
     if (!(p.integrator.fixed_step > 0)) throw std::invalid_argument("SimConfig.fixed_step must be positive");
     const double ratio = p.control_dt / p.integrator.fixed_step;
     if (std::fabs(ratio - std::round(ratio)) > 1e-6 || ratio < 1 - 1e-9)

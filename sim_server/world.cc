@@ -20,7 +20,8 @@ std::unique_ptr<SimTK::Integrator> makeIntegrator(const SimTK::MultibodySystem& 
   const IntegratorParams& ip = p.integrator;
   std::unique_ptr<SimTK::Integrator> integ;
   switch (ip.kind) {
-    case IntegratorKind::kSemiExplicitEuler:
+    case IntegratorKind::kSemiExplicitEuler:  // stepped by World itself; kept for symmetry
+    case IntegratorKind::kSimbodySemiExplicitEuler:
       integ = std::make_unique<SimTK::SemiExplicitEulerIntegrator>(system, ip.fixed_step);
       break;
     case IntegratorKind::kSemiExplicitEuler2:
@@ -39,7 +40,7 @@ std::unique_ptr<SimTK::Integrator> makeIntegrator(const SimTK::MultibodySystem& 
       integ = std::make_unique<SimTK::VerletIntegrator>(system);
       break;
   }
-  if (ip.kind != IntegratorKind::kSemiExplicitEuler) {
+  if (ip.kind != IntegratorKind::kSemiExplicitEuler && ip.kind != IntegratorKind::kSimbodySemiExplicitEuler) {
     integ->setAccuracy(ip.accuracy);
     integ->setMaximumStepSize(p.control_dt);
   }
@@ -69,8 +70,14 @@ Vec3d toVec(const SimTK::Vec3& v) { return Vec3d{v[0], v[1], v[2]}; }
 }  // namespace
 
 struct World::Impl {
-  explicit Impl(const WorldParams& p) : model(p), integ(makeIntegrator(model.system, p)) {
+  explicit Impl(const WorldParams& p)
+      : model(p),
+        integ(makeIntegrator(model.system, p)),
+        own_stepper(p.integrator.kind == IntegratorKind::kSemiExplicitEuler) {
     s0 = model.system.getDefaultState();
+    model.system.realize(s0, SimTK::Stage::Position);
+    // The base is the only free body; it uses a quaternion (4 q) by default.
+    quaternion_q.push_back(static_cast<int>(model.matter.getMobilizedBody(model.base).getFirstQIndex(s0)));
     const std::size_t nm = static_cast<std::size_t>(model.num_motors);
     const std::size_t ns = static_cast<std::size_t>(model.num_sensors);
     command.assign(nm, 0.0);
@@ -89,9 +96,14 @@ struct World::Impl {
     State s = s0;
     model.placeStart(s, seed);
     model.system.realize(s, SimTK::Stage::Position);
-    integ->initialize(s);
-    steps_base = static_cast<uint64_t>(integ->getNumStepsTaken());
-    realizations_base = static_cast<uint64_t>(integ->getNumRealizations());
+    if (own_stepper) {
+      state = s;
+      own_steps = 0;
+    } else {
+      integ->initialize(s);
+    }
+    steps_base = own_stepper ? 0 : static_cast<uint64_t>(integ->getNumStepsTaken());
+    realizations_base = own_stepper ? 0 : static_cast<uint64_t>(integ->getNumRealizations());
     steps_before = counters.integrator_steps;
     realizations_before = counters.realizations;
     tick = 0;
@@ -104,15 +116,47 @@ struct World::Impl {
   }
 
   uint64_t steps_done() const {
+    if (own_stepper) return steps_before + own_steps;
     return steps_before + static_cast<uint64_t>(integ->getNumStepsTaken()) - steps_base;
   }
   uint64_t realizations_done() const {
+    if (own_stepper) return realizations_before + own_steps;  // one per step
     return realizations_before + static_cast<uint64_t>(integ->getNumRealizations()) - realizations_base;
+  }
+
+  const State& current() const { return own_stepper ? state : integ->getState(); }
+
+  // Semi-explicit Euler over one control period, without Simbody's Integrator:
+  //   u+ = u + h udot(q, u),  z+ = z + h zdot(q, u),  q+ = q + h N(q) u+,
+  // the free bodies' quaternions renormalised. The same method as
+  // SemiExplicitEulerIntegrator, minus its per-step copies and projections
+  // (its temporaries were ~55 mallocs per step; docs/benchmarks/sim.md).
+  void stepFixed(double t_start, double t_next) {
+    const double h = model.params.integrator.fixed_step;
+    const int n = static_cast<int>(std::lround((t_next - t_start) / h));
+    for (int k = 0; k < n; ++k) {
+      model.system.realize(state, SimTK::Stage::Acceleration);
+      udot = state.getUDot();
+      zdot = state.getZDot();
+      SimTK::Vector& u = state.updU();
+      for (int i = 0; i < u.size(); ++i) u[i] += h * udot[i];
+      model.matter.multiplyByN(state, false, u, qdot);
+      SimTK::Vector& q = state.updQ();
+      for (int i = 0; i < q.size(); ++i) q[i] += h * qdot[i];
+      SimTK::Vector& z = state.updZ();
+      for (int i = 0; i < z.size(); ++i) z[i] += h * zdot[i];
+      for (int q0 : quaternion_q) {
+        const double norm = std::sqrt(q[q0] * q[q0] + q[q0 + 1] * q[q0 + 1] + q[q0 + 2] * q[q0 + 2] + q[q0 + 3] * q[q0 + 3]);
+        for (int j = 0; j < 4; ++j) q[q0 + j] /= norm;
+      }
+      state.setTime(k + 1 == n ? t_next : t_start + (k + 1) * h);
+      ++own_steps;
+    }
   }
 
   // Reads sensors and task signals of the current state; adds the coloured noise.
   void observe() {
-    const State& s = integ->getState();
+    const State& s = current();
     model.system.realize(s, SimTK::Stage::Velocity);
     model.sensors(s, clean);
     const double sigma = model.params.sensor_noise;
@@ -134,12 +178,19 @@ struct World::Impl {
 
   // Non-finite or runaway state: the episode is over.
   bool stateIsBad() {
-    const State& s = integ->getState();
+    const State& s = current();
     const SimTK::Vector& q = s.getQ();
     const SimTK::Vector& u = s.getU();
+    const SimTK::Vector& z = s.getZ();
     for (int i = 0; i < q.size(); ++i) {
       if (!std::isfinite(q[i])) {
         reason = "non-finite q";
+        return true;
+      }
+    }
+    for (int i = 0; i < z.size(); ++i) {
+      if (!std::isfinite(z[i])) {
+        reason = "non-finite z";
         return true;
       }
     }
@@ -182,6 +233,11 @@ struct World::Impl {
     const double dt = model.params.control_dt;
     const double t_next = static_cast<double>(tick + 1) * dt;
     try {
+      if (own_stepper) {
+        model.servos->applyCommands(state, servo_command.data(), dt);
+        stepFixed(static_cast<double>(tick) * dt, t_next);
+        if (stateIsBad()) diverged = true;
+      } else {
       // Targets go into the discrete state of the advanced state (gotcha 5).
       model.servos->applyCommands(integ->updAdvancedState(), servo_command.data(), dt);
       integ->reinitialize(SimTK::Stage::Dynamics, false);
@@ -191,6 +247,9 @@ struct World::Impl {
         integ->stepTo(t_next);
       }
       if (stateIsBad()) diverged = true;
+      }
+      // Realizing the new state can still throw (e.g. a NaN inertia from huge q).
+      if (!diverged) observe();
     } catch (const std::exception& e) {
       diverged = true;
       reason = e.what();
@@ -202,13 +261,17 @@ struct World::Impl {
       return false;
     }
     ++tick;
-    observe();
     return true;
   }
 
   detail::Model model;
   std::unique_ptr<SimTK::Integrator> integ;
+  const bool own_stepper;  // fixed-step semi-explicit Euler: stepFixed()
   State s0;
+  State state;  // the current state when own_stepper
+  SimTK::Vector udot, zdot, qdot;
+  std::vector<int> quaternion_q;  // first q of every free body's quaternion
+  uint64_t own_steps = 0;
   uint64_t tick = 0;
   bool initialized = false;
   bool diverged = false;
@@ -253,7 +316,7 @@ const Counters& World::counters() const { return impl_->counters; }
 const WorldParams& World::params() const { return impl_->model.params; }
 
 void World::poses(std::vector<Pose>& out) const {
-  const State& s = impl_->integ->getState();
+  const State& s = impl_->current();
   out.resize(impl_->model.bodies.size());
   for (std::size_t i = 0; i < out.size(); ++i) {
     const SimTK::Transform& X = impl_->model.matter.getMobilizedBody(impl_->model.bodies[i]).getBodyTransform(s);
@@ -264,19 +327,19 @@ void World::poses(std::vector<Pose>& out) const {
 }
 
 void World::motorPositions(std::vector<double>& out) const {
-  const State& s = impl_->integ->getState();
+  const State& s = impl_->current();
   out.resize(impl_->command.size());
   for (std::size_t i = 0; i < out.size(); ++i) out[i] = impl_->model.servos->position(s, impl_->model.motor_servo[i]);
 }
 
 void World::motorTargets(std::vector<double>& out) const {
-  const SimTK::Vector& v = impl_->model.servos->slots(impl_->integ->getState());
+  const SimTK::Vector& v = impl_->model.servos->slots(impl_->current());
   out.resize(impl_->command.size());
   for (std::size_t i = 0; i < out.size(); ++i) out[i] = v[impl_->model.motor_servo[i]];
 }
 
 uint64_t World::stateHash() const {
-  const State& s = impl_->integ->getState();
+  const State& s = impl_->current();
   uint64_t h = 1469598103934665603ULL;
   const double t = s.getTime();
   fnv(h, &t, sizeof t);

@@ -54,12 +54,14 @@ struct ContactParams {
 };
 
 enum class IntegratorKind {
-  kSemiExplicitEuler,   // fixed step `fixed_step`, no error control
+  kSemiExplicitEuler,   // fixed step `fixed_step`, no error control, stepped by World
+                        // itself (no allocations); the same method as the next one
   kSemiExplicitEuler2,  // error-controlled, `accuracy`
   kRungeKuttaMerson,    // error-controlled; the reference in the tests
   kRungeKutta3,
   kCpodes,              // implicit BDF
   kVerlet,
+  kSimbodySemiExplicitEuler,  // Simbody's SemiExplicitEulerIntegrator at `fixed_step`
 };
 
 struct IntegratorParams {

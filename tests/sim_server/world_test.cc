@@ -290,10 +290,11 @@ TEST(WorldTest, PosesAndTaskSignalsDescribeTheBase) {
   EXPECT_NE(h.task().heading, h2.task().heading);
 }
 
-TEST(WorldTest, StepAllocatesOnlyInsideSimbody) {
-  // Our own per-step code is allocation-free; Simbody's integrator allocates
-  // temporaries (about 50 per integrator step in 3.7, docs/benchmarks/sim.md).
-  // This bounds the total so that a regression in our code shows up.
+TEST(WorldTest, StepAllocatesOnlyInsideSimbodysForwardDynamics) {
+  // The default fixed-step path is ours and allocation-free; Simbody 3.7's
+  // forward dynamics allocates two temporary vectors per realization
+  // (calcTreeForwardDynamicsOperator; docs/benchmarks/sim.md). Simbody's own
+  // SemiExplicitEulerIntegrator added ~55 more per step.
   for (RobotKind kind : {RobotKind::kSphere, RobotKind::kHexapod}) {
     World w(defaultParams(kind), 2);
     std::vector<double> m(static_cast<std::size_t>(w.numMotors()), 0.1);
@@ -308,7 +309,7 @@ TEST(WorldTest, StepAllocatesOnlyInsideSimbody) {
     }
     const double per_step = static_cast<double>(g_allocations.load() - a0) /
                             static_cast<double>(w.counters().integrator_steps - steps0);
-    EXPECT_LT(per_step, 70.0);
+    EXPECT_LE(per_step, 2.0);
   }
 }
 
