@@ -4,6 +4,7 @@
 #include <cmath>
 #include <functional>
 #include <limits>
+#include <ostream>
 #include <random>
 #include <stdexcept>
 #include <string>
@@ -89,6 +90,12 @@ struct GradientCase {
   int m;
 };
 
+void PrintTo(const GradientCase& c, std::ostream* os) { *os << c.n << "x" << c.m; }
+
+std::string ShapeName(const ::testing::TestParamInfo<GradientCase>& param_info) {
+  return "n" + std::to_string(param_info.param.n) + "_m" + std::to_string(param_info.param.m);
+}
+
 class SoxGradient : public ::testing::TestWithParam<GradientCase> {};
 
 // §1.7 check 1, sensor space: ΔC, Δh == −(ε_C/2) ∂E/∂(C,h) with ξ fixed,
@@ -142,7 +149,8 @@ TEST_P(SoxGradient, AnalyticUpdateMatchesFiniteDifferences) {
 
 INSTANTIATE_TEST_SUITE_P(Shapes, SoxGradient,
                          ::testing::Values(GradientCase{3, 3}, GradientCase{6, 3},
-                                           GradientCase{2, 4}, GradientCase{12, 12}));
+                                           GradientCase{2, 4}, GradientCase{12, 12}),
+                         ShapeName);
 
 class MotorGradient : public ::testing::TestWithParam<GradientCase> {};
 
@@ -197,7 +205,8 @@ TEST_P(MotorGradient, AnalyticUpdateMatchesFiniteDifferences) {
 
 INSTANTIATE_TEST_SUITE_P(Shapes, MotorGradient,
                          ::testing::Values(GradientCase{3, 3}, GradientCase{6, 3},
-                                           GradientCase{12, 12}));
+                                           GradientCase{12, 12}),
+                         ShapeName);
 
 // The default (clipped) update still points downhill on E.
 TEST(SoxGradient, DefaultClippedUpdateDescends) {
@@ -224,6 +233,8 @@ struct BadParam {
   std::string name;
   std::function<void(Params&)> set;
 };
+
+void PrintTo(const BadParam& b, std::ostream* os) { *os << b.name; }
 
 class Validation : public ::testing::TestWithParam<BadParam> {};
 
