@@ -74,7 +74,7 @@ struct Collected {
   // (topic, robot) -> number of motors
   std::map<std::pair<std::string, std::uint32_t>, int> motors;
   std::map<std::uint32_t, bool> trajectories;
-  std::map<std::pair<std::uint32_t, std::string>, bool> nrmse;  // (robot, primitive)
+  std::map<std::pair<std::uint32_t, std::string>, double> nrmse;  // (robot, primitive) -> last
 };
 
 void RunGnuplot(const ReportOptions& options, const fs::path& run_dir,
@@ -168,7 +168,7 @@ std::uint64_t ScanRecording(const fs::path& path, MetricsCollector* metrics, Ser
       const std::string primitive = label == metric.labels().end() ? "" : label->second;
       (*series)["nrmse_r" + std::to_string(metric.robot_id()) + "_p" + Sanitize(primitive) + ".dat"]
           << t << ' ' << metric.value() << '\n';
-      found->nrmse[{metric.robot_id(), primitive}] = true;
+      found->nrmse[{metric.robot_id(), primitive}] = metric.value();
     }
   });
   return messages;
@@ -203,7 +203,7 @@ void ReadMetricsCsv(const fs::path& path, Series* series, Collected* found) {
       if (metric == "tle_running_mean") tle[id][time].second = v;
       if (metric == "nrmse") {
         (*series)["nrmse_r" + robot + "_p" + Sanitize(label) + ".dat"] << time << ' ' << v << '\n';
-        found->nrmse[{id, label}] = true;
+        found->nrmse[{id, label}] = v;
       }
     } catch (const std::logic_error&) {
       throw std::runtime_error(path.string() + ":" + std::to_string(row_number) + ": bad row '" +
@@ -355,12 +355,8 @@ ReportResult WriteReport(const std::string& run_dir_arg, const ReportOptions& op
 
   if (!found.nrmse.empty()) {
     md << "## NRMSE per primitive\n\n| robot | primitive | last NRMSE |\n|---:|---:|---:|\n";
-    if (summary.contains("nrmse")) {
-      for (const auto& [robot, primitives] : summary["nrmse"].items()) {
-        for (const auto& [primitive, v] : primitives.items()) {
-          md << "| " << robot << " | " << primitive << " | " << Num(v.get<double>()) << " |\n";
-        }
-      }
+    for (const auto& [key, last] : found.nrmse) {
+      md << "| " << key.first << " | " << key.second << " | " << Num(last) << " |\n";
     }
     md << "\n";
     std::map<std::uint32_t, std::string> plots;

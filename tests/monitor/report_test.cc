@@ -151,6 +151,7 @@ TEST_F(ReportTest, FallsBackToMetricsCsv) {
   fixed.close();
   const ReportResult r = WriteReport(dir_.string());
   EXPECT_EQ(r.source, "metrics.csv");
+  EXPECT_NE(Slurp(r.report_path).find("| 0 | 3 | 2 |"), std::string::npos) << Slurp(r.report_path);
   EXPECT_TRUE(IsPng(dir_ / "plots/tle_r0.png"));
   EXPECT_TRUE(IsPng(dir_ / "plots/nrmse_r0.png"));
   std::ifstream tle(dir_ / "plots/tle_r0.dat");
