@@ -1,5 +1,6 @@
 #include "learner/conceptor.h"
 
+#include "learner/kernels.h"
 #include "learner/metrics.h"
 
 #include <algorithm>
@@ -66,11 +67,11 @@ void RecurrentInput(const ConceptorNetwork& net, ConceptorState& state) {
     if (net.reservoir.is_sparse()) {
       state.pre.noalias() = net.reservoir.W_sparse * state.x;
     } else {
-      state.pre.noalias() = net.reservoir.W * state.x;
+      DenseMatVec(net.reservoir.W, state.x, state.pre);
     }
     state.pre.noalias() += net.D * state.x;
   } else {
-    state.pre.noalias() = net.W * state.x;
+    DenseMatVec(net.W, state.x, state.pre);
   }
   state.pre += net.reservoir.b;
 }
@@ -82,7 +83,7 @@ void FinishStep(const ConceptorNetwork& net, ConceptorState& state) {
   } else {
     state.z = (1.0 - a) * state.x.array() + a * state.pre.array().tanh();
   }
-  state.x.noalias() = state.C * state.z;
+  DenseMatVec(state.C, state.z, state.x);
   state.y.noalias() = net.W_out * state.x;
 }
 

@@ -8,6 +8,8 @@
 
 #include <Eigen/Eigenvalues>
 
+#include "learner/kernels.h"
+
 namespace direx::learner {
 namespace {
 
@@ -99,7 +101,7 @@ void Step(const EsnModel& model, EsnState& state, const Eigen::Ref<const Eigen::
   if (model.is_sparse()) {
     state.pre.noalias() = model.W_sparse * state.x;
   } else {
-    state.pre.noalias() = model.W * state.x;
+    DenseMatVec(model.W, state.x, state.pre);
   }
   state.pre.noalias() += model.W_in * state.u;
   state.pre += model.b;
@@ -159,6 +161,14 @@ Eigen::MatrixXd RidgeSolve(const Eigen::MatrixXd& features, const Eigen::MatrixX
                            bool unregularised_first) {
   Require(features.cols() == targets.cols(), "targets must have as many columns as features");
   Require(features.cols() > 0, "training data must not be empty");
+  if (HasAvx2Fma()) {
+    Eigen::MatrixXd w_out(targets.rows(), features.rows());
+    if (!avx2::RidgeSolve(features.data(), static_cast<long>(features.rows()), static_cast<long>(features.cols()),
+                          targets.data(), static_cast<long>(targets.rows()), ridge, unregularised_first,
+                          w_out.data()))
+      throw std::runtime_error("ridge: LDLT factorisation failed");
+    return w_out;
+  }
   Eigen::MatrixXd gram = Eigen::MatrixXd::Zero(features.rows(), features.rows());
   gram.selfadjointView<Eigen::Lower>().rankUpdate(features);
   gram.diagonal().array() += ridge;
