@@ -75,8 +75,8 @@ ServoBank::ServoBank(const SimTK::SimbodyMatterSubsystem& matter,
 
 void ServoBank::realizeTopology(State& s) const {
   const int n = static_cast<int>(servos_.size());
-  slots_ = forces_.allocateDiscreteVariable(s, SimTK::Stage::Dynamics,
-                                            new SimTK::Value<SimTK::Vector>(SimTK::Vector(2 * n, 0.0)));
+  slots_ = forces_.allocateDiscreteVariable(
+      s, SimTK::Stage::Dynamics, new SimTK::Value<SimTK::Vector>(SimTK::Vector(2 * n, 0.0)));
 }
 
 const SimTK::Vector& ServoBank::slots(const State& s) const {
@@ -89,7 +89,8 @@ double ServoBank::position(const State& s, int i) const {
 }
 
 void ServoBank::applyCommands(State& s, const double* commands, double dt) const {
-  SimTK::Vector& v = SimTK::Value<SimTK::Vector>::updDowncast(forces_.updDiscreteVariable(s, slots_)).upd();
+  SimTK::Vector& v =
+      SimTK::Value<SimTK::Vector>::updDowncast(forces_.updDiscreteVariable(s, slots_)).upd();
   const int n = static_cast<int>(servos_.size());
   for (int i = 0; i < n; ++i) {
     const ServoSpec& sv = servos_[static_cast<std::size_t>(i)];
@@ -231,7 +232,8 @@ void Model::buildSphere() {
   const double travel = sp.pendular_range * sp.diameter;
 
   MobilizedBody::Free shell(matter.Ground(), Transform(),
-                            SimTK::Body::Rigid(MassProperties(sp.shell_mass, Vec3(0), sp.shell_mass * UnitInertia::sphere(R))),
+                            SimTK::Body::Rigid(MassProperties(
+                                sp.shell_mass, Vec3(0), sp.shell_mass * UnitInertia::sphere(R))),
                             Transform());
   base = shell.getMobilizedBodyIndex();
   bodies.push_back(base);
@@ -247,7 +249,8 @@ void Model::buildSphere() {
     const double r_mass = sp.diameter / 14.0;
     MobilizedBody::Slider slider(
         shell, Transform(axes[i]),
-        SimTK::Body::Rigid(MassProperties(sp.pendular_mass, Vec3(0), UnitInertia::sphere(r_mass) * sp.pendular_mass)),
+        SimTK::Body::Rigid(MassProperties(sp.pendular_mass, Vec3(0),
+                                          UnitInertia::sphere(r_mass) * sp.pendular_mass)),
         Transform(axes[i]));
     bodies.push_back(slider.getMobilizedBodyIndex());
     names.push_back(mass_names[i]);
@@ -271,10 +274,12 @@ void Model::buildSphere() {
   SimTK::Force::Custom(forces, bank);
   this->servos = bank;
 
-  auto* ground = new GroundContact(matter, forces, {makeContact(base, Vec3(0), R, sp.contact)}, rateLimit(params));
+  auto* ground = new GroundContact(matter, forces, {makeContact(base, Vec3(0), R, sp.contact)},
+                                   rateLimit(params));
   SimTK::Force::Custom(forces, ground);
   contact = ground;
-  if (sp.spin_damping > 0) SimTK::Force::Custom(forces, new SpinDamper(matter, base, sp.spin_damping, 0.2));
+  if (sp.spin_damping > 0)
+    SimTK::Force::Custom(forces, new SpinDamper(matter, base, sp.spin_damping, 0.2));
 
   num_motors = 3;
   motor_servo = {0, 1, 2};
@@ -294,7 +299,8 @@ void Model::buildHexapod() {
 
   MobilizedBody::Free trunk(
       matter.Ground(), Transform(),
-      SimTK::Body::Rigid(MassProperties(trunk_mass, Vec3(0), trunk_mass * UnitInertia::brick(L / 2, W / 2, H / 2))),
+      SimTK::Body::Rigid(MassProperties(trunk_mass, Vec3(0),
+                                        trunk_mass * UnitInertia::brick(L / 2, W / 2, H / 2))),
       Transform());
   base = trunk.getMobilizedBodyIndex();
   bodies.push_back(base);
@@ -304,8 +310,9 @@ void Model::buildHexapod() {
   for (int cx = -1; cx <= 1; cx += 2)
     for (int cy = -1; cy <= 1; cy += 2)
       for (int cz = -1; cz <= 1; cz += 2)
-        contacts.push_back(makeContact(base, Vec3(cx * (L / 2 - 0.02), cy * (W / 2 - 0.02), cz * (H / 2 - 0.02)),
-                                       0.02, hp.contact));
+        contacts.push_back(
+            makeContact(base, Vec3(cx * (L / 2 - 0.02), cy * (W / 2 - 0.02), cz * (H / 2 - 0.02)),
+                        0.02, hp.contact));
 
   std::vector<ServoSpec> specs;
   auto velocity_servo = [&](MobilizedBodyIndex body, int q, double limit) {
@@ -328,11 +335,11 @@ void Model::buildHexapod() {
   const SimTK::UnitVec3 ez(0, 0, 1);
   for (int n = 0; n < 6; ++n) {
     const double side = (n % 2 == 0) ? -1.0 : 1.0;  // even = right, y < 0
-    const int pair = n / 2;                          // 0 back, 1 middle, 2 front
+    const int pair = n / 2;                         // 0 back, 1 middle, 2 front
     const double spread = (pair == 0) ? -SimTK::Pi / 12 : (pair == 2) ? SimTK::Pi / 12 : 0.0;
     const Vec3 hip(-L / 2.2 + pair * 0.45, side * W / 2, -H / 3);
     const Vec3 d(std::sin(spread), side * std::cos(spread), 0);  // coxa direction, outward
-    const Vec3 a1 = ez % d;         // up/down axis: positive rotation lowers the foot
+    const Vec3 a1 = ez % d;                 // up/down axis: positive rotation lowers the foot
     const Vec3 a2 = -side * Vec3(0, 0, 1);  // front/back axis: positive swings forward
     // Reference pose: trunk at the origin, so ground and trunk frames coincide.
     const Rotation R_hip(UnitVec3(a1), SimTK::XAxis, a2, SimTK::YAxis);
@@ -341,7 +348,8 @@ void Model::buildHexapod() {
 
     MobilizedBody::Universal coxa(
         trunk, X_hip,
-        SimTK::Body::Rigid(cylinder(link_mass, coxa_r, coxa_len, Vec3(0), UnitVec3(~R_hip * d), hp.joint_armature)),
+        SimTK::Body::Rigid(cylinder(link_mass, coxa_r, coxa_len, Vec3(0), UnitVec3(~R_hip * d),
+                                    hp.joint_armature)),
         Transform());
     bodies.push_back(coxa.getMobilizedBodyIndex());
     names.push_back(leg + "_coxa");
@@ -352,7 +360,8 @@ void Model::buildHexapod() {
     const Transform X_knee(R_knee, knee);
     const UnitVec3 t_K(~R_knee * t);
     MobilizedBody::Pin tibia(coxa, ~X_hip * X_knee,
-                             SimTK::Body::Rigid(cylinder(link_mass, tibia_r, tibia_len, Vec3(0), t_K, hp.joint_armature)),
+                             SimTK::Body::Rigid(cylinder(link_mass, tibia_r, tibia_len, Vec3(0),
+                                                         t_K, hp.joint_armature)),
                              Transform());
     bodies.push_back(tibia.getMobilizedBodyIndex());
     names.push_back(leg + "_tibia");
@@ -374,8 +383,10 @@ void Model::buildHexapod() {
     kn.stop_b = hp.stop_damping;
     specs.push_back(kn);
 
-    contacts.push_back(makeContact(tibia.getMobilizedBodyIndex(), tibia_len * Vec3(t_K), tibia_r, hp.contact));
-    contacts.push_back(makeContact(coxa.getMobilizedBodyIndex(), coxa_len * (~R_hip * d), coxa_r, hp.contact));  // knee
+    contacts.push_back(
+        makeContact(tibia.getMobilizedBodyIndex(), tibia_len * Vec3(t_K), tibia_r, hp.contact));
+    contacts.push_back(makeContact(coxa.getMobilizedBodyIndex(), coxa_len * (~R_hip * d), coxa_r,
+                                   hp.contact));  // knee
   }
   auto* bank = new ServoBank(matter, forces, std::move(specs));
   SimTK::Force::Custom(forces, bank);
@@ -442,7 +453,8 @@ void Model::placeStart(State& s, uint64_t seed) const {
   if (!params.fixed_start && params.start_joint_noise > 0) {
     for (std::size_t i = 0; i < servos->servos().size(); ++i) {
       const ServoSpec& sv = servos->servos()[i];
-      matter.getMobilizedBody(sv.body).setOneQ(s, sv.q, params.start_joint_noise * rng.uniformSymmetric());
+      matter.getMobilizedBody(sv.body).setOneQ(s, sv.q,
+                                               params.start_joint_noise * rng.uniformSymmetric());
     }
   }
 }

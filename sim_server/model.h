@@ -20,9 +20,9 @@ namespace direx::sim::detail {
 struct ServoSpec {
   enum class Law { kPid, kVelocity };
   SimTK::MobilizedBodyIndex body;
-  int q = 0;           // mobility of `body`; q and u coincide for Slider, Pin, Universal
+  int q = 0;  // mobility of `body`; q and u coincide for Slider, Pin, Universal
   Law law = Law::kPid;
-  double scale = 1;    // target = command * scale
+  double scale = 1;  // target = command * scale
   // PID: F = clip(kp (e + I - clip(kd u, +-d_clip)), +-force_limit); I advanced per tick.
   double kp = 0, kd = 0, d_clip = 0, ki = 0, i_clip = 0, force_limit = 0;
   // Velocity servo: F = clip(gain (speed e - u), +-((1-damp) tanh(|e|/limit) + damp) power).
@@ -64,7 +64,7 @@ struct ContactPoint {
   SimTK::MobilizedBodyIndex body;
   SimTK::Vec3 station;  // sphere centre in the body frame
   double radius = 0;
-  double k = 0;         // 4/3 E sqrt(radius)
+  double k = 0;  // 4/3 E sqrt(radius)
   double c = 0, mu = 0, vt = 0;
   double sigma0 = 0, sigma1 = 0;  // elastic friction; sigma0 = 0 selects the vt law
 };
@@ -78,8 +78,9 @@ struct ContactPoint {
 // at the foot) is a parameter rather than mu F_n / vt. Out of contact s relaxes.
 class GroundContact : public SimTK::Force::Custom::Implementation {
  public:
-  GroundContact(const SimTK::SimbodyMatterSubsystem& matter, const SimTK::GeneralForceSubsystem& forces,
-                std::vector<ContactPoint> points, double rate_limit)
+  GroundContact(const SimTK::SimbodyMatterSubsystem& matter,
+                const SimTK::GeneralForceSubsystem& forces, std::vector<ContactPoint> points,
+                double rate_limit)
       : matter_(matter), forces_(forces), points_(std::move(points)), rate_limit_(rate_limit) {}
   void calcForce(const SimTK::State& s, SimTK::Vector_<SimTK::SpatialVec>& body_forces,
                  SimTK::Vector_<SimTK::Vec3>& particle_forces,
@@ -133,9 +134,9 @@ struct Model {
   SimTK::MultibodySystem system;
   SimTK::SimbodyMatterSubsystem matter;
   SimTK::GeneralForceSubsystem forces;
-  const ServoBank* servos = nullptr;      // owned by `forces`
-  const GroundContact* contact = nullptr; // owned by `forces`
-  SimTK::MobilizedBodyIndex base;         // shell or trunk
+  const ServoBank* servos = nullptr;              // owned by `forces`
+  const GroundContact* contact = nullptr;         // owned by `forces`
+  SimTK::MobilizedBodyIndex base;                 // shell or trunk
   std::vector<SimTK::MobilizedBodyIndex> bodies;  // every non-ground body, pose order
   std::vector<std::string> names;
   int num_motors = 0;

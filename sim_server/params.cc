@@ -14,13 +14,15 @@ namespace {
 void setPositive(double value, const char* field, double& out) {
   if (value == 0) return;
   if (!(value > 0) || !std::isfinite(value))
-    throw std::invalid_argument(std::string("SimConfig.") + field + " must be positive, got " + std::to_string(value));
+    throw std::invalid_argument(std::string("SimConfig.") + field + " must be positive, got " +
+                                std::to_string(value));
   out = value;
 }
 
 void setNonNegative(double value, const char* field, double& out) {
   if (!(value >= 0) || !std::isfinite(value))
-    throw std::invalid_argument(std::string("SimConfig.") + field + " must be >= 0, got " + std::to_string(value));
+    throw std::invalid_argument(std::string("SimConfig.") + field + " must be >= 0, got " +
+                                std::to_string(value));
   out = value;
 }
 
@@ -29,11 +31,13 @@ void applyContact(const direx::ContactConfig& c, const char* prefix, ContactPara
   setPositive(c.stiffness(), (p + "stiffness").c_str(), out.stiffness);
   setPositive(c.dissipation(), (p + "dissipation").c_str(), out.dissipation);
   setPositive(c.friction(), (p + "friction").c_str(), out.friction);
-  setPositive(c.transition_velocity(), (p + "transition_velocity").c_str(), out.transition_velocity);
+  setPositive(c.transition_velocity(), (p + "transition_velocity").c_str(),
+              out.transition_velocity);
   if (c.tangential_stiffness() < 0) {
     out.tangential_stiffness = 0;  // the vt law
   } else {
-    setPositive(c.tangential_stiffness(), (p + "tangential_stiffness").c_str(), out.tangential_stiffness);
+    setPositive(c.tangential_stiffness(), (p + "tangential_stiffness").c_str(),
+                out.tangential_stiffness);
   }
   setPositive(c.tangential_damping(), (p + "tangential_damping").c_str(), out.tangential_damping);
 }
@@ -57,7 +61,8 @@ void validateParams(const WorldParams& p) {
   // would be a sliver.
   if (p.integrator.kind == IntegratorKind::kSemiExplicitEuler ||
       p.integrator.kind == IntegratorKind::kSimbodySemiExplicitEuler) {
-    if (!(p.integrator.fixed_step > 0)) throw std::invalid_argument("SimConfig.fixed_step must be positive");
+    if (!(p.integrator.fixed_step > 0))
+      throw std::invalid_argument("SimConfig.fixed_step must be positive");
     const double ratio = p.control_dt / p.integrator.fixed_step;
     if (std::fabs(ratio - std::round(ratio)) > 1e-6 || ratio < 1 - 1e-9)
       throw std::invalid_argument("SimConfig.fixed_step must divide control_dt");
@@ -65,7 +70,8 @@ void validateParams(const WorldParams& p) {
     throw std::invalid_argument("SimConfig.accuracy must be positive");
   }
   if (!(p.sensor_noise >= 0)) throw std::invalid_argument("SimConfig.sensor_noise must be >= 0");
-  if (!(p.noise_tau > 0 && p.noise_tau <= 1)) throw std::invalid_argument("SimConfig.noise_tau must be in (0, 1]");
+  if (!(p.noise_tau > 0 && p.noise_tau <= 1))
+    throw std::invalid_argument("SimConfig.noise_tau must be in (0, 1]");
   if (!(p.max_speed > 0)) throw std::invalid_argument("SimConfig.max_speed must be positive");
 }
 
@@ -105,8 +111,10 @@ WorldParams resolveParams(const direx::SimConfig& c, RobotKind robot) {
   setPositive(s.pendular_range(), "sphere.pendular_range", sp.pendular_range);
   setPositive(s.motor_power_factor(), "sphere.motor_power_factor", sp.motor_power_factor);
   setPositive(s.servo_damping(), "sphere.servo_damping", sp.servo_damping);
-  if (s.has_servo_integral()) setNonNegative(s.servo_integral(), "sphere.servo_integral", sp.servo_integral);
-  if (s.has_spin_damping()) setNonNegative(s.spin_damping(), "sphere.spin_damping", sp.spin_damping);
+  if (s.has_servo_integral())
+    setNonNegative(s.servo_integral(), "sphere.servo_integral", sp.servo_integral);
+  if (s.has_spin_damping())
+    setNonNegative(s.spin_damping(), "sphere.spin_damping", sp.spin_damping);
   setPositive(s.stop_stiffness(), "sphere.stop_stiffness", sp.stop_stiffness);
   sp.motor_sensors = s.motor_sensors();
   sp.angular_velocity_sensors = s.angular_velocity_sensors();
@@ -122,15 +130,19 @@ WorldParams resolveParams(const direx::SimConfig& c, RobotKind robot) {
   setPositive(h.tebia_limit(), "hexapod.tebia_limit", hp.tebia_limit);
   setPositive(h.mass(), "hexapod.mass", hp.mass);
   setPositive(h.body_mass_fraction(), "hexapod.body_mass_fraction", hp.body_mass_fraction);
-  if (hp.body_mass_fraction >= 1) throw std::invalid_argument("SimConfig.hexapod.body_mass_fraction must be < 1");
+  if (hp.body_mass_fraction >= 1)
+    throw std::invalid_argument("SimConfig.hexapod.body_mass_fraction must be < 1");
   setPositive(h.coxa_speed(), "hexapod.coxa_speed", hp.coxa_speed);
   setPositive(h.hip_gain(), "hexapod.hip_gain", hp.hip_gain);
-  if (h.has_joint_armature()) setNonNegative(h.joint_armature(), "hexapod.joint_armature", hp.joint_armature);
+  if (h.has_joint_armature())
+    setNonNegative(h.joint_armature(), "hexapod.joint_armature", hp.joint_armature);
   setPositive(h.stop_stiffness(), "hexapod.stop_stiffness", hp.stop_stiffness);
   setPositive(h.stop_damping(), "hexapod.stop_damping", hp.stop_damping);
   applyContact(h.contact(), "hexapod.contact.", hp.contact);
-  if (h.has_coxa_damping()) setNonNegative(h.coxa_damping(), "hexapod.coxa_damping", hp.coxa_damping);
-  if (hp.coxa_damping > 1) throw std::invalid_argument("SimConfig.hexapod.coxa_damping must be in [0, 1]");
+  if (h.has_coxa_damping())
+    setNonNegative(h.coxa_damping(), "hexapod.coxa_damping", hp.coxa_damping);
+  if (hp.coxa_damping > 1)
+    throw std::invalid_argument("SimConfig.hexapod.coxa_damping must be in [0, 1]");
   setPositive(h.tebia_damping(), "hexapod.tebia_damping", hp.tebia_damping);
 
   validateParams(p);

@@ -22,12 +22,16 @@ using Clock = std::chrono::steady_clock;
 
 std::vector<TopicDecl> simTopics() {
   return {
-      publishes<SensorSample>("sensors", Qos::kStream, 100, "x_t and task signals of every robot, every step"),
-      publishes<PoseFrame>("poses", Qos::kStream, 25, "body poses for viewers, every sim.pose_decimation steps"),
-      publishes<Episode>("episodes", Qos::kLatched, 0, "episode START/END (reset, divergence, stop)"),
+      publishes<SensorSample>("sensors", Qos::kStream, 100,
+                              "x_t and task signals of every robot, every step"),
+      publishes<PoseFrame>("poses", Qos::kStream, 25,
+                           "body poses for viewers, every sim.pose_decimation steps"),
+      publishes<Episode>("episodes", Qos::kLatched, 0,
+                         "episode START/END (reset, divergence, stop)"),
       subscribes<MotorCommand>("motors", Qos::kCommand, 100, "y_t of the strongest live writer",
                                /*exclusive_ownership=*/true),
-      subscribes<SimControl>("sim_control", Qos::kCommand, 0, "reset, pause, resume, step, real-time factor"),
+      subscribes<SimControl>("sim_control", Qos::kCommand, 0,
+                             "reset, pause, resume, step, real-time factor"),
   };
 }
 
@@ -38,7 +42,8 @@ RunnerOptions optionsFromSpec(const ExperimentSpec& spec) {
   o.real_time_factor = std::max(0.0, spec.sim().real_time_factor());
   if (spec.sim().pose_decimation() > 0) o.pose_decimation = spec.sim().pose_decimation();
   const double dt = spec.sim().control_dt() > 0 ? spec.sim().control_dt() : 0.01;
-  if (spec.duration_s() > 0) o.max_ticks = static_cast<uint64_t>(std::llround(spec.duration_s() / dt));
+  if (spec.duration_s() > 0)
+    o.max_ticks = static_cast<uint64_t>(std::llround(spec.duration_s() / dt));
   return o;
 }
 
@@ -76,7 +81,8 @@ struct SimRunner::Impl {
     PoseFrame frame;
   };
 
-  Impl(Bus& b, const ExperimentSpec& s, const std::vector<uint32_t>& ids, const RunnerOptions& o, direx::Counters& c)
+  Impl(Bus& b, const ExperimentSpec& s, const std::vector<uint32_t>& ids, const RunnerOptions& o,
+       direx::Counters& c)
       : bus(b), spec(s), options(o), counters(c), topics(simTopics()) {
     for (const RobotSpec& r : spec.robots()) {
       if (!ids.empty() && std::find(ids.begin(), ids.end(), r.id()) == ids.end()) continue;
@@ -91,12 +97,15 @@ struct SimRunner::Impl {
       robot->sample.set_num_motors(static_cast<uint32_t>(robot->world->numMotors()));
       robot->sample.mutable_values()->Resize(robot->world->numSensors(), 0.0);
       robot->frame.set_robot_id(r.id());
-      for (const std::string& name : robot->world->bodyNames()) robot->frame.add_bodies()->set_name(name);
+      for (const std::string& name : robot->world->bodyNames())
+        robot->frame.add_bodies()->set_name(name);
       index[r.id()] = robots.size();
       robots.push_back(std::move(robot));
     }
     for (uint32_t id : ids)
-      if (index.count(id) == 0) throw std::invalid_argument("--robots: robot " + std::to_string(id) + " is not in the spec");
+      if (index.count(id) == 0)
+        throw std::invalid_argument("--robots: robot " + std::to_string(id) +
+                                    " is not in the spec");
     if (robots.empty()) throw std::invalid_argument("robots: direx-sim has no robot to serve");
     dt = robots.front()->world->params().control_dt;
     rtf = options.real_time_factor;
@@ -105,11 +114,11 @@ struct SimRunner::Impl {
     poses = std::make_unique<Publisher<PoseFrame>>(bus, topicNamed(topics, "poses"));
     episodes = std::make_unique<Publisher<Episode>>(bus, topicNamed(topics, "episodes"));
     motors = std::make_unique<Subscriber<MotorCommand>>(
-        bus, topicNamed(topics, "motors"), [this](const MotorCommand& m, const SampleInfo&) { onMotors(m); },
-        &counters);
+        bus, topicNamed(topics, "motors"),
+        [this](const MotorCommand& m, const SampleInfo&) { onMotors(m); }, &counters);
     control = std::make_unique<Subscriber<SimControl>>(
-        bus, topicNamed(topics, "sim_control"), [this](const SimControl& msg, const SampleInfo&) { onControl(msg); },
-        &counters);
+        bus, topicNamed(topics, "sim_control"),
+        [this](const SimControl& msg, const SampleInfo&) { onControl(msg); }, &counters);
     for (auto& r : robots) startEpisode(*r, r->seed, 0);
   }
 
@@ -141,7 +150,8 @@ struct SimRunner::Impl {
 
   // ---- episodes
 
-  void publishEpisode(const Robot& r, Episode::Event event, Episode::EndReason reason, uint64_t request_id) {
+  void publishEpisode(const Robot& r, Episode::Event event, Episode::EndReason reason,
+                      uint64_t request_id) {
     Episode e;
     e.set_robot_id(r.id);
     e.set_episode(r.episode);
@@ -264,12 +274,14 @@ struct SimRunner::Impl {
   // Lock-step: every robot's command for its current tick, or the held one.
   void collectLockStep(const std::function<bool()>& stop) {
     const Clock::time_point deadline =
-        Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(options.lockstep_timeout_s));
+        Clock::now() + std::chrono::duration_cast<Clock::duration>(
+                           std::chrono::duration<double>(options.lockstep_timeout_s));
     std::unique_lock<std::mutex> lock(mutex);
     for (auto& rp : robots) {
       Robot& r = *rp;
       const uint64_t tick = r.world->tick();
-      const bool got = cv.wait_until(lock, deadline, [&] { return (r.fresh && r.command_tick == tick) || stop(); });
+      const bool got = cv.wait_until(lock, deadline,
+                                     [&] { return (r.fresh && r.command_tick == tick) || stop(); });
       if (got && r.fresh && r.command_tick == tick) {
         r.command.assign(r.incoming.begin(), r.incoming.end());
         r.fresh = false;
@@ -317,8 +329,10 @@ struct SimRunner::Impl {
   void run(const std::function<bool()>& stop) {
     if (options.mode == LOCK_STEP && options.start_timeout_s > 0) {
       // Samples written before a reader matched are lost: start when both sides are there.
-      const auto timeout = std::chrono::milliseconds(static_cast<int64_t>(options.start_timeout_s * 1000));
-      if (!sensors->writer().wait_for_readers(1, timeout) || !motors->reader().wait_for_writers(1, timeout))
+      const auto timeout =
+          std::chrono::milliseconds(static_cast<int64_t>(options.start_timeout_s * 1000));
+      if (!sensors->writer().wait_for_readers(1, timeout) ||
+          !motors->reader().wait_for_writers(1, timeout))
         ++counters["start_without_peers"];
     }
     restartPacing();
@@ -328,7 +342,8 @@ struct SimRunner::Impl {
       processControls();
       if (paused && budget == 0) {
         std::unique_lock<std::mutex> lock(mutex);
-        cv.wait_for(lock, std::chrono::milliseconds(50), [&] { return !controls.empty() || stop(); });
+        cv.wait_for(lock, std::chrono::milliseconds(50),
+                    [&] { return !controls.empty() || stop(); });
         continue;
       }
       if (paused) --budget;
@@ -350,8 +365,8 @@ struct SimRunner::Impl {
       stepAll();
       if (options.mode == FREE_RUNNING && rtf > 0) {
         const Clock::time_point due =
-            pace_origin + std::chrono::duration_cast<Clock::duration>(
-                              std::chrono::duration<double>(static_cast<double>(pace_ticks) * dt / rtf));
+            pace_origin + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(
+                              static_cast<double>(pace_ticks) * dt / rtf));
         std::unique_lock<std::mutex> lock(mutex);
         // Woken early by controls (SET_RTF, PAUSE) and by a stop.
         cv.wait_until(lock, due, [&] { return !controls.empty() || stop(); });

@@ -47,7 +47,8 @@ struct RunnerOptions {
   double real_time_factor = 0;   // free-running; 0 = as fast as possible
   uint32_t pose_decimation = 4;  // 25 Hz at 100 Hz control; 0 = no poses
   uint64_t max_ticks = 0;        // iterations before run() returns; 0 = until stopped
-  double start_timeout_s = 10;   // lock-step: wait this long for a motors writer and a sensors reader
+  double start_timeout_s =
+      10;  // lock-step: wait this long for a motors writer and a sensors reader
 };
 
 // From the spec: time_mode, sim.lockstep_timeout_s, sim.real_time_factor,

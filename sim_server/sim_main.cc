@@ -14,16 +14,19 @@ int main(int argc, char** argv) {
                   "lock-step or free-running (specs/simbody.md).");
   std::vector<uint32_t> robots;
   service.cli()
-      .add_option("--robots", robots, "Robot ids this process serves (default: every robot of the spec)")
+      .add_option("--robots", robots,
+                  "Robot ids this process serves (default: every robot of the spec)")
       ->delimiter(',');
   for (const TopicDecl& topic : sim::simTopics()) service.declare(topic);
   // Configuration errors surface before anything starts, naming the field.
   service.check_spec([](const ExperimentSpec& spec) {
     for (const RobotSpec& r : spec.robots())
-      sim::resolveParams(spec.sim(), r.kind() == HEXAPOD ? sim::RobotKind::kHexapod : sim::RobotKind::kSphere);
+      sim::resolveParams(spec.sim(),
+                         r.kind() == HEXAPOD ? sim::RobotKind::kHexapod : sim::RobotKind::kSphere);
   });
   return service.run(argc, argv, [&](ServiceContext& ctx) {
-    sim::SimRunner runner(ctx.bus(), ctx.spec(), robots, sim::optionsFromSpec(ctx.spec()), ctx.counters());
+    sim::SimRunner runner(ctx.bus(), ctx.spec(), robots, sim::optionsFromSpec(ctx.spec()),
+                          ctx.counters());
     ctx.set_state(Health::READY);
     ctx.log().info("serving {} robot(s), {} mode", ctx.spec().robots_size(),
                    ctx.spec().time_mode() == LOCK_STEP ? "lock-step" : "free-running");

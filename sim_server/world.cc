@@ -40,7 +40,8 @@ std::unique_ptr<SimTK::Integrator> makeIntegrator(const SimTK::MultibodySystem& 
       integ = std::make_unique<SimTK::VerletIntegrator>(system);
       break;
   }
-  if (ip.kind != IntegratorKind::kSemiExplicitEuler && ip.kind != IntegratorKind::kSimbodySemiExplicitEuler) {
+  if (ip.kind != IntegratorKind::kSemiExplicitEuler &&
+      ip.kind != IntegratorKind::kSimbodySemiExplicitEuler) {
     integ->setAccuracy(ip.accuracy);
     integ->setMaximumStepSize(p.control_dt);
   }
@@ -77,7 +78,8 @@ struct World::Impl {
     s0 = model.system.getDefaultState();
     model.system.realize(s0, SimTK::Stage::Position);
     // The base is the only free body; it uses a quaternion (4 q) by default.
-    quaternion_q.push_back(static_cast<int>(model.matter.getMobilizedBody(model.base).getFirstQIndex(s0)));
+    quaternion_q.push_back(
+        static_cast<int>(model.matter.getMobilizedBody(model.base).getFirstQIndex(s0)));
     const std::size_t nm = static_cast<std::size_t>(model.num_motors);
     const std::size_t ns = static_cast<std::size_t>(model.num_sensors);
     command.assign(nm, 0.0);
@@ -121,7 +123,8 @@ struct World::Impl {
   }
   uint64_t realizations_done() const {
     if (own_stepper) return realizations_before + own_steps;  // one per step
-    return realizations_before + static_cast<uint64_t>(integ->getNumRealizations()) - realizations_base;
+    return realizations_before + static_cast<uint64_t>(integ->getNumRealizations()) -
+           realizations_base;
   }
 
   const State& current() const { return own_stepper ? state : integ->getState(); }
@@ -146,7 +149,8 @@ struct World::Impl {
       SimTK::Vector& z = state.updZ();
       for (int i = 0; i < z.size(); ++i) z[i] += h * zdot[i];
       for (int q0 : quaternion_q) {
-        const double norm = std::sqrt(q[q0] * q[q0] + q[q0 + 1] * q[q0 + 1] + q[q0 + 2] * q[q0 + 2] + q[q0 + 3] * q[q0 + 3]);
+        const double norm = std::sqrt(q[q0] * q[q0] + q[q0 + 1] * q[q0 + 1] +
+                                      q[q0 + 2] * q[q0 + 2] + q[q0 + 3] * q[q0 + 3]);
         for (int j = 0; j < 4; ++j) q[q0 + j] /= norm;
       }
       state.setTime(k + 1 == n ? t_next : t_start + (k + 1) * h);
@@ -162,7 +166,8 @@ struct World::Impl {
     const double sigma = model.params.sensor_noise;
     const double tau = model.params.noise_tau;
     for (std::size_t i = 0; i < clean.size(); ++i) {
-      if (sigma > 0) noise[i] += std::sqrt(tau) * sigma * noise_rng.uniformSymmetric() - tau * noise[i];
+      if (sigma > 0)
+        noise[i] += std::sqrt(tau) * sigma * noise_rng.uniformSymmetric() - tau * noise[i];
       noisy[i] = clean[i] + noise[i];
     }
     const MobilizedBody& mb = model.matter.getMobilizedBody(model.base);
@@ -196,8 +201,8 @@ struct World::Impl {
     }
     for (int i = 0; i < u.size(); ++i) {
       if (!std::isfinite(u[i]) || std::fabs(u[i]) > model.params.max_speed) {
-        reason = (std::isfinite(u[i]) ? "speed above max_speed: u[" : "non-finite u[") + std::to_string(i) +
-                 "] = " + std::to_string(u[i]);
+        reason = (std::isfinite(u[i]) ? "speed above max_speed: u[" : "non-finite u[") +
+                 std::to_string(i) + "] = " + std::to_string(u[i]);
         return true;
       }
     }
@@ -238,15 +243,15 @@ struct World::Impl {
         stepFixed(static_cast<double>(tick) * dt, t_next);
         if (stateIsBad()) diverged = true;
       } else {
-      // Targets go into the discrete state of the advanced state (gotcha 5).
-      model.servos->applyCommands(integ->updAdvancedState(), servo_command.data(), dt);
-      integ->reinitialize(SimTK::Stage::Dynamics, false);
-      // The first stepTo after (re)initialize may return without advancing (gotcha 4).
-      for (int guard = 0; integ->getTime() < t_next; ++guard) {
-        if (guard > 1000000) throw std::runtime_error("integrator made no progress");
-        integ->stepTo(t_next);
-      }
-      if (stateIsBad()) diverged = true;
+        // Targets go into the discrete state of the advanced state (gotcha 5).
+        model.servos->applyCommands(integ->updAdvancedState(), servo_command.data(), dt);
+        integ->reinitialize(SimTK::Stage::Dynamics, false);
+        // The first stepTo after (re)initialize may return without advancing (gotcha 4).
+        for (int guard = 0; integ->getTime() < t_next; ++guard) {
+          if (guard > 1000000) throw std::runtime_error("integrator made no progress");
+          integ->stepTo(t_next);
+        }
+        if (stateIsBad()) diverged = true;
       }
       // Realizing the new state can still throw (e.g. a NaN inertia from huge q).
       if (!diverged) observe();
@@ -290,7 +295,8 @@ const WorldParams& validated(const WorldParams& p) {
 }
 }  // namespace
 
-World::World(const WorldParams& params, uint64_t seed) : impl_(std::make_unique<Impl>(validated(params))) {
+World::World(const WorldParams& params, uint64_t seed)
+    : impl_(std::make_unique<Impl>(validated(params))) {
   impl_->reset(seed);
 }
 World::World(const direx::SimConfig& config, RobotKind robot, uint64_t seed)
@@ -309,7 +315,9 @@ const std::vector<std::string>& World::bodyNames() const { return impl_->model.n
 int World::numMotors() const { return impl_->model.num_motors; }
 int World::numSensors() const { return impl_->model.num_sensors; }
 uint64_t World::tick() const { return impl_->tick; }
-double World::time() const { return static_cast<double>(impl_->tick) * impl_->model.params.control_dt; }
+double World::time() const {
+  return static_cast<double>(impl_->tick) * impl_->model.params.control_dt;
+}
 bool World::diverged() const { return impl_->diverged; }
 const std::string& World::divergenceReason() const { return impl_->reason; }
 const Counters& World::counters() const { return impl_->counters; }
@@ -319,7 +327,8 @@ void World::poses(std::vector<Pose>& out) const {
   const State& s = impl_->current();
   out.resize(impl_->model.bodies.size());
   for (std::size_t i = 0; i < out.size(); ++i) {
-    const SimTK::Transform& X = impl_->model.matter.getMobilizedBody(impl_->model.bodies[i]).getBodyTransform(s);
+    const SimTK::Transform& X =
+        impl_->model.matter.getMobilizedBody(impl_->model.bodies[i]).getBodyTransform(s);
     const SimTK::Quaternion q = X.R().convertRotationToQuaternion();
     out[i].p = toVec(X.p());
     out[i].q = Quatd{q[0], q[1], q[2], q[3]};
@@ -329,7 +338,8 @@ void World::poses(std::vector<Pose>& out) const {
 void World::motorPositions(std::vector<double>& out) const {
   const State& s = impl_->current();
   out.resize(impl_->command.size());
-  for (std::size_t i = 0; i < out.size(); ++i) out[i] = impl_->model.servos->position(s, impl_->model.motor_servo[i]);
+  for (std::size_t i = 0; i < out.size(); ++i)
+    out[i] = impl_->model.servos->position(s, impl_->model.motor_servo[i]);
 }
 
 void World::motorTargets(std::vector<double>& out) const {

@@ -59,7 +59,7 @@ enum class IntegratorKind {
   kSemiExplicitEuler2,  // error-controlled, `accuracy`
   kRungeKuttaMerson,    // error-controlled; the reference in the tests
   kRungeKutta3,
-  kCpodes,              // implicit BDF
+  kCpodes,  // implicit BDF
   kVerlet,
   kSimbodySemiExplicitEuler,  // Simbody's SemiExplicitEulerIntegrator at `fixed_step`
 };
@@ -173,14 +173,14 @@ struct Pose {
 
 // How often commands were repaired, and how the integration went.
 struct Counters {
-  uint64_t steps = 0;             // step() calls
-  uint64_t bad_length = 0;        // commands of the wrong length (ignored; last held)
-  uint64_t non_finite = 0;        // NaN/Inf entries (replaced by the last value)
-  uint64_t clipped = 0;           // entries outside [-1, 1] (clipped)
-  uint64_t divergences = 0;       // episodes ended by a failed integration
+  uint64_t steps = 0;                 // step() calls
+  uint64_t bad_length = 0;            // commands of the wrong length (ignored; last held)
+  uint64_t non_finite = 0;            // NaN/Inf entries (replaced by the last value)
+  uint64_t clipped = 0;               // entries outside [-1, 1] (clipped)
+  uint64_t divergences = 0;           // episodes ended by a failed integration
   uint64_t steps_while_diverged = 0;  // step() calls ignored until reset()
-  uint64_t integrator_steps = 0;  // since construction
-  uint64_t realizations = 0;      // since construction
+  uint64_t integrator_steps = 0;      // since construction
+  uint64_t realizations = 0;          // since construction
 };
 
 class World {

@@ -60,20 +60,42 @@ void registerAll() {
   const std::vector<std::pair<std::string, WorldParams>> cases = {
       {"sphere/default_fixed_h5e-3", defaultParams(S)},
       {"sphere/simbody_integrator_fixed_h5e-3",
-       with(S, [](WorldParams& p) { p.integrator.kind = IntegratorKind::kSimbodySemiExplicitEuler; })},
+       with(S,
+            [](WorldParams& p) { p.integrator.kind = IntegratorKind::kSimbodySemiExplicitEuler; })},
       {"sphere/fixed_h2e-3", with(S, [](WorldParams& p) { fixedStep(p, 2e-3); })},
-      {"sphere/see2_1e-3", with(S, [](WorldParams& p) { errorControlled(p, IntegratorKind::kSemiExplicitEuler2, 1e-3); })},
-      {"sphere/rkm_1e-3", with(S, [](WorldParams& p) { errorControlled(p, IntegratorKind::kRungeKuttaMerson, 1e-3); })},
-      {"sphere/vt_law_fixed_h2e-3", with(S, [](WorldParams& p) { fixedStep(p, 2e-3); vtLaw(p.sphere.contact); })},
+      {"sphere/see2_1e-3",
+       with(S,
+            [](WorldParams& p) { errorControlled(p, IntegratorKind::kSemiExplicitEuler2, 1e-3); })},
+      {"sphere/rkm_1e-3",
+       with(S,
+            [](WorldParams& p) { errorControlled(p, IntegratorKind::kRungeKuttaMerson, 1e-3); })},
+      {"sphere/vt_law_fixed_h2e-3", with(S,
+                                         [](WorldParams& p) {
+                                           fixedStep(p, 2e-3);
+                                           vtLaw(p.sphere.contact);
+                                         })},
       {"hexapod/default_fixed_h1e-3", defaultParams(H)},
       {"hexapod/simbody_integrator_fixed_h1e-3",
-       with(H, [](WorldParams& p) { p.integrator.kind = IntegratorKind::kSimbodySemiExplicitEuler; })},
-      {"hexapod/18_motors_fixed_h1e-3", with(H, [](WorldParams& p) { p.hexapod.knee_motors = true; })},
-      {"hexapod/fixed_h2e-3_armature2e-3",
-       with(H, [](WorldParams& p) { fixedStep(p, 2e-3); p.hexapod.joint_armature = 2e-3; })},
-      {"hexapod/see2_1e-3", with(H, [](WorldParams& p) { errorControlled(p, IntegratorKind::kSemiExplicitEuler2, 1e-3); })},
-      {"hexapod/rkm_1e-3", with(H, [](WorldParams& p) { errorControlled(p, IntegratorKind::kRungeKuttaMerson, 1e-3); })},
-      {"hexapod/vt_law_fixed_h2.5e-4", with(H, [](WorldParams& p) { fixedStep(p, 2.5e-4); vtLaw(p.hexapod.contact); })},
+       with(H,
+            [](WorldParams& p) { p.integrator.kind = IntegratorKind::kSimbodySemiExplicitEuler; })},
+      {"hexapod/18_motors_fixed_h1e-3",
+       with(H, [](WorldParams& p) { p.hexapod.knee_motors = true; })},
+      {"hexapod/fixed_h2e-3_armature2e-3", with(H,
+                                                [](WorldParams& p) {
+                                                  fixedStep(p, 2e-3);
+                                                  p.hexapod.joint_armature = 2e-3;
+                                                })},
+      {"hexapod/see2_1e-3",
+       with(H,
+            [](WorldParams& p) { errorControlled(p, IntegratorKind::kSemiExplicitEuler2, 1e-3); })},
+      {"hexapod/rkm_1e-3",
+       with(H,
+            [](WorldParams& p) { errorControlled(p, IntegratorKind::kRungeKuttaMerson, 1e-3); })},
+      {"hexapod/vt_law_fixed_h2.5e-4", with(H,
+                                            [](WorldParams& p) {
+                                              fixedStep(p, 2.5e-4);
+                                              vtLaw(p.hexapod.contact);
+                                            })},
   };
   for (const auto& c : cases) {
     const WorldParams p = c.second;

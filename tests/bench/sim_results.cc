@@ -38,7 +38,8 @@ WorldParams reference(WorldParams p, double accuracy) {
 
 int main(int argc, char** argv) {
   const int seeds = argc > 1 ? std::atoi(argv[1]) : 5;
-  Stat roll, roll_err, rest_drift, stand_lo, stand_hi, stand_up, walk, walk_fwd, walk_up, gentle_err;
+  Stat roll, roll_err, rest_drift, stand_lo, stand_hi, stand_up, walk, walk_fwd, walk_up,
+      gentle_err;
   for (int seed = 1; seed <= seeds; ++seed) {
     // Sphere: rest under zero commands (5 s after settling), then the pattern.
     {

@@ -130,7 +130,8 @@ TEST(HexapodTest, DefaultFixedStepMatchesTheErrorControlledReference) {
       pb = b.task().position;
     }
   }
-  const double da = planarDistance(a.task().position, pa), db = planarDistance(b.task().position, pb);
+  const double da = planarDistance(a.task().position, pa),
+               db = planarDistance(b.task().position, pb);
   EXPECT_GT(db, 0.3);
   EXPECT_NEAR(da, db, 0.15 * db);
   EXPECT_LT(planarDistance(a.task().position, b.task().position), 0.1);

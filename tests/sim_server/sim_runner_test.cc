@@ -1,11 +1,9 @@
 // The direx-sim loop on the in-memory bus: lock-step determinism, misses,
 // ownership failover, controls, free-running pacing, bad commands, divergence.
-#include "sim_server/runner.h"
-
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <chrono>
-#include <unistd.h>
 #include <cmath>
 #include <limits>
 #include <memory>
@@ -21,6 +19,7 @@
 #include "services/runtime/dds_bus.h"
 #include "services/runtime/memory_bus.h"
 #include "services/runtime/topic.h"
+#include "sim_server/runner.h"
 
 namespace direx::sim {
 namespace {
@@ -63,7 +62,8 @@ struct FakeController {
           m.set_robot_id(s.robot_id());
           m.set_tick(s.tick());
           for (uint32_t i = 0; i < s.num_motors(); ++i)
-            m.add_values(offset + 0.8 * std::sin(0.05 * static_cast<double>(s.tick()) + i + s.values(0)));
+            m.add_values(offset +
+                         0.8 * std::sin(0.05 * static_cast<double>(s.tick()) + i + s.values(0)));
           if (mangle) mangle(m);
           motors.publish(m);
         }) {}
@@ -142,7 +142,7 @@ TEST(SimRunnerTest, MissingCommandsAreHeldAndCounted) {
 TEST(SimRunnerTest, TheStrongestLiveWriterDrivesAndFailsOver) {
   auto bus = make_memory_bus();
   direx::Counters counters;
-  auto weak = std::make_unique<FakeController>(*bus, 1, -5.0);   // commands clip to -1
+  auto weak = std::make_unique<FakeController>(*bus, 1, -5.0);    // commands clip to -1
   auto strong = std::make_unique<FakeController>(*bus, 9, +5.0);  // commands clip to +1
   SimRunner runner(*bus, spec({RobotKind::kSphere}), {}, quick(), counters);
   runner.run([&] { return runner.iterations() >= 5; });
@@ -209,7 +209,7 @@ TEST(SimRunnerTest, FreeRunningPacesToTheRealTimeFactor) {
   const auto t0 = std::chrono::steady_clock::now();
   runner.run(never);
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  EXPECT_GE(wall, 0.49 / 5);               // never faster than the factor
+  EXPECT_GE(wall, 0.49 / 5);  // never faster than the factor
   EXPECT_LT(rec.last.achieved_rtf(), 5.5);
   EXPECT_GT(rec.last.achieved_rtf(), 1.0);  // the sphere runs >100x: pacing dominates
   EXPECT_GE(rec.last.lag_s(), 0.0);
@@ -222,9 +222,14 @@ TEST(SimRunnerTest, BadCommandsAreCountedNotFatal) {
   int n = 0;
   ctrl.mangle = [&](MotorCommand& m) {
     switch (n++ % 3) {
-      case 0: m.add_values(0.1); break;  // wrong length
-      case 1: m.set_values(0, std::numeric_limits<double>::quiet_NaN()); break;
-      default: m.set_values(1, 7.0);  // out of range
+      case 0:
+        m.add_values(0.1);
+        break;  // wrong length
+      case 1:
+        m.set_values(0, std::numeric_limits<double>::quiet_NaN());
+        break;
+      default:
+        m.set_values(1, 7.0);  // out of range
     }
   };
   direx::Counters counters;
@@ -264,7 +269,8 @@ TEST(SimRunnerTest, ADivergedRobotEndsItsEpisodeAndRestarts) {
 TEST(SimRunnerTest, UnknownRobotIdsAreRejected) {
   auto bus = make_memory_bus();
   direx::Counters counters;
-  EXPECT_THROW(SimRunner(*bus, spec({RobotKind::kSphere}), {7}, quick(), counters), std::invalid_argument);
+  EXPECT_THROW(SimRunner(*bus, spec({RobotKind::kSphere}), {7}, quick(), counters),
+               std::invalid_argument);
 }
 
 // The same loop over Fast DDS: two participants in this process (sim and

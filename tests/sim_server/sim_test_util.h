@@ -49,10 +49,10 @@ inline double rollSphere(World& w, double seconds) {
 }
 
 struct WalkResult {
-  double distance = 0;       // planar displacement during the gait, m
-  double forward = 0;        // along the initial body x, m
-  double stand_height = 0;   // trunk height at the gait start, m
-  double min_up_z = 1;       // lowest up-vector z
+  double distance = 0;      // planar displacement during the gait, m
+  double forward = 0;       // along the initial body x, m
+  double stand_height = 0;  // trunk height at the gait start, m
+  double min_up_z = 1;      // lowest up-vector z
 };
 
 inline WalkResult walkHexapod(World& w, double seconds, double start = 2.0) {
