@@ -128,6 +128,13 @@ void MetricsCollector::Add(const ReceivedMessage& m) {
     ++topic.latency_samples;
     if (latency > params_.late_threshold_s) ++topic.late;
   }
+  if (m.writer_sequence != 0) {
+    auto [last, first] = topic.last_sequence.try_emplace(m.writer_id, m.writer_sequence);
+    if (!first && m.writer_sequence > last->second) {
+      topic.sequence_gaps += m.writer_sequence - last->second - 1;
+      last->second = m.writer_sequence;
+    }
+  }
   if (!m.valid) {
     ++topic.bad_payload;
     return;
@@ -186,6 +193,7 @@ void MetricsCollector::CloseBin() {
   for (auto& [name, t] : topics_) {
     row("", "rate_hz", name, static_cast<double>(t.bin_count) / params_.bin_s);
     row("", "dropped", name, static_cast<double>(t.dropped));
+    row("", "sequence_gaps", name, static_cast<double>(t.sequence_gaps));
     row("", "late", name, static_cast<double>(t.late));
     row("", "bad_payload", name, static_cast<double>(t.bad_payload));
     t.bin_count = 0;
@@ -234,6 +242,7 @@ nlohmann::json MetricsCollector::Summary() const {
         {"bad_payload", t.bad_payload},
         {"late", t.late},
         {"dropped", t.dropped},
+        {"sequence_gaps", t.sequence_gaps},
         {"duplicate_or_old", t.duplicate_or_old},
         {"restarts", t.restarts},
         {"latency_mean_ms",

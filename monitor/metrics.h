@@ -42,6 +42,10 @@ struct ReceivedMessage {
   std::uint64_t publish_time_ns = 0;  // 0 = unknown
   std::string_view payload;
   bool valid = true;
+  // The writer and its sample sequence number (1, 2, ... per writer), when
+  // the bus provides them; 0 = unknown. Gaps are samples the middleware lost.
+  std::uint64_t writer_id = 0;
+  std::uint64_t writer_sequence = 0;
 };
 
 // Per-topic counters.
@@ -54,8 +58,11 @@ struct TopicStats {
   // Ticks that never arrived: the sum of gaps in consecutive ticks per robot
   // (for the per-step types SensorSample, MotorCommand, ControllerState).
   std::uint64_t dropped = 0;
-  std::uint64_t duplicate_or_old = 0;  // tick not after the robot's last one
-  std::uint64_t restarts = 0;          // tick went back by more than one (episode reset)
+  // Samples lost between a writer and us: gaps in its sequence numbers (any type).
+  std::uint64_t sequence_gaps = 0;
+  std::map<std::uint64_t, std::uint64_t> last_sequence;  // per writer
+  std::uint64_t duplicate_or_old = 0;                    // tick not after the robot's last one
+  std::uint64_t restarts = 0;  // tick went back by more than one (episode reset)
   std::uint64_t first_log_time_ns = 0;
   std::uint64_t last_log_time_ns = 0;
   double latency_sum_s = 0;

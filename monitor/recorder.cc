@@ -141,7 +141,10 @@ void Recorder::OnSample(const ChannelInfo* channel, const RawSample& s) {
   Queued q;
   q.channel = channel;
   q.valid = s.valid;
-  q.sequence = static_cast<std::uint32_t>(s.info.writer_sequence);
+  q.sequence = s.info.writer_sequence;
+  // FNV-1a of the writer's GUID: a map key for its sequence numbers.
+  q.writer_id = 1469598103934665603ULL;
+  for (std::uint8_t b : s.info.writer) q.writer_id = (q.writer_id ^ b) * 1099511628211ULL;
   q.log_time = s.info.reception_time_ns > 0 ? static_cast<std::uint64_t>(s.info.reception_time_ns)
                                             : static_cast<std::uint64_t>(wall_time_ns());
   q.publish_time =
@@ -169,6 +172,8 @@ void Recorder::Drain() {
     m.publish_time_ns = q.publish_time;
     m.payload = payload;
     m.valid = q.valid;
+    m.writer_id = q.writer_id;
+    m.writer_sequence = q.sequence;
     metrics_->Add(m);
     if (!q.valid) {
       // Bytes that are not a direx envelope stay out of the protobuf channel:
@@ -176,7 +181,7 @@ void Recorder::Drain() {
       ++stats_.invalid;
       continue;
     }
-    writer_->Write(q.channel->id, q.sequence, q.log_time,
+    writer_->Write(q.channel->id, static_cast<std::uint32_t>(q.sequence), q.log_time,
                    q.publish_time ? q.publish_time : q.log_time, payload);
     ++stats_.written;
   }

@@ -125,7 +125,8 @@ class Recorder {
   struct Queued {
     const ChannelInfo* channel;
     bool valid;
-    std::uint32_t sequence;
+    std::uint64_t writer_id;
+    std::uint64_t sequence;
     std::uint64_t log_time;
     std::uint64_t publish_time;  // 0 = unknown
     std::size_t offset;          // payload in Batch::bytes

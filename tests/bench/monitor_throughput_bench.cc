@@ -155,6 +155,7 @@ int main(int argc, char** argv) {
         {"recording_complete", scan.complete},
         {"recorded_rate_hz", static_cast<double>(recorded) / seconds},
         {"recorder_dropped_tick_gaps", summary["topics"]["sensors"]["dropped"]},
+        {"recorder_dds_sequence_gaps", summary["topics"]["sensors"]["sequence_gaps"]},
         {"raw_received", raw},
         {"raw_rate_hz", static_cast<double>(raw) / seconds},
         {"recorder_cpu_s", CpuSeconds(recorder.usage)},

@@ -88,6 +88,18 @@ TEST(Metrics, DropsDuplicatesAndRestartsFromTickGaps) {
   EXPECT_EQ(t.restarts, 1u);
 }
 
+TEST(Metrics, SequenceGapsPerWriter) {
+  MetricsCollector metrics;
+  const std::string bytes;  // an empty message: no tick to judge
+  for (auto [writer, sequence] : std::vector<std::pair<std::uint64_t, std::uint64_t>>{
+           {7, 1}, {7, 2}, {9, 1}, {7, 5}, {9, 2}, {7, 6}, {7, 6}, {9, 0}}) {
+    ReceivedMessage m{"health", "direx.Health", kT0, 0, bytes, true, writer, sequence};
+    metrics.Add(m);
+  }
+  EXPECT_EQ(metrics.topics().at("health").sequence_gaps, 2u);  // writer 7 lost 3 and 4
+  EXPECT_EQ(metrics.Summary()["topics"]["health"]["sequence_gaps"], 2);
+}
+
 TEST(Metrics, LateAndBadPayloads) {
   MetricsParams p;
   p.late_threshold_s = 0.1;

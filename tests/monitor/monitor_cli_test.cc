@@ -178,6 +178,7 @@ TEST_F(MonitorCli, RecordsAPublisherAndClosesCleanlyOnSigterm) {
 
   const json summary = json::parse(Slurp(run / "summary.json"));
   EXPECT_EQ(summary["topics"]["sensors"]["dropped"], 0);
+  EXPECT_EQ(summary["topics"]["sensors"]["sequence_gaps"], 0);
   EXPECT_EQ(summary["topics"]["sensors"]["bad_payload"], 0);
   EXPECT_EQ(summary["topics"]["garbage"]["bad_payload"], 4);
   EXPECT_EQ(summary["robots"]["0"]["tle_samples"], 2000);
