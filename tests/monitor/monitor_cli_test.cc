@@ -140,7 +140,10 @@ class MonitorCli : public ::testing::Test {
     fs::create_directories(dir_);
     // A domain per test and process, within 0..101 (higher ids use ephemeral ports).
     static int next = 0;
-    domain_ = std::to_string(20 + (::getpid() * 7 + next++) % 80);
+    domain_ = std::to_string(20 + (::getpid() * 7 + next) % 80);
+    // A DDS partition of its own too: other tests running at the same time on
+    // the same domain (e.g. under ctest -j) never cross-talk with this one.
+    partition_ = "direx-monitor-test-" + std::to_string(::getpid()) + "-" + std::to_string(next++);
   }
   void TearDown() override {
     if (!HasFailure()) fs::remove_all(dir_);
@@ -149,6 +152,8 @@ class MonitorCli : public ::testing::Test {
   std::unique_ptr<Process> Start(const std::string& name, std::vector<std::string> args) {
     args.push_back("--domain");
     args.push_back(domain_);
+    args.push_back("--set");
+    args.push_back("partition=" + partition_);
     return std::make_unique<Process>(args, Path(name + ".out"), Path(name + ".err"));
   }
   std::string Monitor() const { return kBin + "/direx-monitor"; }
@@ -156,6 +161,7 @@ class MonitorCli : public ::testing::Test {
 
   fs::path dir_;
   std::string domain_;
+  std::string partition_;
 };
 
 TEST_F(MonitorCli, RecordsAPublisherAndClosesCleanlyOnSigterm) {
