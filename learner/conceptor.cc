@@ -65,7 +65,7 @@ double Median(std::vector<double> v) {
 void RecurrentInput(const ConceptorNetwork& net, ConceptorState& state) {
   if (net.incremental()) {
     if (net.reservoir.is_sparse()) {
-      state.pre.noalias() = net.reservoir.W_sparse * state.x;
+      SparseMatVec(net.reservoir.W_sparse, state.x, state.pre);
     } else {
       DenseMatVec(net.reservoir.W, state.x, state.pre);
     }

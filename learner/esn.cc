@@ -99,7 +99,7 @@ void Step(const EsnModel& model, EsnState& state, const Eigen::Ref<const Eigen::
   assert(u.size() == model.params.input_size);
   state.u = u;
   if (model.is_sparse()) {
-    state.pre.noalias() = model.W_sparse * state.x;
+    SparseMatVec(model.W_sparse, state.x, state.pre);
   } else {
     DenseMatVec(model.W, state.x, state.pre);
   }

@@ -4,6 +4,7 @@
 
 #include <stdexcept>
 
+#include "learner/kernels.h"
 #include "learner/metrics.h"
 #include "learner/signals.h"
 
@@ -133,6 +134,40 @@ TEST(Esn, BadInputNamesTheParameter) {
   ExpectThrowsNaming([&] { Train(m, Eigen::MatrixXd::Zero(1, 300), Eigen::MatrixXd::Zero(1, 299)); }, "length");
   ExpectThrowsNaming([&] { TrainPredictor(m, Eigen::MatrixXd::Zero(1, 0)); }, "series");
   ExpectThrowsNaming([&] { TrainPredictor(m, Eigen::MatrixXd::Zero(1, 50)); }, "washout");
+}
+
+}  // namespace
+}  // namespace direx::learner
+
+namespace direx::learner {
+namespace {
+
+TEST(Kernels, DenseAndSparseMatVecMatchEigen) {
+  for (int n : {1, 3, 7, 100, 257}) {
+    EsnParams p;
+    p.reservoir_size = n;
+    p.seed = static_cast<std::uint64_t>(n);
+    const EsnModel dense = MakeReservoir(p);
+    p.density = 0.3;
+    const EsnModel sparse = MakeReservoir(p);
+    const Eigen::VectorXd x = Eigen::VectorXd::LinSpaced(n, -1.0, 1.0);
+    Eigen::VectorXd y(n);
+    DenseMatVec(dense.W, x, y);
+    Eigen::VectorXd expected = dense.W * x;
+    EXPECT_TRUE(y.isApprox(expected, 1e-12)) << n;
+    if (sparse.is_sparse()) {
+      SparseMatVec(sparse.W_sparse, x, y);
+      expected = Eigen::MatrixXd(sparse.W_sparse) * x;
+      EXPECT_TRUE(y.isApprox(expected, 1e-12)) << n;
+    }
+  }
+  // The ridge solve (AVX2 path when available) matches a direct solve.
+  const Eigen::MatrixXd F = Eigen::MatrixXd::Random(6, 50);
+  const Eigen::MatrixXd Y = Eigen::MatrixXd::Random(2, 50);
+  Eigen::MatrixXd G = F * F.transpose();
+  G.diagonal().array() += 0.1;
+  const Eigen::MatrixXd expected = (G.inverse() * F * Y.transpose()).transpose();
+  EXPECT_LT((RidgeSolve(F, Y, 0.1, false) - expected).cwiseAbs().maxCoeff(), 1e-10);
 }
 
 }  // namespace
