@@ -1,5 +1,7 @@
 #include "monitor/recorder.h"
 
+#include "services/runtime/core_topics.h"
+
 #include <google/protobuf/descriptor.h>
 
 #include <algorithm>
@@ -22,6 +24,14 @@ Recorder::Recorder(Bus& bus, RecorderOptions options) : bus_(bus), options_(std:
   }
   metrics_ = std::make_unique<MetricsCollector>(
       options_.metrics, options_.metrics_path.empty() ? nullptr : &metrics_csv_);
+  // The core topics are subscribed at once, before their writers exist, so
+  // that nothing of a run is missed while discovery catches up.
+  for (TopicSpec spec : core_topics()) {
+    if (!Wanted(spec.name)) continue;
+    spec.qos = Qos::kStream;
+    pending_[spec.name] = spec;
+  }
+  SubscribePending();
   loop_ = std::thread([this] { Loop(); });
   // The bus keeps its discovery callbacks for its lifetime: they reach this
   // recorder through a hook that Stop() cuts.
@@ -55,7 +65,9 @@ void Recorder::OnEndpoint(const DiscoveredEndpoint& e) {
     TopicSpec spec;
     spec.name = e.topic;
     spec.type = e.type;
-    spec.qos = e.transient_local ? Qos::kLatched : Qos::kStream;
+    // A deep reliable transient-local reader matches every direx profile and
+    // keeps up with bursts; only the ownership kind must equal the writer's.
+    spec.qos = Qos::kStream;
     spec.keyed = e.keyed;
     spec.exclusive_ownership = e.exclusive_ownership;
     pending_[e.topic] = spec;

@@ -64,6 +64,15 @@ std::string run_id_of(const ExperimentSpec& spec) {
 std::vector<ServiceLaunch> services_of(const ExperimentSpec& spec, const std::string& bin_dir) {
   std::vector<ServiceLaunch> services(spec.services().begin(), spec.services().end());
   if (!services.empty()) return services;
+  // The recorder starts first and, as services stop in reverse order, stops
+  // last, so that it records the whole run.
+  if (fs::exists(bin_dir + "/direx-monitor")) {
+    ServiceLaunch monitor;
+    monitor.set_name("monitor");
+    monitor.set_binary("direx-monitor");
+    monitor.add_args("record");
+    services.push_back(monitor);
+  }
   ServiceLaunch sim;
   sim.set_name("sim");
   sim.set_binary("direx-sim");
@@ -72,13 +81,6 @@ std::vector<ServiceLaunch> services_of(const ExperimentSpec& spec, const std::st
   controller.set_name("controller");
   controller.set_binary("direx-controller");
   services.push_back(controller);
-  if (fs::exists(bin_dir + "/direx-monitor")) {
-    ServiceLaunch monitor;
-    monitor.set_name("monitor");
-    monitor.set_binary("direx-monitor");
-    monitor.add_args("record");
-    services.push_back(monitor);
-  }
   return services;
 }
 
@@ -88,9 +90,13 @@ struct Declared {
   bool publishes;
 };
 
-// Runs `binary --describe` and reads its topic table.
-std::vector<Declared> describe(const std::string& path, const std::string& service, std::string* error) {
-  Process p(path, {"--describe"});
+// Runs `binary [its args] --describe` (args first: a subcommand such as
+// `direx-monitor record` describes itself) and reads its topic table.
+std::vector<Declared> describe(const std::string& path, const ServiceLaunch& launch, std::string* error) {
+  const std::string& service = launch.name();
+  std::vector<std::string> args(launch.args().begin(), launch.args().end());
+  args.push_back("--describe");
+  Process p(path, args);
   const auto code = p.wait_exit(std::chrono::seconds(20));
   if (!code || *code != 0) {
     *error = service + ": `" + path + " --describe` failed: " + p.describe();
@@ -122,8 +128,10 @@ int run(const std::string& spec_path, const std::vector<std::string>& overrides,
   if (duration_override > 0) spec.set_duration_s(duration_override);
   const std::string bin_dir = self_dir();
   const std::string run_id = run_id_of(spec);
-  const std::string run_dir = spec.run_dir().empty() ? runs_dir + "/" + run_id : spec.run_dir();
+  const std::string run_dir =
+      fs::absolute(spec.run_dir().empty() ? runs_dir + "/" + run_id : spec.run_dir()).lexically_normal().string();
   if (spec.partition().empty()) spec.set_partition(run_id);
+  spec.set_run_dir(run_dir);  // services that write files (the recorder) write here
   fs::create_directories(run_dir + "/logs");
   const std::string spec_file = run_dir + "/spec.pbtxt";
   std::ofstream(spec_file) << to_text(spec);
@@ -138,7 +146,7 @@ int run(const std::string& spec_path, const std::vector<std::string>& overrides,
       return 2;
     }
     std::string error;
-    auto table = describe(path, s.name(), &error);
+    auto table = describe(path, s, &error);
     if (!error.empty()) {
       std::cerr << "direx: error: " << error << std::endl;
       return 2;
@@ -188,14 +196,21 @@ int run(const std::string& spec_path, const std::vector<std::string>& overrides,
     std::string name;
     std::unique_ptr<Process> process;
   };
+  struct Launch {
+    std::string name, path;
+    std::vector<std::string> args;
+    std::string log;
+  };
   std::vector<Child> children;
+  std::vector<Launch> launches;
   std::cerr << "direx: run " << run_id << " in " << run_dir << " (domain " << spec.domain_id() << ", partition "
             << spec.partition() << ")" << std::endl;
   for (const auto& s : services) {
     const uint32_t instances = std::max<uint32_t>(1, s.instances());
     for (uint32_t i = 0; i < instances; ++i) {
-      std::vector<std::string> args = {"--spec", spec_file};
-      args.insert(args.end(), s.args().begin(), s.args().end());
+      // The service's own arguments first: they may name a subcommand.
+      std::vector<std::string> args(s.args().begin(), s.args().end());
+      args.insert(args.end(), {"--spec", spec_file});
       std::vector<uint32_t> robots(s.robots().begin(), s.robots().end());
       if (instances > 1) {
         // Split the robots between the instances, round robin.
@@ -213,7 +228,7 @@ int run(const std::string& spec_path, const std::vector<std::string>& overrides,
       }
       const std::string name = instances > 1 ? s.name() + "-" + std::to_string(i) : s.name();
       const std::string log = run_dir + "/logs/" + name + ".log";
-      children.push_back({name, std::make_unique<Process>(bin_dir + "/" + s.binary(), args, log)});
+      launches.push_back({name, bin_dir + "/" + s.binary(), args, log});
     }
   }
 
@@ -244,33 +259,35 @@ int run(const std::string& spec_path, const std::vector<std::string>& overrides,
     return nullptr;
   };
 
-  // Health: every child READY within the deadline.
-  const auto ready_deadline = Clock::now() + std::chrono::seconds(30);
-  while (true) {
-    if (g_stop) return stop_all("interrupted") > 0 ? 1 : 130;
-    if (const Child* c = dead_child()) {
-      std::cerr << "direx: error: " << c->name << " exited during start-up with "
-                << c->process->wait_exit(std::chrono::seconds(1)).value_or(-1) << "; last lines of its log:\n"
-                << c->process->tail(15);
-      stop_all("a service failed");
-      return 1;
-    }
-    size_t ready = 0;
-    {
-      std::lock_guard<std::mutex> lock(health_mutex);
-      for (const auto& c : children) {
-        auto h = health_by_pid.find(c.process->pid());
-        if (h != health_by_pid.end() && h->second.state() == Health::READY) ++ready;
+  // Services start in the order listed, each once the previous one reports
+  // READY: the recorder and the controller are listening before the sim takes
+  // its first step.
+  auto is_ready = [&](const Child& c) {
+    std::lock_guard<std::mutex> lock(health_mutex);
+    auto h = health_by_pid.find(c.process->pid());
+    return h != health_by_pid.end() && h->second.state() == Health::READY;
+  };
+  for (const auto& launch : launches) {
+    children.push_back({launch.name, std::make_unique<Process>(launch.path, launch.args, launch.log)});
+    const Child& child = children.back();
+    const auto ready_deadline = Clock::now() + std::chrono::seconds(30);
+    while (!is_ready(child)) {
+      if (g_stop) return stop_all("interrupted") > 0 ? 1 : 130;
+      if (!child.process->running()) {
+        std::cerr << "direx: error: " << child.name << " exited during start-up with "
+                  << child.process->wait_exit(std::chrono::seconds(1)).value_or(-1) << "; last lines of its log:\n"
+                  << child.process->tail(15);
+        stop_all("a service failed");
+        return 1;
       }
+      if (Clock::now() > ready_deadline) {
+        std::cerr << "direx: error: " << child.name << " did not report READY within 30 s; last lines of its log:\n"
+                  << child.process->tail(15);
+        stop_all("start-up timeout");
+        return 1;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
     }
-    if (ready == children.size()) break;
-    if (Clock::now() > ready_deadline) {
-      std::cerr << "direx: error: only " << ready << " of " << children.size()
-                << " services reported READY within 30 s" << std::endl;
-      stop_all("start-up timeout");
-      return 1;
-    }
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
   std::cerr << "direx: " << children.size() << " services ready" << std::endl;
 
@@ -279,6 +296,7 @@ int run(const std::string& spec_path, const std::vector<std::string>& overrides,
   auto last_print = Clock::now() - std::chrono::seconds(10);
   auto last_progress = Clock::now();
   double last_sim_time = 0;
+  double printed_sim_time = 0;
   const bool tty = isatty(STDERR_FILENO) != 0;
   int code = 0;
   std::string why = "end time reached";
@@ -289,11 +307,14 @@ int run(const std::string& spec_path, const std::vector<std::string>& overrides,
       last_progress = Clock::now();
     }
     if (!quiet && Clock::now() - last_print > std::chrono::milliseconds(tty ? 500 : 5000)) {
+      // Real-time factor over the last interval, not since the start.
+      const double interval = std::chrono::duration<double>(Clock::now() - last_print).count();
+      const double rtf = interval < 60 ? (t - printed_sim_time) / interval : 0;
       last_print = Clock::now();
-      const double wall = std::chrono::duration<double>(Clock::now() - started).count();
+      printed_sim_time = t;
       std::ostringstream line;
       line << std::fixed << std::setprecision(1) << "t=" << t << "/" << spec.duration_s() << " s  rtf="
-           << (wall > 0 ? t / wall : 0) << "x";
+           << rtf << "x";
       for (const auto& [robot, latest] : observer.latest()) {
         line << std::setprecision(4) << "  robot " << robot << ": TLE(10 s)=" << latest.first
              << std::setprecision(2) << " speed=" << latest.second << " m/s";
@@ -342,7 +363,30 @@ int run(const std::string& spec_path, const std::vector<std::string>& overrides,
   }
   try {
     const double dt = spec.sim().control_dt() > 0 ? spec.sim().control_dt() : 0.01;
-    const nlohmann::json summary = summarize_run(run_dir, spec, observer.trajectories(dt), wall);
+    nlohmann::json counters = nlohmann::json::object();
+    {
+      std::lock_guard<std::mutex> lock(health_mutex);
+      for (const auto& c : children) {
+        const auto h = health_by_pid.find(c.process->pid());
+        if (h == health_by_pid.end()) continue;
+        counters[c.name] = nlohmann::json(std::map<std::string, uint64_t>(h->second.counters().begin(),
+                                                                         h->second.counters().end()));
+      }
+    }
+    for (const auto& [name, values] : counters.items()) {
+      for (const auto& key : {"lockstep_miss", "stale_ticks", "divergences", "bad_command_length"}) {
+        if (values.contains(key) && values[key].get<uint64_t>() > 0) {
+          std::cerr << "direx: note: " << name << " counted " << values[key] << " " << key << std::endl;
+        }
+      }
+    }
+    // The recording holds every message; the launcher's own view may have
+    // joined late (discovery) or dropped samples under load.
+    const std::string recording = run_dir + "/recording.mcap";
+    RunObserver recorded;
+    const bool from_recording = fs::exists(recording) && observe_recording(recording, recorded) > 0;
+    const nlohmann::json summary = summarize_run(
+        run_dir, spec, (from_recording ? recorded : observer).trajectories(dt), wall, counters);
     for (const auto& r : summary["robots"]) std::cerr << "direx: " << r.dump() << std::endl;
   } catch (const std::exception& e) {
     std::cerr << "direx: could not summarize the run: " << e.what() << std::endl;

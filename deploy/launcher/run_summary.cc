@@ -3,6 +3,8 @@
 #include <cmath>
 #include <fstream>
 
+#include "monitor/mcap_reader.h"
+
 namespace direx {
 namespace {
 
@@ -101,9 +103,34 @@ std::map<uint32_t, controller::Trajectory> RunObserver::trajectories(double cont
   return out;
 }
 
+uint64_t observe_recording(const std::string& path, RunObserver& observer) {
+  monitor::mcap::Reader reader(path);
+  uint64_t used = 0;
+  SensorSample sensors;
+  ControllerState state;
+  MotorCommand motors;
+  // A killed recorder leaves a truncated file: the scan reads up to its last
+  // complete record.
+  reader.Scan([&](const monitor::mcap::Channel& channel, const monitor::mcap::Schema*,
+                  const monitor::mcap::MessageView& message) {
+    const auto size = static_cast<int>(message.data.size());
+    if (channel.topic == "sensors" && sensors.ParseFromArray(message.data.data(), size)) {
+      observer.on_sensors(sensors);
+    } else if (channel.topic == "controller_state" && state.ParseFromArray(message.data.data(), size)) {
+      observer.on_state(state);
+    } else if (channel.topic == "motors" && motors.ParseFromArray(message.data.data(), size)) {
+      observer.on_motors(motors);
+    } else {
+      return;
+    }
+    ++used;
+  });
+  return used;
+}
+
 nlohmann::json summarize_run(const std::string& run_dir, const ExperimentSpec& spec,
                              const std::map<uint32_t, controller::Trajectory>& trajectories,
-                             double wall_seconds) {
+                             double wall_seconds, const nlohmann::json& services) {
   nlohmann::json robots = nlohmann::json::array();
   std::ofstream md(run_dir + "/report.md", std::ios::app);
   md << "\n## Behaviour (direx launcher)\n\n"
@@ -157,7 +184,8 @@ nlohmann::json summarize_run(const std::string& run_dir, const ExperimentSpec& s
                                   {"wall_s", wall_seconds},
                                   {"window_s", kWindowS},
                                   {"threshold_m_per_s", kThreshold},
-                                  {"robots", robots}};
+                                  {"robots", robots},
+                                  {"services", services}};
   std::ofstream(run_dir + "/run_summary.json") << summary.dump(2) << std::endl;
   return summary;
 }

@@ -50,8 +50,14 @@ class RunObserver {
 // Writes RUN_DIR/timeline_<robot>.csv and RUN_DIR/run_summary.json (rolling
 // onset, mean speed, behaviour switches per robot; the thresholds used), and
 // appends a "Behaviour" section to RUN_DIR/report.md. Returns the summary.
+// Feeds every sensors, controller_state and motors message of an MCAP
+// recording into `observer`. Returns the number of messages used; throws
+// std::runtime_error naming the file if it is not a readable recording.
+uint64_t observe_recording(const std::string& path, RunObserver& observer);
+
+// `services` (name -> last health counters) goes into the summary as is.
 nlohmann::json summarize_run(const std::string& run_dir, const ExperimentSpec& spec,
                              const std::map<uint32_t, controller::Trajectory>& trajectories,
-                             double wall_seconds);
+                             double wall_seconds, const nlohmann::json& services);
 
 }  // namespace direx

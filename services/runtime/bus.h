@@ -26,12 +26,13 @@ namespace direx {
 // Named quality-of-service profiles. Services choose one per topic; no
 // per-call tweaks (see docs/runtime.md for the exact DDS policies).
 enum class Qos {
-  // Sensor samples, controller state, metrics: reliable, volatile, keep the
-  // last 16 samples per robot. A late joiner gets nothing old.
+  // Sensor samples, controller state, metrics: reliable, keep the last 64
+  // samples per robot; transient local, so that nothing written between the
+  // two directions of discovery is lost (a late joiner gets those 64).
   kStream,
-  // Motor commands and control requests: reliable, volatile, keep last 4 per
-  // robot, writer liveliness lease 500 ms so that a dead writer is noticed
-  // quickly (ownership failover).
+  // Motor commands and control requests: reliable, transient local, keep last
+  // 4 per robot, writer liveliness lease 500 ms so that a dead writer is
+  // noticed quickly (ownership failover).
   kCommand,
   // State that late joiners need (schemas, episode status): reliable,
   // transient local, keep last 1 per robot.

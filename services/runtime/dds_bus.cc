@@ -200,12 +200,16 @@ struct Policies {
   double liveliness_lease_s = 0;  // 0 = infinite
 };
 
+// Streams and commands are transient local too: a reader that matches a
+// writer a moment after the writer matched it (discovery is per direction)
+// still gets the samples written in between, so a lock-step loop loses
+// nothing at start-up. A late joiner gets at most the writer's depth per robot.
 Policies policies_of(Qos qos) {
   switch (qos) {
     case Qos::kStream:
-      return {true, false, 64, 256, 0};
+      return {true, true, 64, 256, 0};
     case Qos::kCommand:
-      return {true, false, 4, 64, 0.5};
+      return {true, true, 4, 64, 0.5};
     case Qos::kLatched:
       return {true, true, 1, 1, 0};
     case Qos::kBulk:

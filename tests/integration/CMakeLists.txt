@@ -9,3 +9,5 @@ target_compile_definitions(direx_test_support PRIVATE DIREX_DEFAULT_BIN_DIR="${C
 direx_test(demo_test demo_test.cc DEPS direx_runtime direx_test_support LABELS integration)
 direx_test(describe_test describe_test.cc DEPS direx_runtime direx_test_support LABELS integration)
 direx_test(network_safety_test network_safety_test.cc DEPS direx_test_support LABELS integration)
+direx_test(lockstep_test lockstep_test.cc DEPS direx_test_support LABELS integration)
+direx_test(launcher_test launcher_test.cc DEPS direx_test_support LABELS integration)

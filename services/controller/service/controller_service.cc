@@ -56,6 +56,8 @@ struct RobotLoop {
   MotorCommand command;
   ControllerState state;
   uint64_t steps = 0;
+  uint64_t episode = 0;
+  int64_t last_tick = -1;
 };
 
 }  // namespace
@@ -102,6 +104,7 @@ int main(int argc, char** argv) {
     auto& skipped = ctx.counters()["nonfinite_samples"];
     auto& wrong_size = ctx.counters()["bad_sample_size"];
     auto& foreign = ctx.counters()["unserved_robot_samples"];
+    auto& stale = ctx.counters()["stale_samples"];
 
     std::mutex mutex;
     std::map<uint32_t, RobotLoop> loops;
@@ -143,6 +146,15 @@ int main(int argc, char** argv) {
         ++wrong_size;
         return;
       }
+      // Each tick once: a late joiner receives the sim's recent history, and a
+      // repeated sample must not step the controller twice.
+      const auto tick = static_cast<int64_t>(sample.tick());
+      if (sample.episode() == loop.episode && tick <= loop.last_tick) {
+        ++stale;
+        return;
+      }
+      loop.episode = sample.episode();
+      loop.last_tick = tick;
       for (int i = 0; i < n; ++i) loop.x[i] = sample.values(i);
       loop.noise->Apply(loop.x);
       const controller::StepInfo info = loop.controller->Step(loop.x, loop.y);
