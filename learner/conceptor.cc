@@ -79,9 +79,9 @@ void RecurrentInput(const ConceptorNetwork& net, ConceptorState& state) {
 void FinishStep(const ConceptorNetwork& net, ConceptorState& state) {
   const double a = net.reservoir.params.leak_rate;
   if (a == 1.0) {
-    state.z = state.pre.array().tanh();
+    state.z = FastTanh(state.pre.array());
   } else {
-    state.z = (1.0 - a) * state.x.array() + a * state.pre.array().tanh();
+    state.z = (1.0 - a) * state.x.array() + a * FastTanh(state.pre.array());
   }
   DenseMatVec(state.C, state.z, state.x);
   state.y.noalias() = net.W_out * state.x;
@@ -228,16 +228,16 @@ DrivenStates Drive(const EsnModel& reservoir, const Eigen::MatrixXd& pattern, in
   const double a = p.leak_rate;
   for (Eigen::Index t = 0; t < pattern.cols(); ++t) {
     if (reservoir.is_sparse()) {
-      z.noalias() = reservoir.W_sparse * x;
+      SparseMatVec(reservoir.W_sparse, x, z);
     } else {
-      z.noalias() = reservoir.W * x;
+      DenseMatVec(reservoir.W, x, z);
     }
     z.noalias() += reservoir.W_in * pattern.col(t);
     if (t >= washout) {
       d.X_prev.col(t - washout) = x;
       d.Z.col(t - washout) = z;
     }
-    x = (1.0 - a) * x.array() + a * (z + reservoir.b).array().tanh();
+    x = (1.0 - a) * x.array() + a * FastTanh((z + reservoir.b).array());
     if (t >= washout) d.X.col(t - washout) = x;
   }
   return d;

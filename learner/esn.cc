@@ -107,9 +107,9 @@ void Step(const EsnModel& model, EsnState& state, const Eigen::Ref<const Eigen::
   state.pre += model.b;
   const double a = model.params.leak_rate;
   if (a == 1.0) {
-    state.x = state.pre.array().tanh();
+    state.x = FastTanh(state.pre.array());
   } else {
-    state.x = (1.0 - a) * state.x.array() + a * state.pre.array().tanh();
+    state.x = (1.0 - a) * state.x.array() + a * FastTanh(state.pre.array());
   }
 }
 

@@ -40,41 +40,37 @@ __attribute__((target("avx2,fma"))) void MatVecAvx2(const double* a, long rows, 
   }
 }
 
-// One dot product per row over its non-zeros, 4 at a time with gathers.
-__attribute__((target("avx2,fma"))) void SparseMatVecAvx2(const int* outer, const int* inner, const double* values,
-                                                          long rows, const double* x, double* y) {
+#endif
+
+// One dot product per row with four independent accumulators: the loop is
+// bound by the FMA latency otherwise (measured faster than AVX2 gathers here).
+void SparseMatVecUnrolled(const int* outer, const int* inner, const double* values, long rows, const double* x,
+                          double* y) {
   for (long r = 0; r < rows; ++r) {
     int k = outer[r];
     const int end = outer[r + 1];
-    __m256d acc = _mm256_setzero_pd();
-    // The masked gather with a zero source avoids GCC's uninitialised-source warning.
-    const __m256d zero = _mm256_setzero_pd();
-    const __m256d all = _mm256_castsi256_pd(_mm256_set1_epi64x(-1));
+    double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
     for (; k + 4 <= end; k += 4) {
-      const __m128i idx = _mm_loadu_si128(reinterpret_cast<const __m128i*>(inner + k));
-      acc = _mm256_fmadd_pd(_mm256_loadu_pd(values + k), _mm256_mask_i32gather_pd(zero, x, idx, all, 8), acc);
+      s0 += values[k] * x[inner[k]];
+      s1 += values[k + 1] * x[inner[k + 1]];
+      s2 += values[k + 2] * x[inner[k + 2]];
+      s3 += values[k + 3] * x[inner[k + 3]];
     }
-    const __m128d lo = _mm256_castpd256_pd128(acc), hi = _mm256_extractf128_pd(acc, 1);
-    const __m128d s2 = _mm_add_pd(lo, hi);
-    double sum = _mm_cvtsd_f64(_mm_add_sd(s2, _mm_unpackhi_pd(s2, s2)));
-    for (; k < end; ++k) sum += values[k] * x[inner[k]];
-    y[r] = sum;
+    for (; k < end; ++k) s0 += values[k] * x[inner[k]];
+    y[r] = (s0 + s1) + (s2 + s3);
   }
 }
-#endif
 
 }  // namespace
 
 void SparseMatVec(const Eigen::SparseMatrix<double, Eigen::RowMajor>& A, const Eigen::Ref<const Eigen::VectorXd>& x,
                   Eigen::Ref<Eigen::VectorXd> y) {
   assert(A.cols() == x.size() && A.rows() == y.size());
-#ifdef DIREX_HAVE_AVX2_PATH
-  if (HasAvx2Fma() && A.isCompressed() && x.innerStride() == 1) {
-    SparseMatVecAvx2(A.outerIndexPtr(), A.innerIndexPtr(), A.valuePtr(), static_cast<long>(A.rows()), x.data(),
-                     y.data());
+  if (A.isCompressed() && x.innerStride() == 1 && y.innerStride() == 1) {
+    SparseMatVecUnrolled(A.outerIndexPtr(), A.innerIndexPtr(), A.valuePtr(), static_cast<long>(A.rows()), x.data(),
+                         y.data());
     return;
   }
-#endif
   y.noalias() = A * x;
 }
 

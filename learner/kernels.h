@@ -8,13 +8,21 @@
 
 namespace direx::learner {
 
+/// tanh as 1 - 2 / (exp(2a) + 1): Eigen vectorises exp but not tanh for
+/// doubles, and this form is ~3x faster with an absolute error <= 4e-16.
+/// Returns an expression (no allocation); use it within one statement.
+template <typename Derived>
+auto FastTanh(const Eigen::ArrayBase<Derived>& a) {
+  return 1.0 - 2.0 / ((2.0 * a).exp() + 1.0);
+}
+
 /// y = A x for a column-major dense A (rows x cols). y must not alias x.
 /// Uses AVX2 + FMA when the CPU has them (summation order then differs from
 /// Eigen's in the last bits; results are deterministic on one machine).
 void DenseMatVec(const Eigen::MatrixXd& A, const Eigen::Ref<const Eigen::VectorXd>& x, Eigen::Ref<Eigen::VectorXd> y);
 
 /// y = A x for a compressed row-major sparse A (Eigen::SparseMatrix<double,
-/// RowMajor>). y must not alias x. AVX2 gathers when available.
+/// RowMajor>). y must not alias x.
 void SparseMatVec(const Eigen::SparseMatrix<double, Eigen::RowMajor>& A, const Eigen::Ref<const Eigen::VectorXd>& x,
                   Eigen::Ref<Eigen::VectorXd> y);
 
