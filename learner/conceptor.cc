@@ -1,8 +1,6 @@
 #include "learner/conceptor.h"
 
-#include "learner/kernels.h"
-#include "learner/metrics.h"
-
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cassert>
 #include <cmath>
@@ -10,7 +8,8 @@
 #include <random>
 #include <stdexcept>
 
-#include <Eigen/Eigenvalues>
+#include "learner/kernels.h"
+#include "learner/metrics.h"
 
 namespace direx::learner {
 namespace {
@@ -24,7 +23,8 @@ void Require(bool ok, const std::string& message) {
 }
 
 void RequireSquare(const Eigen::MatrixXd& m, const std::string& name) {
-  if (!(m.rows() == m.cols() && m.rows() > 0)) Require(false, name + " must be a non-empty square matrix");
+  if (!(m.rows() == m.cols() && m.rows() > 0))
+    Require(false, name + " must be a non-empty square matrix");
   CheckFinite(m, name);
 }
 
@@ -41,7 +41,8 @@ struct Eig {
 Eig Decompose(const Eigen::MatrixXd& m, double lo, double hi) {
   const Eigen::MatrixXd sym = 0.5 * (m + m.transpose());
   Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> solver(sym);
-  if (solver.info() != Eigen::Success) throw std::runtime_error("symmetric eigen-decomposition failed");
+  if (solver.info() != Eigen::Success)
+    throw std::runtime_error("symmetric eigen-decomposition failed");
   return {solver.eigenvectors(), solver.eigenvalues().cwiseMax(lo).cwiseMin(hi)};
 }
 
@@ -97,7 +98,8 @@ Eigen::MatrixXd Correlation(const Eigen::MatrixXd& X) {
 }
 
 Eigen::VectorXd SymmetricEigenvalues(const Eigen::MatrixXd& m) {
-  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> solver(0.5 * (m + m.transpose()), Eigen::EigenvaluesOnly);
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> solver(0.5 * (m + m.transpose()),
+                                                        Eigen::EigenvaluesOnly);
   return solver.eigenvalues();
 }
 
@@ -169,7 +171,8 @@ Eigen::MatrixXd And(const Eigen::MatrixXd& C, const Eigen::MatrixXd& B, double t
       if (k.s(i) < 1e-8) shared.push_back(i);
     if (shared.empty()) return Eigen::MatrixXd::Zero(n, n);
     Eigen::MatrixXd basis(n, static_cast<Eigen::Index>(shared.size()));
-    for (size_t j = 0; j < shared.size(); ++j) basis.col(static_cast<Eigen::Index>(j)) = k.U.col(shared[j]);
+    for (size_t j = 0; j < shared.size(); ++j)
+      basis.col(static_cast<Eigen::Index>(j)) = k.U.col(shared[j]);
     const Eigen::MatrixXd M = basis.transpose() * M_full * basis;
     const Eigen::MatrixXd Minv = M.ldlt().solve(Eigen::MatrixXd::Identity(M.rows(), M.cols()));
     result = basis * Minv * basis.transpose();
@@ -181,7 +184,8 @@ Eigen::MatrixXd Or(const Eigen::MatrixXd& C, const Eigen::MatrixXd& B, double to
   return Not(And(Not(C), Not(B), tolerance));
 }
 
-Eigen::MatrixXd Morph(const std::vector<Eigen::MatrixXd>& conceptors, const std::vector<double>& weights) {
+Eigen::MatrixXd Morph(const std::vector<Eigen::MatrixXd>& conceptors,
+                      const std::vector<double>& weights) {
   Require(!conceptors.empty(), "conceptors must not be empty");
   Require(weights.size() == conceptors.size(), "weights must have one entry per conceptor");
   double sum = 0.0;
@@ -243,9 +247,11 @@ DrivenStates Drive(const EsnModel& reservoir, const Eigen::MatrixXd& pattern, in
   return d;
 }
 
-ConceptorNetwork LoadPatterns(const EsnModel& reservoir, const std::vector<Eigen::MatrixXd>& patterns,
-                              const std::vector<std::string>& names, const std::vector<double>& apertures,
-                              const LoadingParams& params, std::vector<DrivenStates>* driven) {
+ConceptorNetwork LoadPatterns(const EsnModel& reservoir,
+                              const std::vector<Eigen::MatrixXd>& patterns,
+                              const std::vector<std::string>& names,
+                              const std::vector<double>& apertures, const LoadingParams& params,
+                              std::vector<DrivenStates>* driven) {
   Require(!patterns.empty(), "patterns must not be empty");
   Require(names.size() == patterns.size(), "names must have one entry per pattern");
   Require(apertures.size() == patterns.size(), "apertures must have one entry per pattern");
@@ -284,8 +290,9 @@ ConceptorNetwork LoadPatterns(const EsnModel& reservoir, const std::vector<Eigen
   return net;
 }
 
-void LoadIncrementally(ConceptorNetwork& net, const Eigen::MatrixXd& pattern, const std::string& name,
-                       double aperture, const LoadingParams& params, DrivenStates* driven) {
+void LoadIncrementally(ConceptorNetwork& net, const Eigen::MatrixXd& pattern,
+                       const std::string& name, double aperture, const LoadingParams& params,
+                       DrivenStates* driven) {
   RequireAperture(aperture, "aperture");
   Require(net.W.size() == 0, "network was loaded in batch; incremental loading needs an empty W");
   const int n = net.reservoir.params.reservoir_size;
@@ -331,7 +338,8 @@ double Quota(const ConceptorNetwork& net) {
 }
 
 void SetAperture(ConceptorNetwork& net, int primitive, double aperture) {
-  Require(primitive >= 0 && primitive < static_cast<int>(net.primitives.size()), "primitive index out of range");
+  Require(primitive >= 0 && primitive < static_cast<int>(net.primitives.size()),
+          "primitive index out of range");
   RequireAperture(aperture, "aperture");
   Primitive& p = net.primitives[static_cast<size_t>(primitive)];
   p.aperture = aperture;
@@ -350,11 +358,13 @@ ConceptorState MakeConceptorState(const ConceptorNetwork& net) {
 }
 
 void SelectPrimitive(const ConceptorNetwork& net, ConceptorState& state, int index) {
-  Require(index >= 0 && index < static_cast<int>(net.primitives.size()), "primitive index out of range");
+  Require(index >= 0 && index < static_cast<int>(net.primitives.size()),
+          "primitive index out of range");
   state.C = net.primitives[static_cast<size_t>(index)].C;
 }
 
-void SelectBlend(const ConceptorNetwork& net, ConceptorState& state, const Eigen::VectorXd& weights) {
+void SelectBlend(const ConceptorNetwork& net, ConceptorState& state,
+                 const Eigen::VectorXd& weights) {
   Require(weights.size() == static_cast<Eigen::Index>(net.primitives.size()),
           "weights must have one entry per primitive");
   Require(weights.allFinite() && (weights.array() >= 0).all(), "weights must be finite and >= 0");
@@ -369,14 +379,16 @@ void ConceptorStep(const ConceptorNetwork& net, ConceptorState& state) {
   FinishStep(net, state);
 }
 
-void ConceptorStep(const ConceptorNetwork& net, ConceptorState& state, const Eigen::Ref<const Eigen::VectorXd>& u) {
+void ConceptorStep(const ConceptorNetwork& net, ConceptorState& state,
+                   const Eigen::Ref<const Eigen::VectorXd>& u) {
   assert(u.size() == net.reservoir.params.input_size);
   RecurrentInput(net, state);
   state.pre.noalias() += net.reservoir.W_in * u;
   FinishStep(net, state);
 }
 
-void Regenerate(const ConceptorNetwork& net, ConceptorState& state, Eigen::Ref<Eigen::MatrixXd> out) {
+void Regenerate(const ConceptorNetwork& net, ConceptorState& state,
+                Eigen::Ref<Eigen::MatrixXd> out) {
   assert(out.rows() == net.reservoir.params.input_size);
   for (Eigen::Index t = 0; t < out.cols(); ++t) {
     ConceptorStep(net, state);
@@ -392,7 +404,8 @@ std::vector<double> ApertureGrid(double min_aperture, double max_aperture, int s
   std::vector<double> grid;
   const int lo = static_cast<int>(std::ceil(std::log10(min_aperture) * steps_per_decade - 1e-9));
   const int hi = static_cast<int>(std::floor(std::log10(max_aperture) * steps_per_decade + 1e-9));
-  for (int k = lo; k <= hi; ++k) grid.push_back(std::pow(10.0, static_cast<double>(k) / steps_per_decade));
+  for (int k = lo; k <= hi; ++k)
+    grid.push_back(std::pow(10.0, static_cast<double>(k) / steps_per_decade));
   return grid;
 }
 
@@ -411,9 +424,10 @@ double SelectApertureByNormGradient(const Eigen::MatrixXd& R, const std::vector<
   return best;
 }
 
-double SelectApertureByAttenuation(const ConceptorNetwork& net, int primitive, const Eigen::VectorXd& start,
-                                   const std::vector<double>& grid) {
-  Require(primitive >= 0 && primitive < static_cast<int>(net.primitives.size()), "primitive index out of range");
+double SelectApertureByAttenuation(const ConceptorNetwork& net, int primitive,
+                                   const Eigen::VectorXd& start, const std::vector<double>& grid) {
+  Require(primitive >= 0 && primitive < static_cast<int>(net.primitives.size()),
+          "primitive index out of range");
   Require(start.size() == net.size(), "start must have reservoir_size entries");
   Require(!grid.empty(), "grid must not be empty");
   const Eig r = Decompose(net.primitives[static_cast<size_t>(primitive)].R, 0.0,
@@ -441,8 +455,8 @@ double SelectApertureByAttenuation(const ConceptorNetwork& net, int primitive, c
 
 namespace {
 
-double ContinuationWithC(const ConceptorNetwork& net, ConceptorState& state, const DrivenStates& d, int t0,
-                         int horizon, Eigen::MatrixXd& out) {
+double ContinuationWithC(const ConceptorNetwork& net, ConceptorState& state, const DrivenStates& d,
+                         int t0, int horizon, Eigen::MatrixXd& out) {
   state.x = d.X.col(t0);
   Regenerate(net, state, out);
   const double e = Nrmse(d.P.middleCols(t0 + 1, horizon), out);
@@ -451,9 +465,12 @@ double ContinuationWithC(const ConceptorNetwork& net, ConceptorState& state, con
 
 }  // namespace
 
-double ContinuationNrmse(const ConceptorNetwork& net, int primitive, const DrivenStates& d, int t0, int horizon) {
-  Require(primitive >= 0 && primitive < static_cast<int>(net.primitives.size()), "primitive index out of range");
-  Require(horizon > 0 && t0 >= 0 && t0 + 1 + horizon <= d.P.cols(), "horizon must fit in the driven states");
+double ContinuationNrmse(const ConceptorNetwork& net, int primitive, const DrivenStates& d, int t0,
+                         int horizon) {
+  Require(primitive >= 0 && primitive < static_cast<int>(net.primitives.size()),
+          "primitive index out of range");
+  Require(horizon > 0 && t0 >= 0 && t0 + 1 + horizon <= d.P.cols(),
+          "horizon must fit in the driven states");
   ConceptorState state = MakeConceptorState(net);
   SelectPrimitive(net, state, primitive);
   Eigen::MatrixXd out(d.P.rows(), horizon);
@@ -462,10 +479,12 @@ double ContinuationNrmse(const ConceptorNetwork& net, int primitive, const Drive
 
 double SelectApertureByValidation(ConceptorNetwork& net, int primitive, const DrivenStates& d,
                                   const std::vector<double>& grid, int horizon, int starts) {
-  Require(primitive >= 0 && primitive < static_cast<int>(net.primitives.size()), "primitive index out of range");
+  Require(primitive >= 0 && primitive < static_cast<int>(net.primitives.size()),
+          "primitive index out of range");
   Require(!grid.empty(), "grid must not be empty");
   Require(starts > 0, "starts must be > 0");
-  Require(horizon > 0 && horizon + 1 < d.P.cols(), "horizon must be shorter than the driven states");
+  Require(horizon > 0 && horizon + 1 < d.P.cols(),
+          "horizon must be shorter than the driven states");
   Primitive& prim = net.primitives[static_cast<size_t>(primitive)];
   const Eig r = Decompose(prim.R, 0.0, std::numeric_limits<double>::infinity());
   ConceptorState state = MakeConceptorState(net);
@@ -491,9 +510,12 @@ double SelectApertureByValidation(ConceptorNetwork& net, int primitive, const Dr
   return best;
 }
 
-double SelectApertureByAlignedValidation(ConceptorNetwork& net, int primitive, const Eigen::RowVectorXd& templ,
-                                         const std::vector<double>& grid, int steps, std::uint64_t seed) {
-  Require(primitive >= 0 && primitive < static_cast<int>(net.primitives.size()), "primitive index out of range");
+double SelectApertureByAlignedValidation(ConceptorNetwork& net, int primitive,
+                                         const Eigen::RowVectorXd& templ,
+                                         const std::vector<double>& grid, int steps,
+                                         std::uint64_t seed) {
+  Require(primitive >= 0 && primitive < static_cast<int>(net.primitives.size()),
+          "primitive index out of range");
   Require(!grid.empty(), "grid must not be empty");
   Require(steps > 100 + templ.size(), "steps must exceed 100 + the template length");
   Primitive& prim = net.primitives[static_cast<size_t>(primitive)];

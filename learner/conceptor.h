@@ -11,11 +11,10 @@
 //    state per robot.
 #pragma once
 
+#include <Eigen/Dense>
 #include <cstdint>
 #include <string>
 #include <vector>
-
-#include <Eigen/Dense>
 
 #include "learner/esn.h"
 
@@ -50,7 +49,8 @@ Eigen::MatrixXd Or(const Eigen::MatrixXd& C, const Eigen::MatrixXd& B, double to
 
 /// Convex mix Σ w_i C_i. Throws unless the weights are >= 0, sum to 1
 /// (within 1e-9) and match the conceptors in number and size.
-Eigen::MatrixXd Morph(const std::vector<Eigen::MatrixXd>& conceptors, const std::vector<double>& weights);
+Eigen::MatrixXd Morph(const std::vector<Eigen::MatrixXd>& conceptors,
+                      const std::vector<double>& weights);
 
 /// Σ 4 c_i² (1 - c_i) with c_i = s_i / (s_i + α⁻²): d‖C(α)‖²_F / d log α.
 double NormGradient(const Eigen::VectorXd& correlation_eigenvalues, double aperture);
@@ -89,18 +89,18 @@ struct LoadingParams {
 struct Primitive {
   std::string name;
   double aperture = 10.0;
-  Eigen::MatrixXd R;  ///< State correlation (kept so the aperture can change).
-  Eigen::MatrixXd C;  ///< Conceptor C(R, aperture).
-  double nrmse = 0.0; ///< Closed-loop validation NRMSE when stored, if known.
+  Eigen::MatrixXd R;   ///< State correlation (kept so the aperture can change).
+  Eigen::MatrixXd C;   ///< Conceptor C(R, aperture).
+  double nrmse = 0.0;  ///< Closed-loop validation NRMSE when stored, if known.
 };
 
 /// The fixed part of a conceptor network. Batch loading sets W (the loaded
 /// recurrent matrix); incremental loading keeps W* and sets D instead.
 struct ConceptorNetwork {
-  EsnModel reservoir;        ///< W* (dense or sparse), W_in, b, leak.
-  Eigen::MatrixXd W;         ///< Loaded recurrent matrix (batch), or empty.
-  Eigen::MatrixXd D;         ///< Incremental input simulation, or empty.
-  Eigen::MatrixXd W_out;     ///< Readout on x, D x N, shared by all primitives.
+  EsnModel reservoir;     ///< W* (dense or sparse), W_in, b, leak.
+  Eigen::MatrixXd W;      ///< Loaded recurrent matrix (batch), or empty.
+  Eigen::MatrixXd D;      ///< Incremental input simulation, or empty.
+  Eigen::MatrixXd W_out;  ///< Readout on x, D x N, shared by all primitives.
   std::vector<Primitive> primitives;
 
   bool incremental() const { return D.size() > 0; }
@@ -110,17 +110,20 @@ struct ConceptorNetwork {
 /// Batch loading (§2.3): W = Z X̃ᵀ (X̃ X̃ᵀ + ρ_W I)⁻¹ and W_out pooled over
 /// all patterns; one primitive per pattern with conceptor C(R^j, α_j).
 /// `driven`, if given, receives the driven states of each pattern.
-ConceptorNetwork LoadPatterns(const EsnModel& reservoir, const std::vector<Eigen::MatrixXd>& patterns,
-                              const std::vector<std::string>& names, const std::vector<double>& apertures,
-                              const LoadingParams& params, std::vector<DrivenStates>* driven = nullptr);
+ConceptorNetwork LoadPatterns(const EsnModel& reservoir,
+                              const std::vector<Eigen::MatrixXd>& patterns,
+                              const std::vector<std::string>& names,
+                              const std::vector<double>& apertures, const LoadingParams& params,
+                              std::vector<DrivenStates>* driven = nullptr);
 
 /// Incremental loading (§2.8) of one more pattern into `network` (empty D
 /// and W_out start a new one), without retraining the old ones: D and W_out
 /// learn only in the directions F = NOT A that the stored conceptors leave
 /// free, A = OR of the stored conceptors. Throws if the network was loaded in
 /// batch.
-void LoadIncrementally(ConceptorNetwork& network, const Eigen::MatrixXd& pattern, const std::string& name,
-                       double aperture, const LoadingParams& params, DrivenStates* driven = nullptr);
+void LoadIncrementally(ConceptorNetwork& network, const Eigen::MatrixXd& pattern,
+                       const std::string& name, double aperture, const LoadingParams& params,
+                       DrivenStates* driven = nullptr);
 
 /// Fraction of the reservoir space already used: trace(OR of all C) / N.
 double Quota(const ConceptorNetwork& network);
@@ -148,7 +151,8 @@ void SelectPrimitive(const ConceptorNetwork& network, ConceptorState& state, int
 
 /// Makes the convex blend Σ w_i C_i active; weights.size() == primitives.
 /// Throws on bad weights. Does not allocate.
-void SelectBlend(const ConceptorNetwork& network, ConceptorState& state, const Eigen::VectorXd& weights);
+void SelectBlend(const ConceptorNetwork& network, ConceptorState& state,
+                 const Eigen::VectorXd& weights);
 
 /// One closed-loop step x ← C[(1-a) x + a tanh(W x + b)], y = W_out x.
 /// Does not allocate.
@@ -159,13 +163,15 @@ void ConceptorStep(const ConceptorNetwork& network, ConceptorState& state,
                    const Eigen::Ref<const Eigen::VectorXd>& u);
 
 /// Runs out.cols() steps and stores y as columns of out (D x steps).
-void Regenerate(const ConceptorNetwork& network, ConceptorState& state, Eigen::Ref<Eigen::MatrixXd> out);
+void Regenerate(const ConceptorNetwork& network, ConceptorState& state,
+                Eigen::Ref<Eigen::MatrixXd> out);
 
 // ---------------------------------------------------------------------------
 // Aperture selection (§2.5).
 
 /// The log grid α = 10^(k / steps_per_decade) between min and max.
-std::vector<double> ApertureGrid(double min_aperture, double max_aperture, int steps_per_decade = 4);
+std::vector<double> ApertureGrid(double min_aperture, double max_aperture,
+                                 int steps_per_decade = 4);
 
 /// Picks α maximising the norm gradient, restricted to the grid (α >= 1
 /// recommended: the criterion has spurious peaks below).
@@ -173,28 +179,31 @@ double SelectApertureByNormGradient(const Eigen::MatrixXd& R, const std::vector<
 
 /// Attenuation a(α) = E‖z - x‖² / E‖z‖² in closed loop (warm start from
 /// `start`, 100 washout, 200 measured steps); returns the minimiser.
-double SelectApertureByAttenuation(const ConceptorNetwork& network, int primitive, const Eigen::VectorXd& start,
-                                   const std::vector<double>& grid);
+double SelectApertureByAttenuation(const ConceptorNetwork& network, int primitive,
+                                   const Eigen::VectorXd& start, const std::vector<double>& grid);
 
 /// Closed-loop validation on training data: from each driven state
 /// driven.X.col(t0), regenerates `horizon` steps and scores standard NRMSE
 /// against the pattern's own continuation driven.P(t0+1 ..). Returns the
 /// aperture with the lowest median score and writes it (and its score) to
 /// the primitive. This is the default criterion.
-double SelectApertureByValidation(ConceptorNetwork& network, int primitive, const DrivenStates& driven,
-                                  const std::vector<double>& grid, int horizon = 100, int starts = 3);
+double SelectApertureByValidation(ConceptorNetwork& network, int primitive,
+                                  const DrivenStates& driven, const std::vector<double>& grid,
+                                  int horizon = 100, int starts = 3);
 
 /// Closed-loop validation for periodic patterns, phase free: from x0 =
 /// 0.5 N(0, 1) (seeded), regenerates `steps` steps and scores the
 /// phase-aligned NRMSE of `templ` (a training excerpt, >= 2 periods) against
 /// the last 100 outputs. Returns the best aperture and writes it (and its
 /// score) to the primitive.
-double SelectApertureByAlignedValidation(ConceptorNetwork& network, int primitive, const Eigen::RowVectorXd& templ,
-                                         const std::vector<double>& grid, int steps, std::uint64_t seed);
+double SelectApertureByAlignedValidation(ConceptorNetwork& network, int primitive,
+                                         const Eigen::RowVectorXd& templ,
+                                         const std::vector<double>& grid, int steps,
+                                         std::uint64_t seed);
 
 /// Closed-loop NRMSE of primitive `primitive` continued from driven.X.col(t0)
 /// for `horizon` steps against driven.P.
-double ContinuationNrmse(const ConceptorNetwork& network, int primitive, const DrivenStates& driven, int t0,
-                         int horizon);
+double ContinuationNrmse(const ConceptorNetwork& network, int primitive, const DrivenStates& driven,
+                         int t0, int horizon);
 
 }  // namespace direx::learner

@@ -1,12 +1,11 @@
 #include "learner/esn.h"
 
+#include <Eigen/Eigenvalues>
 #include <cassert>
 #include <cmath>
 #include <random>
 #include <stdexcept>
 #include <vector>
-
-#include <Eigen/Eigenvalues>
 
 #include "learner/kernels.h"
 
@@ -32,10 +31,13 @@ void Validate(const EsnParams& p) {
   Require(p.reservoir_size > 0, "reservoir_size must be > 0");
   Require(p.input_size >= 0, "input_size must be >= 0");
   Require(p.output_size > 0, "output_size must be > 0");
-  Require(std::isfinite(p.spectral_radius) && p.spectral_radius >= 0, "spectral_radius must be finite and >= 0");
+  Require(std::isfinite(p.spectral_radius) && p.spectral_radius >= 0,
+          "spectral_radius must be finite and >= 0");
   Require(p.leak_rate > 0 && p.leak_rate <= 1, "leak_rate must be in (0, 1]");
-  Require(std::isfinite(p.input_scaling) && p.input_scaling >= 0, "input_scaling must be finite and >= 0");
-  Require(std::isfinite(p.bias_scaling) && p.bias_scaling >= 0, "bias_scaling must be finite and >= 0");
+  Require(std::isfinite(p.input_scaling) && p.input_scaling >= 0,
+          "input_scaling must be finite and >= 0");
+  Require(std::isfinite(p.bias_scaling) && p.bias_scaling >= 0,
+          "bias_scaling must be finite and >= 0");
   Require(p.density > 0 && p.density <= 1, "density must be in (0, 1]");
   Require(std::isfinite(p.ridge) && p.ridge >= 0, "ridge must be finite and >= 0");
   Require(p.washout >= 0, "washout must be >= 0");
@@ -66,7 +68,8 @@ EsnModel MakeReservoir(const EsnParams& params) {
   std::uniform_real_distribution<double> coin(0.0, 1.0);
   for (int j = 0; j < n; ++j)
     for (int i = 0; i < n; ++i)
-      if (dense || coin(rng) < params.density) w(i, j) = Draw(rng, params.reservoir_distribution, 1.0);
+      if (dense || coin(rng) < params.density)
+        w(i, j) = Draw(rng, params.reservoir_distribution, 1.0);
   const double radius = SpectralRadius(w);
   if (radius > 0) w *= params.spectral_radius / radius;
   if (dense) {
@@ -78,7 +81,8 @@ EsnModel MakeReservoir(const EsnParams& params) {
 
   m.W_in.resize(n, k);
   for (int j = 0; j < k; ++j)
-    for (int i = 0; i < n; ++i) m.W_in(i, j) = Draw(rng, params.input_distribution, params.input_scaling);
+    for (int i = 0; i < n; ++i)
+      m.W_in(i, j) = Draw(rng, params.input_distribution, params.input_scaling);
   m.b.resize(n);
   for (int i = 0; i < n; ++i) m.b(i) = Draw(rng, params.bias_distribution, params.bias_scaling);
   return m;
@@ -140,7 +144,8 @@ void Generate(const EsnModel& model, EsnState& state, Eigen::Ref<Eigen::MatrixXd
   }
 }
 
-Eigen::MatrixXd CollectFeatures(const EsnModel& model, EsnState& state, const Eigen::MatrixXd& inputs) {
+Eigen::MatrixXd CollectFeatures(const EsnModel& model, EsnState& state,
+                                const Eigen::MatrixXd& inputs) {
   const int f = model.feature_size();
   const int n = model.params.reservoir_size;
   Eigen::MatrixXd features(f, inputs.cols());
@@ -157,14 +162,15 @@ Eigen::MatrixXd CollectFeatures(const EsnModel& model, EsnState& state, const Ei
   return features;
 }
 
-Eigen::MatrixXd RidgeSolve(const Eigen::MatrixXd& features, const Eigen::MatrixXd& targets, double ridge,
-                           bool unregularised_first) {
+Eigen::MatrixXd RidgeSolve(const Eigen::MatrixXd& features, const Eigen::MatrixXd& targets,
+                           double ridge, bool unregularised_first) {
   Require(features.cols() == targets.cols(), "targets must have as many columns as features");
   Require(features.cols() > 0, "training data must not be empty");
   if (HasAvx2Fma()) {
     Eigen::MatrixXd w_out(targets.rows(), features.rows());
-    if (!avx2::RidgeSolve(features.data(), static_cast<long>(features.rows()), static_cast<long>(features.cols()),
-                          targets.data(), static_cast<long>(targets.rows()), ridge, unregularised_first,
+    if (!avx2::RidgeSolve(features.data(), static_cast<long>(features.rows()),
+                          static_cast<long>(features.cols()), targets.data(),
+                          static_cast<long>(targets.rows()), ridge, unregularised_first,
                           w_out.data()))
       throw std::runtime_error("ridge: LDLT factorisation failed");
     return w_out;
@@ -179,8 +185,8 @@ Eigen::MatrixXd RidgeSolve(const Eigen::MatrixXd& features, const Eigen::MatrixX
   return ldlt.solve(rhs).transpose();
 }
 
-EsnModel Train(const EsnModel& untrained, const Eigen::MatrixXd& inputs, const Eigen::MatrixXd& targets,
-               EsnState* final_state) {
+EsnModel Train(const EsnModel& untrained, const Eigen::MatrixXd& inputs,
+               const Eigen::MatrixXd& targets, EsnState* final_state) {
   const EsnParams& p = untrained.params;
   Require(inputs.rows() == p.input_size, "inputs must have input_size rows");
   Require(targets.rows() == p.output_size, "targets must have output_size rows");
@@ -192,7 +198,8 @@ EsnModel Train(const EsnModel& untrained, const Eigen::MatrixXd& inputs, const E
   const Eigen::MatrixXd all = CollectFeatures(untrained, state, inputs);
   const Eigen::Index used = inputs.cols() - p.washout;
   EsnModel trained = untrained;
-  trained.W_out = RidgeSolve(all.rightCols(used), targets.rightCols(used), p.ridge, p.readout_uses_bias);
+  trained.W_out =
+      RidgeSolve(all.rightCols(used), targets.rightCols(used), p.ridge, p.readout_uses_bias);
   if (final_state) {
     Readout(trained, state);
     *final_state = std::move(state);
@@ -200,7 +207,8 @@ EsnModel Train(const EsnModel& untrained, const Eigen::MatrixXd& inputs, const E
   return trained;
 }
 
-EsnModel TrainPredictor(const EsnModel& untrained, const Eigen::MatrixXd& series, EsnState* final_state) {
+EsnModel TrainPredictor(const EsnModel& untrained, const Eigen::MatrixXd& series,
+                        EsnState* final_state) {
   Require(series.cols() >= 2, "series must have at least 2 samples");
   const Eigen::Index t = series.cols();
   return Train(untrained, series.leftCols(t - 1), series.rightCols(t - 1), final_state);

@@ -11,11 +11,10 @@
 //   y(n)  = W_out f(n),  f(n) = [1; u(n); x(n)] (the 1 and u are optional)
 #pragma once
 
-#include <cstdint>
-#include <string>
-
 #include <Eigen/Dense>
 #include <Eigen/SparseCore>
+#include <cstdint>
+#include <string>
 
 namespace direx::learner {
 
@@ -56,11 +55,11 @@ using SparseMatrix = Eigen::SparseMatrix<double, Eigen::RowMajor>;
 /// non-empty, as chosen by `params.density`.
 struct EsnModel {
   EsnParams params;
-  Eigen::MatrixXd W;         ///< Dense recurrent weights, N x N (or empty).
-  SparseMatrix W_sparse;     ///< Sparse recurrent weights, N x N (or empty).
-  Eigen::MatrixXd W_in;      ///< Input weights, N x K.
-  Eigen::VectorXd b;         ///< Bias, N.
-  Eigen::MatrixXd W_out;     ///< Readout, L x F; empty until trained.
+  Eigen::MatrixXd W;      ///< Dense recurrent weights, N x N (or empty).
+  SparseMatrix W_sparse;  ///< Sparse recurrent weights, N x N (or empty).
+  Eigen::MatrixXd W_in;   ///< Input weights, N x K.
+  Eigen::VectorXd b;      ///< Bias, N.
+  Eigen::MatrixXd W_out;  ///< Readout, L x F; empty until trained.
 
   bool is_sparse() const { return W_sparse.nonZeros() > 0 || W.size() == 0; }
   int feature_size() const;
@@ -88,8 +87,7 @@ double SpectralRadius(const Eigen::MatrixXd& W);
 
 /// Advances the reservoir one step with input u (teacher forced); does not
 /// compute the output. Does not allocate.
-void Step(const EsnModel& model, EsnState& state,
-          const Eigen::Ref<const Eigen::VectorXd>& u);
+void Step(const EsnModel& model, EsnState& state, const Eigen::Ref<const Eigen::VectorXd>& u);
 
 /// Computes state.y = W_out f from the current state. Does not allocate.
 void Readout(const EsnModel& model, EsnState& state);
@@ -100,8 +98,7 @@ void GenerativeStep(const EsnModel& model, EsnState& state);
 
 /// Runs `steps` closed-loop steps from `state` and writes outputs as columns
 /// of `out` (L x steps, must be preallocated). Does not allocate.
-void Generate(const EsnModel& model, EsnState& state,
-              Eigen::Ref<Eigen::MatrixXd> out);
+void Generate(const EsnModel& model, EsnState& state, Eigen::Ref<Eigen::MatrixXd> out);
 
 /// Drives the reservoir with the columns of `inputs` (K x T) from `state`
 /// and returns the feature vectors f(n) of every step (F x T).
@@ -110,9 +107,8 @@ Eigen::MatrixXd CollectFeatures(const EsnModel& model, EsnState& state,
 
 /// Ridge regression W_out = Y Fᵀ (F Fᵀ + β I')⁻¹ by an LDLT solve, where I'
 /// leaves the intercept row (if `unregularised_first`) unpenalised.
-Eigen::MatrixXd RidgeSolve(const Eigen::MatrixXd& features,
-                           const Eigen::MatrixXd& targets, double ridge,
-                           bool unregularised_first);
+Eigen::MatrixXd RidgeSolve(const Eigen::MatrixXd& features, const Eigen::MatrixXd& targets,
+                           double ridge, bool unregularised_first);
 
 /// Teacher-forced training: drives a zero state with `inputs` (K x T),
 /// discards the first params.washout steps and fits W_out to `targets`

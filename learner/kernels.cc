@@ -12,8 +12,8 @@ namespace {
 
 #ifdef DIREX_HAVE_AVX2_PATH
 // Axpy form over 4 columns at a time: y stays in L1, W streams once.
-__attribute__((target("avx2,fma"))) void MatVecAvx2(const double* a, long rows, long cols, const double* x,
-                                                    double* y) {
+__attribute__((target("avx2,fma"))) void MatVecAvx2(const double* a, long rows, long cols,
+                                                    const double* x, double* y) {
   const long r4 = rows & ~3L;
   for (long i = 0; i < rows; ++i) y[i] = 0.0;
   long j = 0;
@@ -32,7 +32,8 @@ __attribute__((target("avx2,fma"))) void MatVecAvx2(const double* a, long rows, 
       acc = _mm256_fmadd_pd(_mm256_loadu_pd(c3 + i), x3, acc);
       _mm256_storeu_pd(y + i, acc);
     }
-    for (long i = r4; i < rows; ++i) y[i] += c0[i] * x[j] + c1[i] * x[j + 1] + c2[i] * x[j + 2] + c3[i] * x[j + 3];
+    for (long i = r4; i < rows; ++i)
+      y[i] += c0[i] * x[j] + c1[i] * x[j + 1] + c2[i] * x[j + 2] + c3[i] * x[j + 3];
   }
   for (; j < cols; ++j) {
     const double* c = a + j * rows;
@@ -44,8 +45,8 @@ __attribute__((target("avx2,fma"))) void MatVecAvx2(const double* a, long rows, 
 
 // One dot product per row with four independent accumulators: the loop is
 // bound by the FMA latency otherwise (measured faster than AVX2 gathers here).
-void SparseMatVecUnrolled(const int* outer, const int* inner, const double* values, long rows, const double* x,
-                          double* y) {
+void SparseMatVecUnrolled(const int* outer, const int* inner, const double* values, long rows,
+                          const double* x, double* y) {
   for (long r = 0; r < rows; ++r) {
     int k = outer[r];
     const int end = outer[r + 1];
@@ -63,12 +64,12 @@ void SparseMatVecUnrolled(const int* outer, const int* inner, const double* valu
 
 }  // namespace
 
-void SparseMatVec(const Eigen::SparseMatrix<double, Eigen::RowMajor>& A, const Eigen::Ref<const Eigen::VectorXd>& x,
-                  Eigen::Ref<Eigen::VectorXd> y) {
+void SparseMatVec(const Eigen::SparseMatrix<double, Eigen::RowMajor>& A,
+                  const Eigen::Ref<const Eigen::VectorXd>& x, Eigen::Ref<Eigen::VectorXd> y) {
   assert(A.cols() == x.size() && A.rows() == y.size());
   if (A.isCompressed() && x.innerStride() == 1 && y.innerStride() == 1) {
-    SparseMatVecUnrolled(A.outerIndexPtr(), A.innerIndexPtr(), A.valuePtr(), static_cast<long>(A.rows()), x.data(),
-                         y.data());
+    SparseMatVecUnrolled(A.outerIndexPtr(), A.innerIndexPtr(), A.valuePtr(),
+                         static_cast<long>(A.rows()), x.data(), y.data());
     return;
   }
   y.noalias() = A * x;
@@ -83,11 +84,13 @@ bool HasAvx2Fma() {
 #endif
 }
 
-void DenseMatVec(const Eigen::MatrixXd& A, const Eigen::Ref<const Eigen::VectorXd>& x, Eigen::Ref<Eigen::VectorXd> y) {
+void DenseMatVec(const Eigen::MatrixXd& A, const Eigen::Ref<const Eigen::VectorXd>& x,
+                 Eigen::Ref<Eigen::VectorXd> y) {
   assert(A.cols() == x.size() && A.rows() == y.size());
 #ifdef DIREX_HAVE_AVX2_PATH
   if (HasAvx2Fma() && x.innerStride() == 1 && y.innerStride() == 1) {
-    MatVecAvx2(A.data(), static_cast<long>(A.rows()), static_cast<long>(A.cols()), x.data(), y.data());
+    MatVecAvx2(A.data(), static_cast<long>(A.rows()), static_cast<long>(A.cols()), x.data(),
+               y.data());
     return;
   }
 #endif

@@ -19,12 +19,13 @@ auto FastTanh(const Eigen::ArrayBase<Derived>& a) {
 /// y = A x for a column-major dense A (rows x cols). y must not alias x.
 /// Uses AVX2 + FMA when the CPU has them (summation order then differs from
 /// Eigen's in the last bits; results are deterministic on one machine).
-void DenseMatVec(const Eigen::MatrixXd& A, const Eigen::Ref<const Eigen::VectorXd>& x, Eigen::Ref<Eigen::VectorXd> y);
+void DenseMatVec(const Eigen::MatrixXd& A, const Eigen::Ref<const Eigen::VectorXd>& x,
+                 Eigen::Ref<Eigen::VectorXd> y);
 
 /// y = A x for a compressed row-major sparse A (Eigen::SparseMatrix<double,
 /// RowMajor>). y must not alias x.
-void SparseMatVec(const Eigen::SparseMatrix<double, Eigen::RowMajor>& A, const Eigen::Ref<const Eigen::VectorXd>& x,
-                  Eigen::Ref<Eigen::VectorXd> y);
+void SparseMatVec(const Eigen::SparseMatrix<double, Eigen::RowMajor>& A,
+                  const Eigen::Ref<const Eigen::VectorXd>& x, Eigen::Ref<Eigen::VectorXd> y);
 
 /// True if the CPU has AVX2 and FMA (checked once).
 bool HasAvx2Fma();

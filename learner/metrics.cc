@@ -28,7 +28,8 @@ std::vector<double> SplineSecondDerivatives(const Eigen::RowVectorXd& y) {
     d[static_cast<size_t>(i)] = (rhs - (i > 1 ? d[static_cast<size_t>(i - 1)] : 0.0)) / denom;
   }
   for (Eigen::Index i = n - 2; i >= 1; --i)
-    m[static_cast<size_t>(i)] = d[static_cast<size_t>(i)] - c[static_cast<size_t>(i)] * m[static_cast<size_t>(i + 1)];
+    m[static_cast<size_t>(i)] =
+        d[static_cast<size_t>(i)] - c[static_cast<size_t>(i)] * m[static_cast<size_t>(i + 1)];
   return m;
 }
 
@@ -76,7 +77,8 @@ PhaseAlignment PhaseAlignedNrmse(const Eigen::RowVectorXd& templ, const Eigen::R
   if (templ.size() < 2) throw std::invalid_argument("template must have at least 2 samples");
   if (oversample < 1) throw std::invalid_argument("oversample must be >= 1");
   const Eigen::Index len = templ.size();
-  if (output.size() < len + 1) throw std::invalid_argument("output must be longer than the template");
+  if (output.size() < len + 1)
+    throw std::invalid_argument("output must be longer than the template");
   const std::vector<double> m = SplineSecondDerivatives(output);
   // Shifts s with s + len - 1 < output.size() - 1: the last sample never starts or ends a fit.
   const double max_shift = static_cast<double>(output.size() - 1 - len);
@@ -96,7 +98,8 @@ PhaseAlignment PhaseAlignedNrmse(const Eigen::RowVectorXd& templ, const Eigen::R
     }
   }
   Eigen::RowVectorXd aligned(len);
-  for (Eigen::Index i = 0; i < len; ++i) aligned(i) = SplineAt(output, m, best_shift + static_cast<double>(i));
+  for (Eigen::Index i = 0; i < len; ++i)
+    aligned(i) = SplineAt(output, m, best_shift + static_cast<double>(i));
   return {Nrmse(templ, aligned), best_shift};
 }
 

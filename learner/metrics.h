@@ -34,7 +34,8 @@ PhaseAlignment PhaseAlignedNrmse(const Eigen::RowVectorXd& templ, const Eigen::R
 /// Valid prediction steps: the number of leading steps at which the
 /// absolute error stays below `threshold` times the target's standard
 /// deviation (per row; the minimum over rows).
-int ValidSteps(const Eigen::MatrixXd& target, const Eigen::MatrixXd& output, double threshold = 0.4);
+int ValidSteps(const Eigen::MatrixXd& target, const Eigen::MatrixXd& output,
+               double threshold = 0.4);
 
 /// Mean period of a (roughly) periodic signal from its upward zero crossings
 /// of the mean-removed signal, with linear interpolation. 0 if < 2 crossings.

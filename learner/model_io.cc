@@ -31,7 +31,8 @@ Eigen::MatrixXd MatrixFromProto(const direx::Matrix& m, const std::string& field
   return out;
 }
 
-void RequireShape(const Eigen::MatrixXd& m, Eigen::Index rows, Eigen::Index cols, const std::string& field) {
+void RequireShape(const Eigen::MatrixXd& m, Eigen::Index rows, Eigen::Index cols,
+                  const std::string& field) {
   Require(m.rows() == rows && m.cols() == cols,
           field + ": expected " + std::to_string(rows) + " x " + std::to_string(cols) + ", got " +
               std::to_string(m.rows()) + " x " + std::to_string(m.cols()));
@@ -188,7 +189,8 @@ ConceptorNetwork NetworkFromProto(const direx::Model& in) {
     Primitive p;
     p.name = pp.name();
     p.aperture = pp.aperture();
-    Require(std::isfinite(p.aperture) && p.aperture > 0, field + ".aperture must be finite and > 0");
+    Require(std::isfinite(p.aperture) && p.aperture > 0,
+            field + ".aperture must be finite and > 0");
     p.C = MatrixFromProto(pp.conceptor(), field + ".conceptor");
     RequireShape(p.C, n, n, field + ".conceptor");
     if (pp.has_correlation() && pp.correlation().rows() > 0) {
@@ -203,7 +205,8 @@ ConceptorNetwork NetworkFromProto(const direx::Model& in) {
 
 void SaveModel(const direx::Model& model, const std::string& path) {
   std::ofstream out(path, std::ios::binary | std::ios::trunc);
-  if (!out || !model.SerializeToOstream(&out)) throw std::runtime_error("cannot write model file " + path);
+  if (!out || !model.SerializeToOstream(&out))
+    throw std::runtime_error("cannot write model file " + path);
 }
 
 direx::Model LoadModelFile(const std::string& path) {

@@ -28,7 +28,9 @@ Eigen::RowVectorXd MackeyGlass(int length, std::uint64_t seed, const MackeyGlass
   const long total = static_cast<long>(length + p.discard) * p.subsample;
   std::vector<double> x(static_cast<size_t>(lag + total + 1));
   for (long i = 0; i <= lag; ++i) x[static_cast<size_t>(i)] = 1.2 + 0.2 * u(rng);
-  auto f = [&p](double xt, double xd) { return p.beta * xd / (1.0 + std::pow(xd, p.n)) - p.gamma * xt; };
+  auto f = [&p](double xt, double xd) {
+    return p.beta * xd / (1.0 + std::pow(xd, p.n)) - p.gamma * xt;
+  };
   for (long i = lag; i < lag + total; ++i) {
     const double xd0 = x[static_cast<size_t>(i - lag)];
     const double xd1 = x[static_cast<size_t>(i - lag + 1)];

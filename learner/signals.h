@@ -1,9 +1,8 @@
 // Test patterns of the thesis (chapter 4.2) and of Jaeger's 4-pattern demo.
 #pragma once
 
-#include <cstdint>
-
 #include <Eigen/Dense>
+#include <cstdint>
 
 namespace direx::learner {
 
@@ -31,7 +30,8 @@ struct MackeyGlassParams {
   int discard = 1000;
   bool squash = true;
 };
-Eigen::RowVectorXd MackeyGlass(int length, std::uint64_t seed, const MackeyGlassParams& params = {});
+Eigen::RowVectorXd MackeyGlass(int length, std::uint64_t seed,
+                               const MackeyGlassParams& params = {});
 
 /// The thesis' weighted sum: 0.5 HF sine + MG (squashed), as used by direx.
 Eigen::RowVectorXd SineMackeyGlassSum(int length, std::uint64_t seed);

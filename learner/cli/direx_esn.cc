@@ -2,7 +2,6 @@
 // experiments (chapter 4.2), Jaeger's demos, and the parameter sweeps.
 // Every result is the median and min..max over seeds first_seed ...
 #include <CLI/CLI.hpp>
-
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -33,7 +32,9 @@ std::string Fmt(double v) {
   return buf;
 }
 
-std::string FmtStats(const dc::Stats& s) { return Fmt(s.median) + " [" + Fmt(s.min) + ".." + Fmt(s.max) + "]"; }
+std::string FmtStats(const dc::Stats& s) {
+  return Fmt(s.median) + " [" + Fmt(s.min) + ".." + Fmt(s.max) + "]";
+}
 
 std::vector<std::string> Split(const std::string& s) {
   std::vector<std::string> out;
@@ -76,14 +77,15 @@ struct EsnSummary {
   int unstable = 0;
 };
 
-EsnSummary RunEsnSeeds(const dl::EsnParams& p, const std::string& pattern, const dc::EsnProtocol& protocol,
-                       const Common& c, const std::string& label) {
+EsnSummary RunEsnSeeds(const dl::EsnParams& p, const std::string& pattern,
+                       const dc::EsnProtocol& protocol, const Common& c, const std::string& label) {
   std::vector<std::vector<double>> per(protocol.horizons.size());
   std::vector<double> valid, aligned;
   EsnSummary s;
   for (int i = 0; i < c.seeds; ++i) {
     dc::Progress(label, i, c.seeds);
-    const dc::EsnResult r = dc::RunEsn(p, pattern, protocol, c.first_seed + static_cast<std::uint64_t>(i));
+    const dc::EsnResult r =
+        dc::RunEsn(p, pattern, protocol, c.first_seed + static_cast<std::uint64_t>(i));
     for (size_t h = 0; h < per.size(); ++h) per[h].push_back(r.nrmse[h]);
     valid.push_back(r.valid_steps);
     aligned.push_back(r.aligned);
@@ -100,8 +102,9 @@ struct ConceptorSummary {
   std::vector<dc::Stats> nrmse, aperture;
 };
 
-ConceptorSummary RunConceptorSeeds(const dc::ConceptorProtocol& proto, const std::vector<std::string>& names,
-                                   bool one_reservoir, const Common& c, const std::string& label) {
+ConceptorSummary RunConceptorSeeds(const dc::ConceptorProtocol& proto,
+                                   const std::vector<std::string>& names, bool one_reservoir,
+                                   const Common& c, const std::string& label) {
   std::vector<std::vector<double>> e(names.size()), a(names.size());
   for (int i = 0; i < c.seeds; ++i) {
     dc::Progress(label, i, c.seeds);
@@ -132,15 +135,16 @@ ConceptorSummary RunConceptorSeeds(const dc::ConceptorProtocol& proto, const std
 const char* Pass(bool ok) { return ok ? "yes" : "**no**"; }
 
 int CmdTable(const Common& c) {
-  std::cout << "| case | thesis | direx, median [min..max] over " << c.seeds << " seeds | target | met |\n"
+  std::cout << "| case | thesis | direx, median [min..max] over " << c.seeds
+            << " seeds | target | met |\n"
             << "|---|---|---|---|---|\n";
   dc::EsnProtocol proto;
   {
     const auto s = RunEsnSeeds(dc::DefaultEsnParams("mg", 100), "mg", proto, c, "ESN MG N=100");
-    std::cout << "| ESN MG N=100, h84 | 0.4557 (form unclear) | " << FmtStats(s.nrmse[0]) << " | <= 0.05 | "
-              << Pass(s.nrmse[0].median <= 0.05) << " |\n";
-    std::cout << "| ESN MG N=100, h500 | | " << FmtStats(s.nrmse[1]) << " | <= 0.40 | " << Pass(s.nrmse[1].median <= 0.40)
-              << " |\n";
+    std::cout << "| ESN MG N=100, h84 | 0.4557 (form unclear) | " << FmtStats(s.nrmse[0])
+              << " | <= 0.05 | " << Pass(s.nrmse[0].median <= 0.05) << " |\n";
+    std::cout << "| ESN MG N=100, h500 | | " << FmtStats(s.nrmse[1]) << " | <= 0.40 | "
+              << Pass(s.nrmse[1].median <= 0.40) << " |\n";
     std::cout << "| ESN MG N=100, h2000 | | " << FmtStats(s.nrmse[2]) << " | | |\n";
     std::cout << "| ESN MG N=100, valid steps | | " << FmtStats(s.valid) << " | | |\n";
   }
@@ -153,50 +157,58 @@ int CmdTable(const Common& c) {
   }
   {
     const auto s = RunEsnSeeds(dc::DefaultEsnParams("sum", 100), "sum", proto, c, "ESN sum");
-    std::cout << "| ESN sum (0.5 HF + MG) N=100, h84 / h500 | 0.3787 (horizon unclear) | " << FmtStats(s.nrmse[0])
-              << " / " << FmtStats(s.nrmse[1]) << " | - | |\n";
+    std::cout << "| ESN sum (0.5 HF + MG) N=100, h84 / h500 | 0.3787 (horizon unclear) | "
+              << FmtStats(s.nrmse[0]) << " / " << FmtStats(s.nrmse[1]) << " | - | |\n";
   }
   for (const std::string pat : {"lf", "hf"}) {
     const auto s = RunEsnSeeds(dc::DefaultEsnParams(pat, 100), pat, proto, c, "ESN " + pat);
     const double thesis = pat == "lf" ? 0.0157 : 0.0021;
-    std::cout << "| ESN " << pat << " sine N=100, h500 | " << thesis << " | " << FmtStats(s.nrmse[1])
-              << ", unstable seeds " << s.unstable << " | <= 1e-5, all stable | "
-              << Pass(s.nrmse[1].median <= 1e-5 && s.unstable == 0) << " |\n";
+    std::cout << "| ESN " << pat << " sine N=100, h500 | " << thesis << " | "
+              << FmtStats(s.nrmse[1]) << ", unstable seeds " << s.unstable
+              << " | <= 1e-5, all stable | " << Pass(s.nrmse[1].median <= 1e-5 && s.unstable == 0)
+              << " |\n";
     std::cout << "| ESN " << pat << " sine N=100, h2000 | | " << FmtStats(s.nrmse[2]) << " | | |\n";
   }
   {
     const std::vector<std::string> names = {"mg", "lf", "hf", "sum"};
-    const std::vector<double> thesis = {0.7254, 0.6093, 0.0059, 0.4656}, target = {0.3, 0.01, 1e-4, 0.3};
-    const auto s = RunConceptorSeeds(dc::DefaultConceptorProtocol(false), names, false, c, "conceptor alone");
+    const std::vector<double> thesis = {0.7254, 0.6093, 0.0059, 0.4656},
+                              target = {0.3, 0.01, 1e-4, 0.3};
+    const auto s =
+        RunConceptorSeeds(dc::DefaultConceptorProtocol(false), names, false, c, "conceptor alone");
     for (size_t j = 0; j < names.size(); ++j)
-      std::cout << "| conceptor alone " << names[j] << ", h84 | " << thesis[j] << " | " << FmtStats(s.nrmse[j])
-                << " (α " << Fmt(s.aperture[j].median) << ") | <= " << target[j] << " | "
-                << Pass(s.nrmse[j].median <= target[j]) << " |\n";
+      std::cout << "| conceptor alone " << names[j] << ", h84 | " << thesis[j] << " | "
+                << FmtStats(s.nrmse[j]) << " (α " << Fmt(s.aperture[j].median)
+                << ") | <= " << target[j] << " | " << Pass(s.nrmse[j].median <= target[j])
+                << " |\n";
   }
   {
     const std::vector<std::string> names = {"mg", "lf", "hf", "sum"};
-    const std::vector<double> thesis = {1.5569, 1.2578, 0.0770, 0.5451}, target = {1.0, 0.5, 0.01, 0.5};
-    const auto s = RunConceptorSeeds(dc::DefaultConceptorProtocol(true), names, true, c, "four in one");
+    const std::vector<double> thesis = {1.5569, 1.2578, 0.0770, 0.5451},
+                              target = {1.0, 0.5, 0.01, 0.5};
+    const auto s =
+        RunConceptorSeeds(dc::DefaultConceptorProtocol(true), names, true, c, "four in one");
     for (size_t j = 0; j < names.size(); ++j)
-      std::cout << "| four in one reservoir " << names[j] << ", h84 | " << thesis[j] << " | " << FmtStats(s.nrmse[j])
-                << " (α " << Fmt(s.aperture[j].median) << ") | <= " << target[j] << " | "
-                << Pass(s.nrmse[j].median <= target[j]) << " |\n";
+      std::cout << "| four in one reservoir " << names[j] << ", h84 | " << thesis[j] << " | "
+                << FmtStats(s.nrmse[j]) << " (α " << Fmt(s.aperture[j].median)
+                << ") | <= " << target[j] << " | " << Pass(s.nrmse[j].median <= target[j])
+                << " |\n";
   }
   for (const std::string crit : {"fixed", "validation"}) {
     std::vector<std::vector<double>> e(4);
     for (int i = 0; i < c.seeds; ++i) {
       dc::Progress("Jaeger demo " + crit, i, c.seeds);
       const auto r = dc::RunJaegerDemo(c.first_seed + static_cast<std::uint64_t>(i), crit);
-      for (int j = 0; j < 4; ++j) e[static_cast<size_t>(j)].push_back(r.nrmse[static_cast<size_t>(j)]);
+      for (int j = 0; j < 4; ++j)
+        e[static_cast<size_t>(j)].push_back(r.nrmse[static_cast<size_t>(j)]);
     }
     dc::Progress("Jaeger demo", c.seeds, c.seeds);
     const double target = crit == "fixed" ? 0.01 : 0.003;
     const char* names[] = {"sine1", "sine2", "p5", "p5noisy"};
     for (size_t j = 0; j < 4; ++j) {
       const auto s = dc::Summarise(e[j]);
-      std::cout << "| Jaeger demo " << names[j] << (crit == "fixed" ? ", α = 10" : ", α by validation")
-                << ", phase aligned | - | " << FmtStats(s) << " | <= " << target << " | " << Pass(s.median <= target)
-                << " |\n";
+      std::cout << "| Jaeger demo " << names[j]
+                << (crit == "fixed" ? ", α = 10" : ", α by validation") << ", phase aligned | - | "
+                << FmtStats(s) << " | <= " << target << " | " << Pass(s.median <= target) << " |\n";
     }
   }
   {
@@ -211,9 +223,9 @@ int CmdTable(const Common& c) {
       if (i == 0)
         for (double p : periods) example += Fmt(p) + " ";
     }
-    std::cout << "| morph sine1 -> sine2, period at μ = 0, .25, .5, .75, 1 | - | seed 1: " << example
-              << "; strictly monotone in " << monotone << "/" << c.seeds << " seeds | strictly monotone | "
-              << Pass(monotone == c.seeds) << " |\n";
+    std::cout << "| morph sine1 -> sine2, period at μ = 0, .25, .5, .75, 1 | - | seed 1: "
+              << example << "; strictly monotone in " << monotone << "/" << c.seeds
+              << " seeds | strictly monotone | " << Pass(monotone == c.seeds) << " |\n";
   }
   return 0;
 }
@@ -221,15 +233,17 @@ int CmdTable(const Common& c) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"direx-esn: ESN and conceptor experiments of the direx thesis reproduction (chapter 4.2).\n"
-               "Results are the median [min..max] over --seeds seeds; standard NRMSE = RMSE / std(target)."};
+  CLI::App app{
+      "direx-esn: ESN and conceptor experiments of the direx thesis reproduction (chapter 4.2).\n"
+      "Results are the median [min..max] over --seeds seeds; standard NRMSE = RMSE / std(target)."};
   app.require_subcommand(1);
   Common c;
   app.add_option("--seeds", c.seeds, "number of seeds (default 10)")->check(CLI::PositiveNumber);
   app.add_option("--first-seed", c.first_seed, "first seed (default 1)");
 
   // table
-  auto* table = app.add_subcommand("table", "all must-show rows beside the thesis' numbers (markdown)");
+  auto* table =
+      app.add_subcommand("table", "all must-show rows beside the thesis' numbers (markdown)");
 
   // esn
   auto* esn = app.add_subcommand("esn", "ESN alone: generative NRMSE at horizons 84, 500, 2000");
@@ -242,14 +256,16 @@ int main(int argc, char** argv) {
   ov.Add(esn);
 
   // conceptor
-  auto* con = app.add_subcommand("conceptor", "conceptors: each pattern alone, or all in one reservoir");
+  auto* con =
+      app.add_subcommand("conceptor", "conceptors: each pattern alone, or all in one reservoir");
   std::string patterns = "mg,lf,hf,sum", criterion = "validation";
   bool one = false;
   double c_rho = -1, c_in = -1, c_bias = -1, c_leak = -1, c_rw = -1, c_ro = -1, c_alpha = 10;
   int c_size = -1, c_vh = -1;
   con->add_option("--patterns", patterns, "comma-separated pattern names");
   con->add_flag("--one-reservoir", one, "load all patterns into one reservoir");
-  con->add_option("--criterion", criterion, "aperture: validation (default), norm, attenuation, fixed");
+  con->add_option("--criterion", criterion,
+                  "aperture: validation (default), norm, attenuation, fixed");
   con->add_option("--aperture", c_alpha, "aperture for --criterion fixed");
   con->add_option("--rho", c_rho, "spectral radius");
   con->add_option("--input-scaling", c_in, "input scaling");
@@ -260,15 +276,18 @@ int main(int argc, char** argv) {
   con->add_option("--size", c_size, "reservoir size");
   con->add_option("--validation-horizon", c_vh, "closed-loop validation horizon");
   std::string c_save;
-  con->add_option("--save", c_save, "save the network of --first-seed (all patterns in one reservoir) to this file");
+  con->add_option("--save", c_save,
+                  "save the network of --first-seed (all patterns in one reservoir) to this file");
 
   // regenerate
-  auto* regen = app.add_subcommand("regenerate", "load a saved model and regenerate a primitive or a blend (CSV)");
+  auto* regen = app.add_subcommand(
+      "regenerate", "load a saved model and regenerate a primitive or a blend (CSV)");
   std::string r_model, r_weights;
   int r_primitive = 0, r_steps = 200;
   regen->add_option("--model", r_model, "model file (direx.Model, binary protobuf)")->required();
   regen->add_option("--primitive", r_primitive, "primitive index");
-  regen->add_option("--blend", r_weights, "comma-separated convex weights, one per primitive (overrides --primitive)");
+  regen->add_option("--blend", r_weights,
+                    "comma-separated convex weights, one per primitive (overrides --primitive)");
   regen->add_option("--steps", r_steps, "steps to regenerate");
 
   // jaeger
@@ -295,7 +314,8 @@ int main(int argc, char** argv) {
   inc->add_option("--ridge-out", i_loading.ridge_out, "readout ridge (on X X^T / L)");
 
   // sweep
-  auto* sweep = app.add_subcommand("sweep", "parameter sweep (thesis figures 4.2-4.8) to CSV and PNG");
+  auto* sweep =
+      app.add_subcommand("sweep", "parameter sweep (thesis figures 4.2-4.8) to CSV and PNG");
   std::string s_param = "spectral_radius", s_patterns = "mg,lf,hf,sum", s_out = ".";
   sweep->add_option("--param", s_param, "spectral_radius, leak, size, ridge, aperture")->required();
   sweep->add_option("--patterns", s_patterns, "comma-separated pattern names");
@@ -314,13 +334,15 @@ int main(int argc, char** argv) {
       dc::EsnProtocol proto;
       proto.train = train;
       const auto s = RunEsnSeeds(p, pattern, proto, c, "esn");
-      std::cout << "pattern " << pattern << " N=" << size << " leak=" << p.leak_rate << " rho=" << p.spectral_radius
-                << " ridge=" << p.ridge << " in=" << p.input_scaling << " bias=" << p.bias_scaling
-                << " density=" << p.density << " washout=" << p.washout << " train=" << train << "\n";
+      std::cout << "pattern " << pattern << " N=" << size << " leak=" << p.leak_rate
+                << " rho=" << p.spectral_radius << " ridge=" << p.ridge << " in=" << p.input_scaling
+                << " bias=" << p.bias_scaling << " density=" << p.density
+                << " washout=" << p.washout << " train=" << train << "\n";
       for (size_t h = 0; h < proto.horizons.size(); ++h)
         std::cout << "  NRMSE h" << proto.horizons[h] << ": " << FmtStats(s.nrmse[h]) << "\n";
       std::cout << "  valid steps: " << FmtStats(s.valid) << "\n";
-      if (dc::IsPeriodic(pattern)) std::cout << "  phase-aligned (last 200): " << FmtStats(s.aligned) << "\n";
+      if (dc::IsPeriodic(pattern))
+        std::cout << "  phase-aligned (last 200): " << FmtStats(s.aligned) << "\n";
       std::cout << "  unstable seeds: " << s.unstable << "/" << c.seeds << "\n";
       return 0;
     }
@@ -349,15 +371,16 @@ int main(int argc, char** argv) {
       }
       const auto s = RunConceptorSeeds(proto, names, one, c, "conceptor");
       for (size_t j = 0; j < names.size(); ++j)
-        std::cout << names[j] << ": NRMSE h" << proto.horizon << " " << FmtStats(s.nrmse[j]) << "  aperture "
-                  << FmtStats(s.aperture[j]) << "\n";
+        std::cout << names[j] << ": NRMSE h" << proto.horizon << " " << FmtStats(s.nrmse[j])
+                  << "  aperture " << FmtStats(s.aperture[j]) << "\n";
       return 0;
     }
     if (jd->parsed()) {
       std::vector<std::vector<double>> e(4), a(4);
       for (int i = 0; i < c.seeds; ++i) {
         dc::Progress("jaeger", i, c.seeds);
-        const auto r = dc::RunJaegerDemo(c.first_seed + static_cast<std::uint64_t>(i), j_crit, j_alpha);
+        const auto r =
+            dc::RunJaegerDemo(c.first_seed + static_cast<std::uint64_t>(i), j_crit, j_alpha);
         for (size_t j = 0; j < 4; ++j) {
           e[j].push_back(r.nrmse[j]);
           a[j].push_back(r.apertures[j]);
@@ -366,8 +389,8 @@ int main(int argc, char** argv) {
       dc::Progress("jaeger", c.seeds, c.seeds);
       const char* names[] = {"sine1", "sine2", "p5", "p5noisy"};
       for (size_t j = 0; j < 4; ++j)
-        std::cout << names[j] << ": aligned NRMSE " << FmtStats(dc::Summarise(e[j])) << "  aperture "
-                  << FmtStats(dc::Summarise(a[j])) << "\n";
+        std::cout << names[j] << ": aligned NRMSE " << FmtStats(dc::Summarise(e[j]))
+                  << "  aperture " << FmtStats(dc::Summarise(a[j])) << "\n";
       return 0;
     }
     if (regen->parsed()) {
@@ -376,7 +399,8 @@ int main(int argc, char** argv) {
       if (!r_weights.empty()) {
         const auto w = Split(r_weights);
         Eigen::VectorXd weights(static_cast<Eigen::Index>(w.size()));
-        for (size_t i = 0; i < w.size(); ++i) weights(static_cast<Eigen::Index>(i)) = std::stod(w[i]);
+        for (size_t i = 0; i < w.size(); ++i)
+          weights(static_cast<Eigen::Index>(i)) = std::stod(w[i]);
         dl::SelectBlend(net, state, weights);
       } else {
         dl::SelectPrimitive(net, state, r_primitive);
@@ -405,7 +429,8 @@ int main(int argc, char** argv) {
       std::vector<std::string> names;
       for (int i = 0; i < c.seeds; ++i) {
         dc::Progress("incremental", i, c.seeds);
-        const auto r = dc::RunIncremental(c.first_seed + static_cast<std::uint64_t>(i), i_alpha, i_size, i_loading, i_count);
+        const auto r = dc::RunIncremental(c.first_seed + static_cast<std::uint64_t>(i), i_alpha,
+                                          i_size, i_loading, i_count);
         names = r.names;
         for (size_t j = 0; j < count; ++j) {
           e[j].push_back(r.nrmse[j]);
@@ -414,8 +439,8 @@ int main(int argc, char** argv) {
       }
       dc::Progress("incremental", c.seeds, c.seeds);
       for (size_t j = 0; j < count; ++j)
-        std::cout << j + 1 << " " << names[j] << ": aligned NRMSE " << FmtStats(dc::Summarise(e[j])) << "  quota "
-                  << Fmt(dc::Summarise(q[j]).median) << "\n";
+        std::cout << j + 1 << " " << names[j] << ": aligned NRMSE " << FmtStats(dc::Summarise(e[j]))
+                  << "  quota " << Fmt(dc::Summarise(q[j]).median) << "\n";
       return 0;
     }
   } catch (const std::exception& e) {

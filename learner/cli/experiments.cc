@@ -21,7 +21,8 @@ Eigen::RowVectorXd MakePattern(const std::string& name, int length, std::uint64_
   if (name == "sine2") return Sine(length, 9.8342522);
   if (name == "p5") return Periodic5(length, seed, false);
   if (name == "p5noisy") return Periodic5(length, seed, true);
-  throw std::invalid_argument("pattern: unknown name '" + name + "' (mg, lf, hf, sum, sine1, sine2, p5, p5noisy)");
+  throw std::invalid_argument("pattern: unknown name '" + name +
+                              "' (mg, lf, hf, sum, sine1, sine2, p5, p5noisy)");
 }
 
 bool IsPeriodic(const std::string& name) { return name != "mg" && name != "sum"; }
@@ -76,8 +77,8 @@ EsnParams DefaultEsnParams(const std::string& pattern, int size) {
   return p;
 }
 
-EsnResult RunEsn(const EsnParams& params_in, const std::string& pattern, const EsnProtocol& protocol,
-                 std::uint64_t seed) {
+EsnResult RunEsn(const EsnParams& params_in, const std::string& pattern,
+                 const EsnProtocol& protocol, std::uint64_t seed) {
   EsnParams params = params_in;
   params.seed = seed;
   const int longest = *std::max_element(protocol.horizons.begin(), protocol.horizons.end());
@@ -141,8 +142,9 @@ ConceptorResult RunConceptors(const ConceptorProtocol& c, const std::vector<std:
     train.emplace_back(full.back().leftCols(t_end));
   }
   std::vector<DrivenStates> driven;
-  ConceptorNetwork net = LoadPatterns(reservoir, train, names, std::vector<double>(names.size(), c.fixed_aperture),
-                                      c.loading, &driven);
+  ConceptorNetwork net =
+      LoadPatterns(reservoir, train, names, std::vector<double>(names.size(), c.fixed_aperture),
+                   c.loading, &driven);
   const auto grid = ApertureGrid(c.min_aperture, c.max_aperture, 4);
   ConceptorResult r;
   for (size_t j = 0; j < names.size(); ++j) {
@@ -152,7 +154,9 @@ ConceptorResult RunConceptors(const ConceptorProtocol& c, const std::vector<std:
     } else if (c.criterion == "norm") {
       SetAperture(net, jj, SelectApertureByNormGradient(net.primitives[j].R, grid));
     } else if (c.criterion == "attenuation") {
-      SetAperture(net, jj, SelectApertureByAttenuation(net, jj, driven[j].X.col(driven[j].X.cols() - 1), grid));
+      SetAperture(
+          net, jj,
+          SelectApertureByAttenuation(net, jj, driven[j].X.col(driven[j].X.cols() - 1), grid));
     } else if (c.criterion != "fixed") {
       throw std::invalid_argument("criterion: unknown '" + c.criterion + "'");
     }
@@ -216,8 +220,8 @@ ConceptorResult RunJaegerDemo(std::uint64_t seed, const std::string& criterion, 
   // demo uses ρ_out 1e-5, which the automatic-aperture runs follow.
   LoadingParams loading;
   if (criterion != "fixed") loading.ridge_out = 1e-5;
-  ConceptorNetwork net = LoadPatterns(reservoir, patterns, names, {aperture, aperture, aperture, aperture},
-                                      loading, &driven);
+  ConceptorNetwork net = LoadPatterns(reservoir, patterns, names,
+                                      {aperture, aperture, aperture, aperture}, loading, &driven);
   const auto grid = ApertureGrid(1.0, 1e6, 4);
   ConceptorResult r;
   for (int j = 0; j < 4; ++j) {
@@ -231,7 +235,9 @@ ConceptorResult RunJaegerDemo(std::uint64_t seed, const std::string& criterion, 
     } else if (criterion == "norm") {
       SetAperture(net, j, SelectApertureByNormGradient(net.primitives[jj].R, grid));
     } else if (criterion == "attenuation") {
-      SetAperture(net, j, SelectApertureByAttenuation(net, j, driven[jj].X.col(driven[jj].X.cols() - 1), grid));
+      SetAperture(
+          net, j,
+          SelectApertureByAttenuation(net, j, driven[jj].X.col(driven[jj].X.cols() - 1), grid));
     }
     r.nrmse.push_back(AlignedRegeneration(net, j, rows[jj], seed));
     r.apertures.push_back(net.primitives[jj].aperture);
@@ -242,8 +248,9 @@ ConceptorResult RunJaegerDemo(std::uint64_t seed, const std::string& criterion, 
 std::vector<double> RunMorph(std::uint64_t seed, const std::vector<double>& mus) {
   const EsnModel reservoir = MakeReservoir(JaegerReservoir(seed, 100));
   std::vector<DrivenStates> driven;
-  ConceptorNetwork net = LoadPatterns(reservoir, {MakePattern("sine1", 1500, seed), MakePattern("sine2", 1500, seed)},
-                                      {"sine1", "sine2"}, {4.0, 4.0}, LoadingParams{}, &driven);
+  ConceptorNetwork net =
+      LoadPatterns(reservoir, {MakePattern("sine1", 1500, seed), MakePattern("sine2", 1500, seed)},
+                   {"sine1", "sine2"}, {4.0, 4.0}, LoadingParams{}, &driven);
   std::vector<double> periods;
   for (double mu : mus) {
     ConceptorState s = MakeConceptorState(net);
@@ -258,8 +265,8 @@ std::vector<double> RunMorph(std::uint64_t seed, const std::vector<double>& mus)
   return periods;
 }
 
-IncrementalResult RunIncremental(std::uint64_t seed, double aperture, int size, const LoadingParams& loading_in,
-                                 int count) {
+IncrementalResult RunIncremental(std::uint64_t seed, double aperture, int size,
+                                 const LoadingParams& loading_in, int count) {
   // Jaeger's memory-management set-up (§3.11): N = 100, radius 1.5, input
   // scaling 1.5, bias 0.25, washout 100, learn 100, α = 1000, ρ_out = 0.01;
   // 16 patterns of which patterns 6-8 repeat patterns 1-3. Sine periods and
@@ -285,11 +292,12 @@ IncrementalResult RunIncremental(std::uint64_t seed, double aperture, int size, 
     std::string name;
     Eigen::RowVectorXd pattern;
   };
-  std::vector<Item> distinct = {{"sine10", Sine(len, 10)},  {"sine15", Sine(len, 15)},  {"per4", periodic(4)},
-                                {"per6", periodic(6)},      {"per7", periodic(7)},      {"sine12", Sine(len, 12)},
-                                {"sine5", Sine(len, 5)},    {"sine6", Sine(len, 6)},    {"per8", periodic(8)},
-                                {"per7b", periodic(7)},     {"per3", periodic(3)},      {"sine11", Sine(len, 11)},
-                                {"per5", periodic(5)}};
+  std::vector<Item> distinct = {
+      {"sine10", Sine(len, 10)}, {"sine15", Sine(len, 15)}, {"per4", periodic(4)},
+      {"per6", periodic(6)},     {"per7", periodic(7)},     {"sine12", Sine(len, 12)},
+      {"sine5", Sine(len, 5)},   {"sine6", Sine(len, 6)},   {"per8", periodic(8)},
+      {"per7b", periodic(7)},    {"per3", periodic(3)},     {"sine11", Sine(len, 11)},
+      {"per5", periodic(5)}};
   const std::vector<int> order = {0, 1, 2, 3, 4, 0, 1, 2, 5, 6, 7, 8, 9, 10, 11, 12};
   IncrementalResult r;
   std::vector<DrivenStates> driven;
@@ -311,9 +319,10 @@ IncrementalResult RunIncremental(std::uint64_t seed, double aperture, int size, 
     s.x = driven[j].X.col(driven[j].X.cols() - 1);
     Eigen::MatrixXd out(1, 200);
     Regenerate(net, s, out);
-    r.nrmse.push_back(out.allFinite()
-                          ? PhaseAlignedNrmse(used[j].segment(loading.washout, 20), out.rightCols(100)).nrmse
-                          : std::numeric_limits<double>::infinity());
+    r.nrmse.push_back(
+        out.allFinite()
+            ? PhaseAlignedNrmse(used[j].segment(loading.washout, 20), out.rightCols(100)).nrmse
+            : std::numeric_limits<double>::infinity());
   }
   return r;
 }

@@ -2,12 +2,11 @@
 // Jaeger's demos, shared by the direx-esn subcommands.
 #pragma once
 
+#include <Eigen/Dense>
 #include <cstdint>
 #include <functional>
 #include <string>
 #include <vector>
-
-#include <Eigen/Dense>
 
 #include "learner/conceptor.h"
 #include "learner/esn.h"
@@ -73,12 +72,14 @@ struct ConceptorResult {
 
 /// Loads `patterns` into one reservoir (seeded) and scores each.
 /// `network`, if given, receives the loaded network with the chosen apertures.
-ConceptorResult RunConceptors(const ConceptorProtocol& protocol, const std::vector<std::string>& patterns,
-                              std::uint64_t seed, ConceptorNetwork* network = nullptr);
+ConceptorResult RunConceptors(const ConceptorProtocol& protocol,
+                              const std::vector<std::string>& patterns, std::uint64_t seed,
+                              ConceptorNetwork* network = nullptr);
 
 /// Jaeger's 4-pattern demo: phase-aligned NRMSE per pattern, at the fixed
 /// aperture (criterion "fixed") or the selected one.
-ConceptorResult RunJaegerDemo(std::uint64_t seed, const std::string& criterion, double aperture = 10.0);
+ConceptorResult RunJaegerDemo(std::uint64_t seed, const std::string& criterion,
+                              double aperture = 10.0);
 
 /// Morphing between the two demo sines: output period for each μ.
 std::vector<double> RunMorph(std::uint64_t seed, const std::vector<double>& mus);
@@ -90,8 +91,8 @@ struct IncrementalResult {
   std::vector<double> nrmse;
   std::vector<double> quota;
 };
-IncrementalResult RunIncremental(std::uint64_t seed, double aperture, int size, const LoadingParams& loading,
-                                 int count = 16);
+IncrementalResult RunIncremental(std::uint64_t seed, double aperture, int size,
+                                 const LoadingParams& loading, int count = 16);
 
 /// Progress on stderr: "\r<label> i/n".
 void Progress(const std::string& label, int i, int n);

@@ -14,7 +14,8 @@ namespace direx::learner::cli {
 namespace {
 
 std::vector<double> Values(const std::string& param) {
-  if (param == "spectral_radius") return {0.2, 0.4, 0.6, 0.8, 0.9, 0.96, 1.0, 1.1, 1.2, 1.3, 1.4, 1.5};
+  if (param == "spectral_radius")
+    return {0.2, 0.4, 0.6, 0.8, 0.9, 0.96, 1.0, 1.1, 1.2, 1.3, 1.4, 1.5};
   if (param == "leak") return {0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0};
   if (param == "size") return {25, 50, 100, 200, 400};
   if (param == "ridge") return {1e-12, 1e-10, 1e-8, 1e-6, 1e-4, 1e-2, 1};
@@ -23,11 +24,12 @@ std::vector<double> Values(const std::string& param) {
     for (int k = 0; k <= 20; ++k) v.push_back(std::pow(10.0, k / 4.0));
     return v;
   }
-  throw std::invalid_argument("param: unknown '" + param + "' (spectral_radius, leak, size, ridge, aperture)");
+  throw std::invalid_argument("param: unknown '" + param +
+                              "' (spectral_radius, leak, size, ridge, aperture)");
 }
 
-void Plot(const std::string& param, const std::vector<std::string>& patterns, const std::string& csv,
-          const std::string& png, bool conceptor) {
+void Plot(const std::string& param, const std::vector<std::string>& patterns,
+          const std::string& csv, const std::string& png, bool conceptor) {
   const std::string script = png + ".gp";
   std::ofstream gp(script);
   gp << "set terminal pngcairo noenhanced size 640,400 font ',10'\n"
@@ -37,15 +39,17 @@ void Plot(const std::string& param, const std::vector<std::string>& patterns, co
      << "set key outside right\n"
      << "set xlabel '" << param << "'\n"
      << "set ylabel 'NRMSE h" << (conceptor ? "84" : "500") << " (median, min..max)'\n"
-     << "set title '" << (conceptor ? "conceptor, pattern alone" : "ESN, generative") << ": " << param << "'\n";
-  if (param == "ridge" || param == "aperture" || param == "size") gp << "set logscale x\nset format x '%.0e'\n";
+     << "set title '" << (conceptor ? "conceptor, pattern alone" : "ESN, generative") << ": "
+     << param << "'\n";
+  if (param == "ridge" || param == "aperture" || param == "size")
+    gp << "set logscale x\nset format x '%.0e'\n";
   if (param == "size") gp << "set format x '%g'\n";
   gp << "plot ";
   // Columns: pattern,value,median84,min84,max84,median500,min500,max500
   const int col = conceptor ? 3 : 6;
   for (size_t j = 0; j < patterns.size(); ++j) {
-    gp << (j ? ", " : "") << "'" << csv << "' using ($1==" << j << "?$2:1/0):" << col << ":" << col + 1 << ":"
-       << col + 2 << " with yerrorlines title '" << patterns[j] << "'";
+    gp << (j ? ", " : "") << "'" << csv << "' using ($1==" << j << "?$2:1/0):" << col << ":"
+       << col + 1 << ":" << col + 2 << " with yerrorlines title '" << patterns[j] << "'";
   }
   gp << "\n";
   gp.close();
@@ -63,7 +67,8 @@ void RunSweep(const std::string& param, const std::vector<std::string>& patterns
   const std::string csv = out_dir + "/sweep_" + param + ".csv";
   std::ofstream out(csv);
   if (!out) throw std::runtime_error("cannot write " + csv);
-  out << "# pattern index,value,median_h84,min_h84,max_h84,median_h500,min_h500,max_h500; patterns:";
+  out << "# pattern index,value,median_h84,min_h84,max_h84,median_h500,min_h500,max_h500; "
+         "patterns:";
   for (const auto& p : patterns) out << " " << p;
   out << "\n";
   const int total = static_cast<int>(patterns.size() * values.size());
@@ -82,7 +87,8 @@ void RunSweep(const std::string& param, const std::vector<std::string>& patterns
             e84.push_back(RunConceptors(proto, {patterns[j]}, seed + 1000 * j).nrmse[0]);
             e500.push_back(e84.back());
           } else {
-            EsnParams p = DefaultEsnParams(patterns[j], param == "size" ? static_cast<int>(v) : 100);
+            EsnParams p =
+                DefaultEsnParams(patterns[j], param == "size" ? static_cast<int>(v) : 100);
             if (param == "spectral_radius") p.spectral_radius = v;
             if (param == "leak") p.leak_rate = v;
             if (param == "ridge") p.ridge = v;
@@ -102,8 +108,8 @@ void RunSweep(const std::string& param, const std::vector<std::string>& patterns
       for (auto* e : {&e84, &e500})
         for (double& x : *e) x = std::isfinite(x) ? std::min(x, 10.0) : 10.0;
       const Stats a = Summarise(e84), b = Summarise(e500);
-      out << j << "," << v << "," << a.median << "," << a.min << "," << a.max << "," << b.median << "," << b.min
-          << "," << b.max << "\n";
+      out << j << "," << v << "," << a.median << "," << a.min << "," << a.max << "," << b.median
+          << "," << b.min << "," << b.max << "\n";
     }
   }
   Progress("sweep " + param, total, total);

@@ -39,7 +39,8 @@ void BM_Generate(benchmark::State& st) {
     dl::Generate(m, s, out);
     benchmark::DoNotOptimize(out.data());
   }
-  st.counters["steps/s"] = benchmark::Counter(2000.0 * static_cast<double>(st.iterations()), benchmark::Counter::kIsRate);
+  st.counters["steps/s"] = benchmark::Counter(2000.0 * static_cast<double>(st.iterations()),
+                                              benchmark::Counter::kIsRate);
 }
 
 void BM_Train(benchmark::State& st) {
@@ -59,8 +60,8 @@ void BM_ConceptorStep(benchmark::State& st) {
   dl::EsnParams p = Params(n, 1.0);
   p.leak_rate = 1.0;
   const dl::ConceptorNetwork net =
-      dl::LoadPatterns(dl::MakeReservoir(p), {dl::Sine(1500, 8.83), dl::Sine(1500, 9.83)}, {"a", "b"}, {10, 10},
-                       dl::LoadingParams{});
+      dl::LoadPatterns(dl::MakeReservoir(p), {dl::Sine(1500, 8.83), dl::Sine(1500, 9.83)},
+                       {"a", "b"}, {10, 10}, dl::LoadingParams{});
   dl::ConceptorState s = dl::MakeConceptorState(net);
   Eigen::MatrixXd out(1, 2000);
   for (auto _ : st) {
@@ -71,7 +72,15 @@ void BM_ConceptorStep(benchmark::State& st) {
 
 }  // namespace
 
-BENCHMARK(BM_Generate)->Args({100, 100})->Args({1000, 100})->Args({1000, 10})->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_Train)->Args({100, 100})->Args({1000, 100})->Args({1000, 10})->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Generate)
+    ->Args({100, 100})
+    ->Args({1000, 100})
+    ->Args({1000, 10})
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Train)
+    ->Args({100, 100})
+    ->Args({1000, 100})
+    ->Args({1000, 10})
+    ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_ConceptorStep)->Arg(100)->Arg(1000)->Unit(benchmark::kMillisecond);
 BENCHMARK_MAIN();

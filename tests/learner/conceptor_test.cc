@@ -67,7 +67,9 @@ Eigen::MatrixXd Period5R(int n, std::uint64_t seed) {
 
 class BooleanAlgebra : public ::testing::TestWithParam<bool> {
  protected:
-  Eigen::MatrixXd R(std::uint64_t seed) const { return GetParam() ? Period5R(40, seed) : FullRankR(40, seed); }
+  Eigen::MatrixXd R(std::uint64_t seed) const {
+    return GetParam() ? Period5R(40, seed) : FullRankR(40, seed);
+  }
 };
 
 TEST_P(BooleanAlgebra, ApertureAdaptationComposes) {
@@ -104,14 +106,16 @@ TEST_P(BooleanAlgebra, DeMorgan) {
 
 TEST_P(BooleanAlgebra, OrOfOneApertureIsConceptorOfSummedCorrelations) {
   const Eigen::MatrixXd r = R(5), q = R(6);
-  const Eigen::MatrixXd lhs = Or(ConceptorFromCorrelation(r, 10.0), ConceptorFromCorrelation(q, 10.0));
+  const Eigen::MatrixXd lhs =
+      Or(ConceptorFromCorrelation(r, 10.0), ConceptorFromCorrelation(q, 10.0));
   EXPECT_LT(MaxAbs(lhs - ConceptorFromCorrelation(r + q, 10.0)), kTol);
   ExpectSpectrumInUnitInterval(lhs);
 }
 
 INSTANTIATE_TEST_SUITE_P(FullRankAndRankDeficient, BooleanAlgebra, ::testing::Values(false, true),
                          [](const ::testing::TestParamInfo<bool>& param_info) {
-                           return param_info.param ? std::string("RankDeficient") : std::string("FullRank");
+                           return param_info.param ? std::string("RankDeficient")
+                                                   : std::string("FullRank");
                          });
 
 TEST(Conceptor, Period5CorrelationIsRankDeficient) {
@@ -158,7 +162,8 @@ TEST(Conceptor, BadInputNamesTheParameter) {
   nan_pattern(0, 3) = std::nan("");
   ExpectThrowsNaming([&] { Drive(res, nan_pattern, 0); }, "pattern");
   ExpectThrowsNaming([&] { LoadPatterns(res, {}, {}, {}, LoadingParams{}); }, "patterns");
-  ExpectThrowsNaming([&] { LoadPatterns(res, {Sine(600, 9.0)}, {"a"}, {0.0}, LoadingParams{}); }, "aperture");
+  ExpectThrowsNaming([&] { LoadPatterns(res, {Sine(600, 9.0)}, {"a"}, {0.0}, LoadingParams{}); },
+                     "aperture");
   ExpectThrowsNaming([&] { Morph({r, r}, {0.5, 0.6}); }, "weights");
 }
 
@@ -170,7 +175,8 @@ class JaegerDemo : public ::testing::Test {
     patterns_ = {Sine(1500, 8.8342522), Sine(1500, 9.8342522), Periodic5(1500, 11, false),
                  Periodic5(1500, 11, true)};
     net_ = LoadPatterns(reservoir_, {patterns_[0], patterns_[1], patterns_[2], patterns_[3]},
-                        {"sine1", "sine2", "p5", "p5noisy"}, {10, 10, 10, 10}, LoadingParams{}, &driven_);
+                        {"sine1", "sine2", "p5", "p5noisy"}, {10, 10, 10, 10}, LoadingParams{},
+                        &driven_);
   }
   double AlignedError(int j) {
     ConceptorState s = MakeConceptorState(net_);
@@ -180,7 +186,8 @@ class JaegerDemo : public ::testing::Test {
     for (int i = 0; i < s.x.size(); ++i) s.x(i) = 0.5 * g(rng);
     Eigen::MatrixXd out(1, 200);
     Regenerate(net_, s, out);
-    return PhaseAlignedNrmse(patterns_[static_cast<size_t>(j)].segment(500, 20), out.rightCols(100)).nrmse;
+    return PhaseAlignedNrmse(patterns_[static_cast<size_t>(j)].segment(500, 20), out.rightCols(100))
+        .nrmse;
   }
   EsnModel reservoir_;
   std::vector<Eigen::RowVectorXd> patterns_;

@@ -7,7 +7,6 @@
 #include "learner/kernels.h"
 #include "learner/metrics.h"
 #include "learner/signals.h"
-
 #include "tests/learner/alloc_counter.h"
 
 namespace direx::learner {
@@ -130,8 +129,10 @@ TEST(Esn, BadInputNamesTheParameter) {
   Eigen::RowVectorXd s = Sine(300, 20.0);
   s(17) = std::nan("");
   ExpectThrowsNaming([&] { TrainPredictor(m, s); }, "inputs");
-  ExpectThrowsNaming([&] { Train(m, Eigen::MatrixXd::Zero(2, 300), Eigen::MatrixXd::Zero(1, 300)); }, "inputs");
-  ExpectThrowsNaming([&] { Train(m, Eigen::MatrixXd::Zero(1, 300), Eigen::MatrixXd::Zero(1, 299)); }, "length");
+  ExpectThrowsNaming(
+      [&] { Train(m, Eigen::MatrixXd::Zero(2, 300), Eigen::MatrixXd::Zero(1, 300)); }, "inputs");
+  ExpectThrowsNaming(
+      [&] { Train(m, Eigen::MatrixXd::Zero(1, 300), Eigen::MatrixXd::Zero(1, 299)); }, "length");
   ExpectThrowsNaming([&] { TrainPredictor(m, Eigen::MatrixXd::Zero(1, 0)); }, "series");
   ExpectThrowsNaming([&] { TrainPredictor(m, Eigen::MatrixXd::Zero(1, 50)); }, "washout");
 }

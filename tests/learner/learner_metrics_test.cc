@@ -1,10 +1,9 @@
-#include "learner/metrics.h"
-
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <stdexcept>
 
+#include "learner/metrics.h"
 #include "learner/signals.h"
 
 namespace direx::learner {

@@ -59,8 +59,8 @@ TEST(ModelIo, EsnRoundTripIsBitExactDenseAndSparse) {
 
 TEST(ModelIo, ConceptorNetworkRoundTripThroughAFile) {
   const EsnModel res = MakeReservoir(Params(1.0));
-  const ConceptorNetwork net = LoadPatterns(res, {Sine(800, 8.83), Periodic5(800, 3, false)}, {"sine", "p5"},
-                                            {10.0, 30.0}, LoadingParams{});
+  const ConceptorNetwork net = LoadPatterns(res, {Sine(800, 8.83), Periodic5(800, 3, false)},
+                                            {"sine", "p5"}, {10.0, 30.0}, LoadingParams{});
   direx::Model proto;
   proto.set_robot_id(7);
   proto.set_version(3);
