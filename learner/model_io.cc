@@ -88,6 +88,17 @@ EsnParams FromProto(const direx::EsnParams& in) {
   return p;
 }
 
+LoadingParams FromProto(const direx::LoadingConfig& c) {
+  LoadingParams p;
+  if (c.washout() > 0) p.washout = static_cast<int>(c.washout());
+  Require(c.ridge_w() >= 0, "loading.ridge_w must be >= 0");
+  Require(c.ridge_out() >= 0, "loading.ridge_out must be >= 0");
+  if (c.ridge_w() > 0) p.ridge_W = c.ridge_w();
+  if (c.ridge_out() > 0) p.ridge_out = c.ridge_out();
+  p.ridge_D = c.ridge_d();
+  return p;
+}
+
 void ToProto(const EsnModel& m, direx::EsnModel* out) {
   ToProto(m.params, out->mutable_params());
   if (m.is_sparse()) {

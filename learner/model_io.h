@@ -5,6 +5,7 @@
 
 #include <string>
 
+#include "direx/idl/learner_config.pb.h"
 #include "direx/idl/model.pb.h"
 #include "learner/conceptor.h"
 #include "learner/esn.h"
@@ -14,6 +15,10 @@ namespace direx::learner {
 /// EsnParams <-> direx.EsnParams.
 void ToProto(const EsnParams& params, direx::EsnParams* out);
 EsnParams FromProto(const direx::EsnParams& params);
+
+/// direx.LoadingConfig -> LoadingParams; zero fields keep the defaults.
+/// Throws std::invalid_argument naming a negative ridge.
+LoadingParams FromProto(const direx::LoadingConfig& config);
 
 /// An ESN (parameters, reservoir, readout) <-> direx.EsnModel.
 void ToProto(const EsnModel& model, direx::EsnModel* out);

@@ -101,6 +101,17 @@ TEST(ModelIo, IncrementalNetworkRoundTrip) {
   EXPECT_EQ(back.D, net.D);
 }
 
+TEST(ModelIo, LoadingConfigKeepsDefaultsForZeroFields) {
+  direx::LoadingConfig c;
+  c.set_ridge_out(1e-5);
+  const LoadingParams p = FromProto(c);
+  EXPECT_EQ(p.washout, LoadingParams{}.washout);
+  EXPECT_EQ(p.ridge_W, LoadingParams{}.ridge_W);
+  EXPECT_EQ(p.ridge_out, 1e-5);
+  c.set_ridge_w(-1.0);
+  ExpectThrowsNaming([&] { FromProto(c); }, "loading.ridge_w");
+}
+
 TEST(ModelIo, BadMessagesNameTheField) {
   const EsnModel m = TrainPredictor(MakeReservoir(Params(1.0)), Sine(500, 17.0));
   direx::EsnModel good;
