@@ -310,6 +310,8 @@ int main(int argc, char** argv) {
   dl::LoadingParams i_loading;
   i_loading.ridge_out = 0.01;
   inc->add_option("--count", i_count, "number of patterns (<= 16)");
+  double i_input = 1.5;
+  inc->add_option("--input-scaling", i_input, "input scaling (Jaeger: 1.5)");
   inc->add_option("--ridge-d", i_loading.ridge_D, "ridge of the D update (<= 0: aperture^-2)");
   inc->add_option("--ridge-out", i_loading.ridge_out, "readout ridge (on X X^T / L)");
 
@@ -430,7 +432,7 @@ int main(int argc, char** argv) {
       for (int i = 0; i < c.seeds; ++i) {
         dc::Progress("incremental", i, c.seeds);
         const auto r = dc::RunIncremental(c.first_seed + static_cast<std::uint64_t>(i), i_alpha,
-                                          i_size, i_loading, i_count);
+                                          i_size, i_loading, i_count, i_input);
         names = r.names;
         for (size_t j = 0; j < count; ++j) {
           e[j].push_back(r.nrmse[j]);

@@ -266,7 +266,7 @@ std::vector<double> RunMorph(std::uint64_t seed, const std::vector<double>& mus)
 }
 
 IncrementalResult RunIncremental(std::uint64_t seed, double aperture, int size,
-                                 const LoadingParams& loading_in, int count) {
+                                 const LoadingParams& loading_in, int count, double input_scaling) {
   // Jaeger's memory-management set-up (§3.11): N = 100, radius 1.5, input
   // scaling 1.5, bias 0.25, washout 100, learn 100, α = 1000, ρ_out = 0.01;
   // 16 patterns of which patterns 6-8 repeat patterns 1-3. Sine periods and
@@ -274,6 +274,7 @@ IncrementalResult RunIncremental(std::uint64_t seed, double aperture, int size,
   // are direx's own (seeded U(-1, 1)).
   EsnParams p = JaegerReservoir(seed, size);
   p.bias_scaling = 0.25;
+  p.input_scaling = input_scaling;
   ConceptorNetwork net;
   net.reservoir = MakeReservoir(p);
   LoadingParams loading = loading_in;

@@ -92,7 +92,8 @@ struct IncrementalResult {
   std::vector<double> quota;
 };
 IncrementalResult RunIncremental(std::uint64_t seed, double aperture, int size,
-                                 const LoadingParams& loading, int count = 16);
+                                 const LoadingParams& loading, int count = 16,
+                                 double input_scaling = 1.5);
 
 /// Progress on stderr: "\r<label> i/n".
 void Progress(const std::string& label, int i, int n);
