@@ -261,7 +261,7 @@ int main(int argc, char** argv) {
   std::string patterns = "mg,lf,hf,sum", criterion = "validation";
   bool one = false;
   double c_rho = -1, c_in = -1, c_bias = -1, c_leak = -1, c_rw = -1, c_ro = -1, c_alpha = 10;
-  int c_size = -1, c_vh = -1;
+  int c_size = -1, c_vh = -1, c_h = 84;
   con->add_option("--patterns", patterns, "comma-separated pattern names");
   con->add_flag("--one-reservoir", one, "load all patterns into one reservoir");
   con->add_option("--criterion", criterion,
@@ -275,6 +275,7 @@ int main(int argc, char** argv) {
   con->add_option("--ridge-out", c_ro, "readout ridge (raw)");
   con->add_option("--size", c_size, "reservoir size");
   con->add_option("--validation-horizon", c_vh, "closed-loop validation horizon");
+  con->add_option("--horizon", c_h, "test horizon (84, 500, 2000, ...)");
   std::string c_save;
   con->add_option("--save", c_save,
                   "save the network of --first-seed (all patterns in one reservoir) to this file");
@@ -359,6 +360,7 @@ int main(int argc, char** argv) {
       if (c_size > 0) proto.reservoir.reservoir_size = c_size;
       if (c_vh > 0) proto.validation_horizon = c_vh;
       proto.criterion = criterion;
+      proto.horizon = c_h;
       proto.fixed_aperture = c_alpha;
       const auto names = Split(patterns);
       if (!c_save.empty()) {
