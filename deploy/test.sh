@@ -8,6 +8,8 @@ root="$(dirname "$here")"
 build="${DIREX_BUILD_DIR:-$root/build}"
 
 bash "$here/build.sh" --with-test-tools
+# npm packages of the independent MCAP readers (monitor tests only).
+bash "$root/tests/monitor/js/install.sh" >/dev/null
 # Shared-memory leftovers of earlier killed participants (specs/fastdds.md 8).
 fastdds shm clean >/dev/null 2>&1 || true
 status=0

@@ -31,6 +31,8 @@
 #include "monitor/recorder.h"
 #include "monitor/replay.h"
 #include "monitor/report.h"
+#include "services/runtime/core_topics.h"
+#include "services/runtime/describe.h"
 #include "services/runtime/service.h"
 
 namespace {
@@ -487,6 +489,23 @@ int main(int argc, char** argv) {
   }
   if (command == "--help" || command == "-h") {
     std::cout << kUsage;
+    return 0;
+  }
+  if (command == "--describe") {
+    // What `record` does: it subscribes to every core topic (and to any other
+    // topic once its schema is announced).
+    json topics = json::array();
+    for (const auto& t : direx::core_topics()) {
+      topics.push_back({{"topic", t.name},
+                        {"type", t.type},
+                        {"direction", "subscribe"},
+                        {"qos", direx::to_string(t.qos)},
+                        {"keyed", t.keyed},
+                        {"exclusive_ownership", t.exclusive_ownership},
+                        {"rate_hz", 0},
+                        {"description", "recorded by `direx-monitor record`"}});
+    }
+    std::cout << direx::describe_json("direx-monitor", topics) << std::endl;
     return 0;
   }
   if (command == "--version") {

@@ -21,7 +21,8 @@ direx_library(direx_hk_loop
 # The experiment CLI (docs/results/controller.md).
 add_executable(direx-hk-experiment hk_experiment.cc)
 target_compile_options(direx-hk-experiment PRIVATE ${DIREX_WARNINGS})
-target_link_libraries(direx-hk-experiment PRIVATE direx_hk_loop CLI11::CLI11)
+target_link_libraries(direx-hk-experiment PRIVATE direx_hk_loop CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_include_directories(direx-hk-experiment PRIVATE ${PROJECT_SOURCE_DIR})
 
 # Google Benchmark of the control step (docs/benchmarks/controller.md).
 add_executable(controller_bench ${PROJECT_SOURCE_DIR}/tests/bench/controller_bench.cc)

@@ -16,6 +16,7 @@
 #include <CLI/CLI.hpp>
 
 #include "services/controller/closed_loop.h"
+#include "services/runtime/describe.h"
 
 namespace {
 
@@ -202,7 +203,13 @@ int main(int argc, char** argv) {
   app.add_option("--decimate", decimate, "write every k-th step to the CSV")->check(CLI::PositiveNumber)->capture_default_str();
   app.add_option("--plots", plots, "write PNG plots with gnuplot")->capture_default_str();
   app.add_flag("--quiet", quiet, "no progress line");
+  bool describe = false;
+  app.add_flag("--describe", describe, "Print this tool's topics (none: it runs in one process) as JSON and exit");
   CLI11_PARSE(app, argc, argv);
+  if (describe) {
+    std::cout << direx::describe_json("direx-hk-experiment") << std::endl;
+    return 0;
+  }
 
   try {
     const std::vector<std::uint64_t> seeds = ParseSeeds(seeds_text);

@@ -14,6 +14,7 @@
 
 #include "direx/idl/schema.pb.h"
 #include "services/runtime/dds_bus.h"
+#include "services/runtime/describe.h"
 #include "services/runtime/spec.h"
 
 #ifndef DIREX_VERSION
@@ -221,7 +222,7 @@ std::string Service::describe_json() const {
                       {"rate_hz", decl.rate_hz},
                       {"description", decl.description}});
   }
-  return nlohmann::json{{"service", name_}, {"version", DIREX_VERSION}, {"topics", topics}}.dump(2);
+  return direx::describe_json(name_, topics);
 }
 
 int Service::run(int argc, char** argv, const Body& body) {

@@ -5,6 +5,10 @@
 
 #include <google/protobuf/descriptor.pb.h>
 #include <gtest/gtest.h>
+
+#include <algorithm>
+
+#include "tests/support/wait.h"
 #include <unistd.h>
 
 #include <chrono>
@@ -130,7 +134,13 @@ TEST_F(RecorderTest, RecordsAForeignTypeOnceItsSchemaIsAnnounced) {
 
   Recorder recorder(*bus, Options());
   things->write_serialized(std::string("\x08\x05", 2));  // before the schema: not recorded
-  EXPECT_EQ(recorder.subscribed_topics().size(), 0u);
+  auto subscribed = [&](const std::string& topic) {
+    const auto topics = recorder.subscribed_topics();
+    return std::find(topics.begin(), topics.end(), topic) != topics.end();
+  };
+  // The core topics are subscribed at once; a foreign one waits for its schema.
+  EXPECT_TRUE(subscribed("sensors"));
+  EXPECT_FALSE(subscribed("things"));
 
   Publisher<SchemaAnnouncement> schema(*bus, topic_of<SchemaAnnouncement>("schema", Qos::kLatched));
   SchemaAnnouncement a;
@@ -140,7 +150,7 @@ TEST_F(RecorderTest, RecordsAForeignTypeOnceItsSchemaIsAnnounced) {
   t->set_type("foreign.Thing");
   *a.mutable_files()->add_file() = file;
   schema.publish(a);
-  ASSERT_TRUE(recorder.WaitForTopics(2, milliseconds(5000)));  // schema + things
+  ASSERT_TRUE(direx::testing::wait_until([&] { return subscribed("things"); }, milliseconds(5000)));
   for (int i = 0; i < 10; ++i) things->write_serialized(std::string("\x08\x07", 2));
   recorder.Stop();
 
