@@ -396,6 +396,22 @@ void Regenerate(const ConceptorNetwork& net, ConceptorState& state,
   }
 }
 
+void AutoconceptorUpdate(Eigen::MatrixXd& C, const Eigen::Ref<const Eigen::VectorXd>& x,
+                         double lambda, double aperture, Eigen::VectorXd& scratch) {
+  assert(C.rows() == x.size() && C.cols() == x.size() && scratch.size() == x.size());
+  // e = x - C x; C ← (1 - λ α⁻²) C + λ e xᵀ.
+  scratch.noalias() = -(C * x);
+  scratch += x;
+  C *= 1.0 - lambda / (aperture * aperture);
+  C.noalias() += lambda * scratch * x.transpose();
+}
+
+void AutoconceptorStep(const ConceptorNetwork& net, ConceptorState& state, double lambda,
+                       double aperture) {
+  ConceptorStep(net, state);
+  AutoconceptorUpdate(state.C, state.x, lambda, aperture, state.pre);
+}
+
 std::vector<double> ApertureGrid(double min_aperture, double max_aperture, int steps_per_decade) {
   RequireAperture(min_aperture, "min_aperture");
   RequireAperture(max_aperture, "max_aperture");

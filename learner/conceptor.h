@@ -166,6 +166,18 @@ void ConceptorStep(const ConceptorNetwork& network, ConceptorState& state,
 void Regenerate(const ConceptorNetwork& network, ConceptorState& state,
                 Eigen::Ref<Eigen::MatrixXd> out);
 
+/// Autoconceptor (§2.9): one stochastic-gradient step
+/// C ← C + λ [(x − C x) xᵀ − α⁻² C] on the objective of §2.2; iterated over
+/// states with correlation R it converges to R (R + α⁻² I)⁻¹. `scratch`
+/// must have x.size() entries. Does not allocate.
+void AutoconceptorUpdate(Eigen::MatrixXd& C, const Eigen::Ref<const Eigen::VectorXd>& x,
+                         double lambda, double aperture, Eigen::VectorXd& scratch);
+
+/// ConceptorStep followed by an autoconceptor update of the active
+/// conceptor with the new state (content-addressable recall from a cue).
+void AutoconceptorStep(const ConceptorNetwork& network, ConceptorState& state, double lambda,
+                       double aperture);
+
 // ---------------------------------------------------------------------------
 // Aperture selection (§2.5).
 

@@ -146,6 +146,18 @@ TEST(Conceptor, NormGradientClosedFormMatchesFiniteDifference) {
   EXPECT_NEAR(NormGradient(s, a), fd, 1e-5 * std::abs(fd));
 }
 
+TEST(Conceptor, AutoconceptorConvergesToTheBatchConceptor) {
+  const EsnModel res = DemoReservoir(20, 5);
+  const DrivenStates d = Drive(res, Sine(400, 8.8342522), 200);
+  const Eigen::MatrixXd target = ConceptorFromCorrelation(Correlation(d.X), 3.0);
+  Eigen::MatrixXd C = Eigen::MatrixXd::Zero(20, 20);
+  Eigen::VectorXd scratch(20);
+  for (int pass = 0; pass < 300; ++pass)
+    for (Eigen::Index t = 0; t < d.X.cols(); ++t)
+      AutoconceptorUpdate(C, d.X.col(t), 0.02, 3.0, scratch);
+  EXPECT_LT((C - target).norm() / target.norm(), 0.05);
+}
+
 TEST(Conceptor, BadInputNamesTheParameter) {
   const Eigen::MatrixXd r = FullRankR(10, 1);
   ExpectThrowsNaming([&] { ConceptorFromCorrelation(r, 0.0); }, "aperture");
@@ -208,6 +220,7 @@ TEST_F(JaegerDemo, RegenerationDoesNotAllocate) {
   SelectPrimitive(net_, s, 1);
   SelectBlend(net_, s, w);
   for (int i = 0; i < 10; ++i) ConceptorStep(net_, s);
+  AutoconceptorStep(net_, s, 0.01, 10.0);
   ConceptorStep(net_, s, u);
   Regenerate(net_, s, out);
   EXPECT_EQ(g_allocations.load() - before, 0);
