@@ -11,7 +11,7 @@ set_source_files_properties(kernels_avx2.cc PROPERTIES COMPILE_OPTIONS "-mavx2;-
 add_executable(direx-esn cli/direx_esn.cc cli/experiments.cc cli/sweep.cc)
 set_target_properties(direx-esn PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 target_compile_options(direx-esn PRIVATE ${DIREX_WARNINGS})
-target_link_libraries(direx-esn PRIVATE direx_learner CLI11::CLI11)
+target_link_libraries(direx-esn PRIVATE direx_learner CLI11::CLI11 nlohmann_json::nlohmann_json)
 
 # Benchmarks (tests/bench/learner_*.cc); not part of the test run.
 add_executable(learner_bench ${PROJECT_SOURCE_DIR}/tests/bench/learner_bench.cc)

@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "services/runtime/describe.h"
 #include "learner/cli/experiments.h"
 #include "learner/cli/sweep.h"
 #include "learner/model_io.h"
@@ -236,6 +237,13 @@ int main(int argc, char** argv) {
   CLI::App app{
       "direx-esn: ESN and conceptor experiments of the direx thesis reproduction (chapter 4.2).\n"
       "Results are the median [min..max] over --seeds seeds; standard NRMSE = RMSE / std(target)."};
+  // --describe stands alone: every direx binary answers it (no topics here).
+  for (int i = 1; i < argc; ++i) {
+    if (std::string(argv[i]) == "--describe") {
+      std::cout << direx::describe_json("direx-esn") << std::endl;
+      return 0;
+    }
+  }
   app.require_subcommand(1);
   Common c;
   app.add_option("--seeds", c.seeds, "number of seeds (default 10)")->check(CLI::PositiveNumber);
