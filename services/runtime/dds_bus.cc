@@ -18,6 +18,7 @@
 #include <fastrtps/utils/IPLocator.h>
 #include <fastrtps/utils/md5.h>
 
+#include <algorithm>
 #include <condition_variable>
 #include <cstdlib>
 #include <cstring>
@@ -239,6 +240,31 @@ void apply_common(EndpointQos& q, const TopicSpec& topic, int32_t depth) {
 
 class DdsBus;
 
+// The number of matched remote endpoints, set by a match callback and waited on.
+class MatchCount {
+ public:
+  void set(int32_t count) {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      matched_ = static_cast<size_t>(std::max(0, count));
+    }
+    cv_.notify_all();
+  }
+  size_t get() const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return matched_;
+  }
+  bool wait(size_t count, std::chrono::milliseconds timeout) {
+    std::unique_lock<std::mutex> lock(mutex_);
+    return cv_.wait_for(lock, timeout, [&] { return matched_ >= count; });
+  }
+
+ private:
+  mutable std::mutex mutex_;
+  std::condition_variable cv_;
+  size_t matched_ = 0;
+};
+
 class DdsWriter final : public Writer, public dds::DataWriterListener {
  public:
   DdsWriter(TopicSpec topic, std::mutex* bus_mutex) : topic_(std::move(topic)), bus_mutex_(bus_mutex) {
@@ -268,14 +294,10 @@ class DdsWriter final : public Writer, public dds::DataWriterListener {
     return writer_->write(&sample_);
   }
 
-  size_t matched_readers() const override {
-    std::lock_guard<std::mutex> lock(match_mutex_);
-    return matched_;
-  }
+  size_t matched_readers() const override { return matched_.get(); }
 
   bool wait_for_readers(size_t count, std::chrono::milliseconds timeout) override {
-    std::unique_lock<std::mutex> lock(match_mutex_);
-    return match_cv_.wait_for(lock, timeout, [&] { return matched_ >= count; });
+    return matched_.wait(count, timeout);
   }
 
   bool wait_for_acknowledgments(std::chrono::milliseconds timeout) override {
@@ -286,11 +308,7 @@ class DdsWriter final : public Writer, public dds::DataWriterListener {
   const TopicSpec& topic() const override { return topic_; }
 
   void on_publication_matched(dds::DataWriter*, const dds::PublicationMatchedStatus& status) override {
-    {
-      std::lock_guard<std::mutex> lock(match_mutex_);
-      matched_ = static_cast<size_t>(status.current_count);
-    }
-    match_cv_.notify_all();
+    matched_.set(status.current_count);
   }
 
  private:
@@ -300,9 +318,7 @@ class DdsWriter final : public Writer, public dds::DataWriterListener {
   dds::DataWriter* writer_ = nullptr;
   std::mutex write_mutex_;
   SampleData sample_;
-  mutable std::mutex match_mutex_;
-  std::condition_variable match_cv_;
-  size_t matched_ = 0;
+  MatchCount matched_;
 };
 
 class DdsReader final : public Reader, public dds::DataReaderListener {
@@ -322,14 +338,10 @@ class DdsReader final : public Reader, public dds::DataReaderListener {
     subscriber_->delete_datareader(reader_);
   }
 
-  size_t matched_writers() const override {
-    std::lock_guard<std::mutex> lock(match_mutex_);
-    return matched_;
-  }
+  size_t matched_writers() const override { return matched_.get(); }
 
   bool wait_for_writers(size_t count, std::chrono::milliseconds timeout) override {
-    std::unique_lock<std::mutex> lock(match_mutex_);
-    return match_cv_.wait_for(lock, timeout, [&] { return matched_ >= count; });
+    return matched_.wait(count, timeout);
   }
 
   const TopicSpec& topic() const override { return topic_; }
@@ -353,11 +365,7 @@ class DdsReader final : public Reader, public dds::DataReaderListener {
   }
 
   void on_subscription_matched(dds::DataReader*, const dds::SubscriptionMatchedStatus& status) override {
-    {
-      std::lock_guard<std::mutex> lock(match_mutex_);
-      matched_ = static_cast<size_t>(status.current_count);
-    }
-    match_cv_.notify_all();
+    matched_.set(status.current_count);
   }
 
  private:
@@ -368,9 +376,7 @@ class DdsReader final : public Reader, public dds::DataReaderListener {
   dds::DataReader* reader_ = nullptr;
   std::mutex take_mutex_;
   SampleData sample_;
-  mutable std::mutex match_mutex_;
-  std::condition_variable match_cv_;
-  size_t matched_ = 0;
+  MatchCount matched_;
 };
 
 template <class Info>
