@@ -11,3 +11,4 @@ direx_test(describe_test describe_test.cc DEPS direx_runtime direx_test_support 
 direx_test(network_safety_test network_safety_test.cc DEPS direx_test_support LABELS integration)
 direx_test(lockstep_test lockstep_test.cc DEPS direx_test_support LABELS integration)
 direx_test(launcher_test launcher_test.cc DEPS direx_test_support LABELS integration)
+direx_test(failover_test failover_test.cc DEPS direx_test_support LABELS integration)
