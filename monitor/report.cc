@@ -75,6 +75,10 @@ struct Collected {
   std::map<std::pair<std::string, std::uint32_t>, int> motors;
   std::map<std::uint32_t, bool> trajectories;
   std::map<std::pair<std::uint32_t, std::string>, double> nrmse;  // (robot, primitive) -> last
+  // Every TLE and motor point was placed at its simulated time (tick × the
+  // robot's control period, learned from its sensor samples), not at the
+  // wall-clock time it was logged.
+  bool simulated_time = true;
 };
 
 void RunGnuplot(const ReportOptions& options, const fs::path& run_dir,
@@ -125,6 +129,18 @@ std::uint64_t ScanRecording(const fs::path& path, MetricsCollector* metrics, Ser
   std::uint64_t t0 = 0;
   bool first = true;
   std::uint64_t messages = 0;
+  std::map<std::uint32_t, double> control_dt;  // robot -> sim_time / tick of its samples
+  // Simulated time of a robot's tick when its control period is known, else
+  // the log time (and the plots say so).
+  auto time_of = [&](std::uint32_t robot, std::uint64_t tick, double log_t) {
+    const auto it = control_dt.find(robot);
+    if (it == control_dt.end()) {
+      // The first ticks may be logged before a sensor sample told the period.
+      if (tick > 2) found->simulated_time = false;
+      return log_t;
+    }
+    return static_cast<double>(tick) * it->second;
+  };
   *scan = reader.Scan([&](const mcap::Channel& channel, const mcap::Schema* schema,
                           const mcap::MessageView& m) {
     if (first) {
@@ -147,17 +163,21 @@ std::uint64_t ScanRecording(const fs::path& path, MetricsCollector* metrics, Ser
       const auto it = tle.find(state.robot_id());
       if (it == tle.end() || !std::isfinite(state.tle())) return;
       series->operator[]("tle_r" + std::to_string(state.robot_id()) + ".dat")
-          << t << ' ' << state.tle() << ' ' << it->second.running_mean() << '\n';
+          << time_of(state.robot_id(), state.tick(), t) << ' ' << state.tle() << ' '
+          << it->second.running_mean() << '\n';
       found->tle_robots[state.robot_id()] = true;
     } else if (type == "direx.MotorCommand" && motor.ParseFromArray(m.data.data(), size)) {
       const auto key = std::make_pair(channel.topic, motor.robot_id());
       auto& out = (*series)["motors_" + Sanitize(channel.topic) + "_r" +
                             std::to_string(motor.robot_id()) + ".dat"];
-      out << t;
+      out << time_of(motor.robot_id(), motor.tick(), t);
       for (double v : motor.values()) out << ' ' << v;
       out << '\n';
       found->motors[key] = std::max(found->motors[key], motor.values_size());
     } else if (type == "direx.SensorSample" && sensor.ParseFromArray(m.data.data(), size)) {
+      if (sensor.tick() > 0 && sensor.sim_time() > 0) {
+        control_dt[sensor.robot_id()] = sensor.sim_time() / static_cast<double>(sensor.tick());
+      }
       if (!sensor.has_task()) return;
       (*series)["trajectory_r" + std::to_string(sensor.robot_id()) + ".dat"]
           << sensor.task().position().x() << ' ' << sensor.task().position().y() << '\n';
@@ -316,7 +336,8 @@ ReportResult WriteReport(const std::string& run_dir_arg, const ReportOptions& op
     const std::string name = "tle_r" + std::to_string(robot);
     RunGnuplot(options, run_dir, name,
                Header(name + ".png", "Time-loop error, robot " + std::to_string(robot),
-                      "time since the first message (s)", "TLE") +
+                      found.simulated_time ? "simulated time (s)" : "time since the first message (s)",
+                      "TLE") +
                    "plot 'plots/" + name +
                    ".dat' using 1:2 with lines lw 1 lc rgb '#9ecae1' title 'TLE', "
                    "'' using 1:3 with lines lw 2 lc rgb '#08519c' title 'running mean (" +
@@ -346,7 +367,8 @@ ReportResult WriteReport(const std::string& run_dir_arg, const ReportOptions& op
               "Motor commands on '" + key.first + "', robot " + std::to_string(key.second) +
                   (shown < n ? " (first " + std::to_string(shown) + " of " + std::to_string(n) + ")"
                              : ""),
-              "time since the first message (s)", "set-point") +
+              found.simulated_time ? "simulated time (s)" : "time since the first message (s)",
+              "set-point") +
               "set yrange [-1.1:1.1]\n" + plot + "\n");
       result.plots.push_back("plots/" + name + ".png");
       md << "![motors, robot " << key.second << "](plots/" << name << ".png)\n\n";

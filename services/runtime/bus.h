@@ -26,9 +26,10 @@ namespace direx {
 // Named quality-of-service profiles. Services choose one per topic; no
 // per-call tweaks (see docs/runtime.md for the exact DDS policies).
 enum class Qos {
-  // Sensor samples, controller state, metrics: reliable, keep the last 64
+  // Sensor samples, controller state, metrics: reliable, keep the last 1024
   // samples per robot; transient local, so that nothing written between the
-  // two directions of discovery is lost (a late joiner gets those 64).
+  // two directions of discovery is lost, even in a burst (a late joiner gets
+  // up to those 1024: 10 s at 100 Hz).
   kStream,
   // Motor commands and control requests: reliable, transient local, keep last
   // 4 per robot, writer liveliness lease 500 ms so that a dead writer is

@@ -208,7 +208,7 @@ struct Policies {
 Policies policies_of(Qos qos) {
   switch (qos) {
     case Qos::kStream:
-      return {true, true, 64, 256, 0};
+      return {true, true, 1024, 1024, 0};
     case Qos::kCommand:
       return {true, true, 4, 64, 0.5};
     case Qos::kLatched:

@@ -5,6 +5,8 @@
 #include <nlohmann/json.hpp>
 #include <signal.h>
 
+#include <unistd.h>
+
 #include <fstream>
 #include <random>
 
@@ -131,7 +133,10 @@ class SpecErrors : public ::testing::TestWithParam<std::pair<std::string, std::s
 
 TEST_P(SpecErrors, NameFileLineColumnAndFieldExitTwoAndStartNothing) {
   const auto& [text, expected] = GetParam();
-  const std::string path = ::testing::TempDir() + "bad_spec.pbtxt";
+  // One file per case: the cases may run at the same time.
+  const std::string path =
+      ::testing::TempDir() + "bad_spec_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) +
+      "_" + std::to_string(getpid()) + ".pbtxt";
   std::ofstream(path) << text;
   DdsOptions options;
   options.domain_id = 43;

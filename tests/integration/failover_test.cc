@@ -65,8 +65,14 @@ TEST(Failover, WeakerControllerTakesOverWhenTheStrongerIsKilled) {
     std::lock_guard<std::mutex> lock(mutex);
     return std::make_pair(last_writer, commands_by_writer.size());
   };
-  // Both controllers answer; only one writer's commands pass the exclusive reader.
+  // Both controllers answer. Until both are discovered either may own the
+  // topic; from then on only one writer's commands pass the exclusive reader.
   ASSERT_TRUE(wait_until([&] { return tick() > 200; }, 30s)) << sim.describe();
+  {
+    std::lock_guard<std::mutex> lock(mutex);
+    commands_by_writer.clear();
+  }
+  ASSERT_TRUE(wait_until([&] { return tick() > 300; }, 30s)) << sim.describe();
   const auto [strong_guid, writers_seen] = owner();
   EXPECT_EQ(writers_seen, 1u) << "both writers passed an exclusive reader";
   strong.signal(SIGKILL);
