@@ -135,8 +135,10 @@ std::uint64_t ScanRecording(const fs::path& path, MetricsCollector* metrics, Ser
   auto time_of = [&](std::uint32_t robot, std::uint64_t tick, double log_t) {
     const auto it = control_dt.find(robot);
     if (it == control_dt.end()) {
-      // The first ticks may be logged before a sensor sample told the period.
-      if (tick > 2) found->simulated_time = false;
+      // The first ticks may be logged before a sensor sample told the period:
+      // they are at the start, within two periods of 0.
+      if (tick <= 2) return 0.0;
+      found->simulated_time = false;
       return log_t;
     }
     return static_cast<double>(tick) * it->second;
