@@ -364,6 +364,23 @@ StepInfo Homeokinesis::Learn(const Eigen::Ref<const Eigen::VectorXd>& x,
 }
 
 // Spec §1.2 steps 1–10 and §1.6.
+// Records the TLE E and |xi|^2 of this step in `info` and the state (with
+// their running means). False if either is not finite: nothing is learned.
+bool Homeokinesis::RecordErrors(double E, double xi_sq, StepInfo* info) {
+  State& s = state_;
+  info->tle = E;
+  info->xi_sq = xi_sq;
+  if (!std::isfinite(E) || !std::isfinite(xi_sq)) {
+    ++s.counters.nonfinite_internal;
+    return false;
+  }
+  s.tle = E;
+  s.xi_sq = xi_sq;
+  s.tle_mean.Add(E);
+  s.xi_sq_mean.Add(xi_sq);
+  return true;
+}
+
 void Homeokinesis::LearnSox(const Eigen::Ref<const Eigen::VectorXd>& x,
                             const Eigen::Ref<const Eigen::VectorXd>& y_ex,
                             const Eigen::Ref<const Eigen::VectorXd>& x_new, bool apply,
@@ -393,17 +410,7 @@ void Homeokinesis::LearnSox(const Eigen::Ref<const Eigen::VectorXd>& x,
   v_.noalias() = Lp_ * xi_;
   const double E = v_.squaredNorm();
   const double xi_sq = xi_.squaredNorm();
-  info->tle = E;
-  info->xi_sq = xi_sq;
-  if (!std::isfinite(E) || !std::isfinite(xi_sq)) {
-    ++s.counters.nonfinite_internal;
-    return;
-  }
-  s.tle = E;
-  s.xi_sq = xi_sq;
-  s.tle_mean.Add(E);
-  s.xi_sq_mean.Add(xi_sq);
-  if (!apply) return;
+  if (!RecordErrors(E, xi_sq, info) || !apply) return;
 
   // 6. χ = (L⁺)ᵀ v, μ = G' Aᵀ χ, ε_rel = 2·sense·(μ ⊙ C v).
   chi_.noalias() = Lp_.transpose() * v_;
@@ -534,17 +541,7 @@ void Homeokinesis::LearnMotorSpace(const Eigen::Ref<const Eigen::VectorXd>& x,
   ClipInPlace(nu_, p.clip_nu);
   const double E = nu_.squaredNorm();
   const double xi_sq = xi_.squaredNorm();
-  info->tle = E;
-  info->xi_sq = xi_sq;
-  if (!std::isfinite(E) || !std::isfinite(xi_sq)) {
-    ++s.counters.nonfinite_internal;
-    return;
-  }
-  s.tle = E;
-  s.xi_sq = xi_sq;
-  s.tle_mean.Add(E);
-  s.xi_sq_mean.Add(xi_sq);
-  if (!apply) return;
+  if (!RecordErrors(E, xi_sq, info) || !apply) return;
 
   // 8. ρ = 2 tanh(Z) ⊙ χ ⊙ ζ.
   rho_ = (2.0 * tanh_z_.array() * chi_m_.array() * zeta_.array()).matrix();

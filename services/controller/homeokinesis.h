@@ -250,6 +250,7 @@ class Homeokinesis {
                        const Eigen::Ref<const Eigen::VectorXd>& y_ex,
                        const Eigen::Ref<const Eigen::VectorXd>& x_new, bool apply,
                        StepInfo* info);
+  bool RecordErrors(double E, double xi_sq, StepInfo* info);
   void Smooth(const Eigen::Ref<const Eigen::VectorXd>& x_raw);
   int Column(std::int64_t step) const;
   bool StateFinite() const;
