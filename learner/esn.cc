@@ -72,13 +72,14 @@ EsnModel MakeReservoir(const EsnParams& params) {
         w(i, j) = Draw(rng, params.reservoir_distribution, 1.0);
   const double radius = SpectralRadius(w);
   if (radius > 0) w *= params.spectral_radius / radius;
+  w = w.cast<float>().cast<double>();  // see MakeReservoir in esn.h
   if (dense) {
     m.W = std::move(w);
   } else {
     m.W_sparse = w.sparseView();
     m.W_sparse.makeCompressed();
-    PrepareKernels(m);
   }
+  PrepareKernels(m);
 
   m.W_in.resize(n, k);
   for (int j = 0; j < k; ++j)
@@ -90,17 +91,51 @@ EsnModel MakeReservoir(const EsnParams& params) {
 }
 
 void PrepareKernels(EsnModel& model) {
-  model.W_padded = model.W_sparse.nonZeros() > 0 ? PadSparse(model.W_sparse) : PaddedSparse{};
+  const bool float_dense =
+      HasAvx2Fma() && model.W.size() > 0 && IsFloatExact(model.W.data(), model.W.size());
+  model.W_float = float_dense ? Eigen::MatrixXf(model.W.cast<float>()) : Eigen::MatrixXf();
+  const bool sparse = model.W_sparse.nonZeros() > 0;
+  model.W_windowed = sparse && HasAvx512() ? WindowSparse(model.W_sparse) : WindowedSparse{};
+  model.W_padded = sparse && !Matches(model.W_windowed, model.W_sparse)
+                       ? PadSparse(model.W_sparse)
+                       : PaddedSparse{};
+}
+
+namespace {
+
+enum class Kernel { kDenseFloat, kDense, kSparseWindowed, kSparsePadded, kSparseCompressed };
+
+Kernel ChooseKernel(const EsnModel& model) {
+  if (!model.is_sparse())
+    return model.W_float.rows() == model.W.rows() && model.W_float.cols() == model.W.cols()
+               ? Kernel::kDenseFloat
+               : Kernel::kDense;
+  if (Matches(model.W_windowed, model.W_sparse)) return Kernel::kSparseWindowed;
+  if (Matches(model.W_padded, model.W_sparse)) return Kernel::kSparsePadded;
+  return Kernel::kSparseCompressed;
+}
+
+}  // namespace
+
+const char* RecurrentKernel(const EsnModel& model) {
+  switch (ChooseKernel(model)) {
+    case Kernel::kDenseFloat: return "dense-float";
+    case Kernel::kDense: return "dense";
+    case Kernel::kSparseWindowed: return "sparse-windowed";
+    case Kernel::kSparsePadded: return "sparse-padded";
+    case Kernel::kSparseCompressed: break;
+  }
+  return "sparse-compressed";
 }
 
 void RecurrentMatVec(const EsnModel& model, const Eigen::Ref<const Eigen::VectorXd>& x,
                      Eigen::Ref<Eigen::VectorXd> y) {
-  if (!model.is_sparse()) {
-    DenseMatVec(model.W, x, y);
-  } else if (Matches(model.W_padded, model.W_sparse)) {
-    SparseMatVec(model.W_padded, x.data(), y.data());
-  } else {
-    SparseMatVec(model.W_sparse, x, y);
+  switch (ChooseKernel(model)) {
+    case Kernel::kDenseFloat: DenseMatVec(model.W_float, x, y); return;
+    case Kernel::kDense: DenseMatVec(model.W, x, y); return;
+    case Kernel::kSparseWindowed: SparseMatVec(model.W_windowed, x.data(), y.data()); return;
+    case Kernel::kSparsePadded: SparseMatVec(model.W_padded, x.data(), y.data()); return;
+    case Kernel::kSparseCompressed: SparseMatVec(model.W_sparse, x, y); return;
   }
 }
 

@@ -55,14 +55,24 @@ using SparseMatrix = Eigen::SparseMatrix<double, Eigen::RowMajor>;
 
 /// The fixed part of an ESN. Exactly one of `W` (dense) and `W_sparse` is
 /// non-empty, as chosen by `params.density`.
+///
+/// The W_float, W_windowed and W_padded members are faster layouts of W or
+/// W_sparse, derived by PrepareKernels (MakeReservoir and EsnFromProto call
+/// it). Code that sets W or W_sparse itself should call PrepareKernels;
+/// while a layout does not match its source's shape (and non-zero count),
+/// steps use the next one down, and finally W or W_sparse itself.
 struct EsnModel {
   EsnParams params;
   Eigen::MatrixXd W;      ///< Dense recurrent weights, N x N (or empty).
   SparseMatrix W_sparse;  ///< Sparse recurrent weights, N x N (or empty).
-  /// W_sparse in the layout of the fast sparse mat-vec, derived from it by
-  /// PrepareKernels (MakeReservoir calls it). Code that sets W_sparse itself
-  /// should call PrepareKernels; while this does not match W_sparse's shape
-  /// and non-zero count, steps use W_sparse directly (correct, slower).
+  /// W as floats, when all its values are floats (MakeReservoir's are) and
+  /// the CPU has AVX2 + FMA: half the memory traffic, the same bits as W.
+  Eigen::MatrixXf W_float;
+  /// W_sparse for the AVX-512 kernel, when its values are floats and the
+  /// CPU has AVX-512 (kernels.h). Its summation order differs from W_padded's.
+  WindowedSparse W_windowed;
+  /// W_sparse for the AVX2 kernel, when W_windowed is not used; the same bits
+  /// as W_sparse's compressed-row kernel.
   PaddedSparse W_padded;
   Eigen::MatrixXd W_in;   ///< Input weights, N x K.
   Eigen::VectorXd b;      ///< Bias, N.
@@ -84,17 +94,25 @@ struct EsnState {
 
 /// Builds a random reservoir from `params` (seeded by params.seed): W scaled
 /// to the spectral radius, W_in and b scaled. The readout is left empty.
+/// W's entries are rounded to float after scaling (a relative change of at
+/// most 6e-8 per weight, and of the spectral radius), so that the kernels can
+/// stream W at half the memory traffic with the same results.
 EsnModel MakeReservoir(const EsnParams& params);
 
-/// Builds the derived, faster layouts of the model's fixed weights (today
-/// W_padded from W_sparse). Call after changing W_sparse.
+/// Builds the derived, faster layouts of the model's recurrent weights
+/// (W_float, W_windowed, W_padded; see EsnModel). Call after changing W or
+/// W_sparse.
 void PrepareKernels(EsnModel& model);
 
-/// y = W* x with the model's recurrent weights, dense or sparse (the padded
-/// layout when it is current; the same bits as the compressed one). x and y
-/// must not alias. Does not allocate.
+/// y = W* x with the model's recurrent weights, dense or sparse, through the
+/// fastest current layout (see EsnModel). x and y must not alias. Does not
+/// allocate.
 void RecurrentMatVec(const EsnModel& model, const Eigen::Ref<const Eigen::VectorXd>& x,
                      Eigen::Ref<Eigen::VectorXd> y);
+
+/// The kernel RecurrentMatVec uses for `model`: "dense-float", "dense",
+/// "sparse-windowed", "sparse-padded" or "sparse-compressed".
+const char* RecurrentKernel(const EsnModel& model);
 
 /// A zero state with buffers sized for `model`.
 EsnState MakeState(const EsnModel& model);

@@ -1,6 +1,8 @@
 #include "learner/kernels.h"
 
+#include <algorithm>
 #include <cassert>
+#include <cmath>
 #include <cstring>
 #include <limits>
 
@@ -13,35 +15,115 @@ namespace direx::learner {
 namespace {
 
 #ifdef DIREX_HAVE_AVX2_PATH
-// Axpy form over 4 columns at a time: y stays in L1, W streams once.
-__attribute__((target("avx2,fma"))) void MatVecAvx2(const double* a, long rows, long cols,
+// Four elements of a column of A as doubles (a float column is converted
+// exactly, so both element types give the same arithmetic).
+__attribute__((target("avx2,fma"))) inline __m256d Load4(const double* p) {
+  return _mm256_loadu_pd(p);
+}
+__attribute__((target("avx2,fma"))) inline __m256d Load4(const float* p) {
+  return _mm256_cvtps_pd(_mm_loadu_ps(p));
+}
+
+// Axpy form over 4 columns at a time: y stays in L1, A streams once.
+template <class T>
+__attribute__((target("avx2,fma"))) void MatVecAvx2(const T* a, long rows, long cols,
                                                     const double* x, double* y) {
   const long r4 = rows & ~3L;
   for (long i = 0; i < rows; ++i) y[i] = 0.0;
   long j = 0;
   for (; j + 4 <= cols; j += 4) {
-    const double* c0 = a + j * rows;
-    const double* c1 = c0 + rows;
-    const double* c2 = c1 + rows;
-    const double* c3 = c2 + rows;
+    const T* c0 = a + j * rows;
+    const T* c1 = c0 + rows;
+    const T* c2 = c1 + rows;
+    const T* c3 = c2 + rows;
     const __m256d x0 = _mm256_set1_pd(x[j]), x1 = _mm256_set1_pd(x[j + 1]);
     const __m256d x2 = _mm256_set1_pd(x[j + 2]), x3 = _mm256_set1_pd(x[j + 3]);
     for (long i = 0; i < r4; i += 4) {
       __m256d acc = _mm256_loadu_pd(y + i);
-      acc = _mm256_fmadd_pd(_mm256_loadu_pd(c0 + i), x0, acc);
-      acc = _mm256_fmadd_pd(_mm256_loadu_pd(c1 + i), x1, acc);
-      acc = _mm256_fmadd_pd(_mm256_loadu_pd(c2 + i), x2, acc);
-      acc = _mm256_fmadd_pd(_mm256_loadu_pd(c3 + i), x3, acc);
+      acc = _mm256_fmadd_pd(Load4(c0 + i), x0, acc);
+      acc = _mm256_fmadd_pd(Load4(c1 + i), x1, acc);
+      acc = _mm256_fmadd_pd(Load4(c2 + i), x2, acc);
+      acc = _mm256_fmadd_pd(Load4(c3 + i), x3, acc);
       _mm256_storeu_pd(y + i, acc);
     }
-    for (long i = r4; i < rows; ++i)
-      y[i] += c0[i] * x[j] + c1[i] * x[j + 1] + c2[i] * x[j + 2] + c3[i] * x[j + 3];
+    for (long i = r4; i < rows; ++i) {
+      double s = y[i];
+      s = __builtin_fma(static_cast<double>(c0[i]), x[j], s);
+      s = __builtin_fma(static_cast<double>(c1[i]), x[j + 1], s);
+      s = __builtin_fma(static_cast<double>(c2[i]), x[j + 2], s);
+      y[i] = __builtin_fma(static_cast<double>(c3[i]), x[j + 3], s);
+    }
   }
   for (; j < cols; ++j) {
-    const double* c = a + j * rows;
-    for (long i = 0; i < rows; ++i) y[i] += c[i] * x[j];
+    const T* c = a + j * rows;
+    for (long i = 0; i < rows; ++i) y[i] = __builtin_fma(static_cast<double>(c[i]), x[j], y[i]);
   }
 }
+
+// GCC 12's own AVX-512 intrinsics start from _mm512_undefined_*(), which its
+// -Wmaybe-uninitialized reports as a use of an uninitialised value.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+
+// Windowed layout (kernels.h), AVX-512: for each window, its 16 x values sit
+// in two registers; each slot permutes them into the 8 lanes of a chunk and
+// adds value * x to the chunk's running sums, which live in y.
+__attribute__((target("avx512f,avx512vl,avx512dq,avx2,fma"))) void WindowedMatVecAvx512(
+    const WindowedSparse& P, const double* x, double* y) {
+  constexpr int kSlots = WindowedSparse::kSlots;
+  const long rows = static_cast<long>(P.rows), cols = static_cast<long>(P.cols);
+  const long full_chunks = rows / 8;
+  const __mmask8 tail = static_cast<__mmask8>((1u << (rows % 8)) - 1u);
+  for (long i = 0; i < rows; ++i) y[i] = 0.0;
+  const std::uint8_t* column = P.lane_column.data();
+  const float* value = P.lane_value.data();
+  for (long w = 0; w < static_cast<long>(P.windows); ++w) {
+    const long first = 16 * w, width = std::min(16L, cols - first);
+    const __m512d lo = _mm512_maskz_loadu_pd(
+        static_cast<__mmask8>((1u << std::min(8L, width)) - 1u), x + first);
+    const __m512d hi = _mm512_maskz_loadu_pd(
+        static_cast<__mmask8>((1u << std::max(0L, width - 8)) - 1u), x + first + 8);
+    for (long c = 0; c <= full_chunks; ++c) {
+      if (c == full_chunks && tail == 0) break;
+      const __mmask8 lanes = c < full_chunks ? static_cast<__mmask8>(0xFF) : tail;
+      __m512d acc = _mm512_maskz_loadu_pd(lanes, y + 8 * c);
+#pragma GCC unroll 4
+      for (int s = 0; s < kSlots; ++s) {
+        const __m512i at = _mm512_cvtepu8_epi64(_mm_loadl_epi64(
+            reinterpret_cast<const __m128i*>(column)));
+        const __m512d v = _mm512_cvtps_pd(_mm256_loadu_ps(value));
+        acc = _mm512_fmadd_pd(v, _mm512_permutex2var_pd(lo, at, hi), acc);
+        column += 8;
+        value += 8;
+      }
+      _mm512_mask_storeu_pd(y + 8 * c, lanes, acc);
+    }
+  }
+  const int* start = P.overflow_start.data();
+  const int* over_column = P.overflow_column.data();
+  const float* over_value = P.overflow_value.data();
+  for (long r = 0; r < rows; ++r) {
+    double s = y[r];
+    for (int k = start[r]; k < start[r + 1]; ++k)
+      s = __builtin_fma(static_cast<double>(over_value[k]), x[over_column[k]], s);
+    y[r] = s;
+  }
+}
+
+// True if no x is Inf or NaN.
+__attribute__((target("avx512f,avx512vl,avx512dq,avx2,fma"))) bool AllFiniteAvx512(const double* x,
+                                                                                  long n) {
+  const __m512d inf = _mm512_set1_pd(std::numeric_limits<double>::infinity());
+  __mmask8 ok = 0xFF;
+  long i = 0;
+  for (; i + 8 <= n; i += 8)
+    ok &= _mm512_cmp_pd_mask(_mm512_abs_pd(_mm512_loadu_pd(x + i)), inf, _CMP_LT_OQ);
+  for (; i < n; ++i)
+    if (!(std::abs(x[i]) < std::numeric_limits<double>::infinity())) return false;
+  return ok == 0xFF;
+}
+
+#pragma GCC diagnostic pop
 
 // Four x entries named by four 16-bit columns: one 64-bit load of the
 // columns (instead of four index loads), split with one bit-field extract
@@ -302,6 +384,102 @@ bool HasAvx512() {
 #else
   return false;
 #endif
+}
+
+bool IsFloatExact(const double* value, Eigen::Index count) {
+  for (Eigen::Index i = 0; i < count; ++i)
+    if (static_cast<double>(static_cast<float>(value[i])) != value[i]) return false;
+  return true;
+}
+
+WindowedSparse WindowSparse(const Eigen::SparseMatrix<double, Eigen::RowMajor>& A) {
+  WindowedSparse p;
+  if (A.rows() == 0 || A.cols() == 0 || !IsFloatExact(A.valuePtr(), A.nonZeros())) return p;
+  if (!A.isCompressed()) {
+    Eigen::SparseMatrix<double, Eigen::RowMajor> compressed = A;
+    compressed.makeCompressed();
+    if (!IsFloatExact(compressed.valuePtr(), compressed.nonZeros())) return p;
+  }
+  constexpr int kW = WindowedSparse::kWindow, kC = WindowedSparse::kChunk;
+  constexpr int kS = WindowedSparse::kSlots;
+  p.rows = A.rows();
+  p.cols = A.cols();
+  p.non_zeros = A.nonZeros();
+  p.windows = (A.cols() + kW - 1) / kW;
+  p.chunks = (A.rows() + kC - 1) / kC;
+  const auto lanes = static_cast<std::size_t>(p.windows * p.chunks * kS * kC);
+  p.lane_column.assign(lanes, 0);
+  p.lane_value.assign(lanes, 0.0f);
+  p.overflow_start.reserve(static_cast<std::size_t>(A.rows()) + 1);
+  p.overflow_start.push_back(0);
+  std::vector<int> used(static_cast<std::size_t>(p.windows));
+  for (Eigen::Index r = 0; r < A.rows(); ++r) {
+    std::fill(used.begin(), used.end(), 0);
+    const Eigen::Index chunk = r / kC, lane = r % kC;
+    for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(A, r); it; ++it) {
+      if (it.value() == 0.0) continue;
+      const Eigen::Index w = it.col() / kW;
+      const int slot = used[static_cast<std::size_t>(w)]++;
+      if (slot < kS) {
+        const auto at = static_cast<std::size_t>(((w * p.chunks + chunk) * kS + slot) * kC + lane);
+        p.lane_column[at] = static_cast<std::uint8_t>(it.col() % kW);
+        p.lane_value[at] = static_cast<float>(it.value());
+      } else {
+        p.overflow_column.push_back(static_cast<int>(it.col()));
+        p.overflow_value.push_back(static_cast<float>(it.value()));
+      }
+    }
+    p.overflow_start.push_back(static_cast<int>(p.overflow_column.size()));
+  }
+  return p;
+}
+
+bool Matches(const WindowedSparse& P, const Eigen::SparseMatrix<double, Eigen::RowMajor>& A) {
+  return P.rows == A.rows() && P.cols == A.cols() && P.non_zeros == A.nonZeros() &&
+         static_cast<Eigen::Index>(P.overflow_start.size()) == A.rows() + 1;
+}
+
+void SparseMatVec(const WindowedSparse& P, const double* x, double* y) {
+#ifdef DIREX_HAVE_AVX2_PATH
+  if (HasAvx512() && AllFiniteAvx512(x, static_cast<long>(P.cols))) {
+    WindowedMatVecAvx512(P, x, y);
+    return;
+  }
+#endif
+  SparseMatVecPortable(P, x, y);
+}
+
+void SparseMatVecPortable(const WindowedSparse& P, const double* x, double* y) {
+  constexpr int kW = WindowedSparse::kWindow, kC = WindowedSparse::kChunk;
+  constexpr int kS = WindowedSparse::kSlots;
+  std::fill(y, y + P.rows, 0.0);
+  std::size_t at = 0;
+  for (Eigen::Index w = 0; w < P.windows; ++w)
+    for (Eigen::Index c = 0; c < P.chunks; ++c)
+      for (int s = 0; s < kS; ++s)
+        for (int l = 0; l < kC; ++l, ++at) {
+          const Eigen::Index r = c * kC + l;
+          if (P.lane_value[at] == 0.0f || r >= P.rows) continue;
+          y[r] = std::fma(static_cast<double>(P.lane_value[at]), x[w * kW + P.lane_column[at]], y[r]);
+        }
+  for (Eigen::Index r = 0; r < P.rows; ++r)
+    for (int k = P.overflow_start[static_cast<std::size_t>(r)];
+         k < P.overflow_start[static_cast<std::size_t>(r) + 1]; ++k)
+      y[r] = std::fma(static_cast<double>(P.overflow_value[static_cast<std::size_t>(k)]),
+                      x[P.overflow_column[static_cast<std::size_t>(k)]], y[r]);
+}
+
+void DenseMatVec(const Eigen::MatrixXf& A, const Eigen::Ref<const Eigen::VectorXd>& x,
+                 Eigen::Ref<Eigen::VectorXd> y) {
+  assert(A.cols() == x.size() && A.rows() == y.size());
+#ifdef DIREX_HAVE_AVX2_PATH
+  if (HasAvx2Fma() && x.innerStride() == 1 && y.innerStride() == 1) {
+    MatVecAvx2(A.data(), static_cast<long>(A.rows()), static_cast<long>(A.cols()), x.data(),
+               y.data());
+    return;
+  }
+#endif
+  y.noalias() = A.cast<double>() * x;
 }
 
 void DenseMatVec(const Eigen::MatrixXd& A, const Eigen::Ref<const Eigen::VectorXd>& x,

@@ -64,6 +64,64 @@ void SparseMatVec(const PaddedSparse& P, const double* x, double* y);
 /// public so that tests can compare it on any CPU.
 void SparseMatVecPortable(const PaddedSparse& P, const double* x, double* y);
 
+/// y = A x for a dense A whose entries are floats (the reservoirs of
+/// MakeReservoir are: see esn.h), read at half the memory traffic of a
+/// double matrix. With AVX2 + FMA, bit for bit DenseMatVec of A.cast<double>().
+void DenseMatVec(const Eigen::MatrixXf& A, const Eigen::Ref<const Eigen::VectorXd>& x,
+                 Eigen::Ref<Eigen::VectorXd> y);
+
+/// True if every value is a float converted to double (no bits lost by
+/// storing it as float).
+bool IsFloatExact(const double* value, Eigen::Index count);
+
+/// A sparse matrix laid out for the AVX-512 mat-vec, which keeps x in
+/// registers instead of loading it once per non-zero (the load-bound cost
+/// of the padded layout above). Columns are cut into windows of 16, rows into
+/// chunks of 8; for each window and chunk, kSlots slots of 8 lanes (lane l =
+/// row 8 chunk + l) hold the column within the window (8 bits) and the value
+/// (float) of the row's first kSlots entries in the window, or value 0 in a
+/// pad lane. A slot is one permute of the 16 x values and one FMA for 8 rows.
+/// Entries past the kSlots-th of their window (about 5 % at 10 % density)
+/// are kept per row, in column order, in `overflow_*`. Only for matrices
+/// whose values are floats (IsFloatExact); empty (rows = 0) otherwise.
+///
+/// Summation order, the same in every kernel of this layout: per row, one
+/// running FMA sum over the slot entries in column order, then over the
+/// overflow entries in column order.
+struct WindowedSparse {
+  static constexpr int kWindow = 16;
+  static constexpr int kChunk = 8;
+  static constexpr int kSlots = 3;
+  Eigen::Index rows = 0;
+  Eigen::Index cols = 0;
+  Eigen::Index non_zeros = 0;  ///< Of the source matrix.
+  Eigen::Index windows = 0;    ///< ceil(cols / kWindow).
+  Eigen::Index chunks = 0;     ///< ceil(rows / kChunk).
+  /// Column within the window of each lane, window-major, then chunk, slot, lane.
+  std::vector<std::uint8_t> lane_column;
+  std::vector<float> lane_value;  ///< Value of each lane; 0 in a pad lane.
+  std::vector<int> overflow_start;  ///< rows + 1 offsets into overflow_column/value.
+  std::vector<int> overflow_column;
+  std::vector<float> overflow_value;
+};
+
+/// Builds the windowed layout of A, or an empty one if A's values are not
+/// all floats. Stored zeros count as absent.
+WindowedSparse WindowSparse(const Eigen::SparseMatrix<double, Eigen::RowMajor>& A);
+
+/// True if `P` was built from a matrix of A's shape and number of non-zeros.
+bool Matches(const WindowedSparse& P, const Eigen::SparseMatrix<double, Eigen::RowMajor>& A);
+
+/// y = P x: AVX-512 when the CPU has it and x is finite, otherwise the
+/// portable kernel below (same bits for finite x). x and y have P.cols and
+/// P.rows entries and must not alias.
+void SparseMatVec(const WindowedSparse& P, const double* x, double* y);
+
+/// The portable kernel of the windowed layout: the summation order above,
+/// with std::fma, skipping pad lanes (so a non-finite x reaches only the rows
+/// that use it).
+void SparseMatVecPortable(const WindowedSparse& P, const double* x, double* y);
+
 /// True if the CPU has AVX2 and FMA (checked once).
 bool HasAvx2Fma();
 

@@ -144,12 +144,12 @@ EsnModel EsnFromProto(const direx::EsnModel& in) {
     m.W_sparse.resize(n, n);
     m.W_sparse.setFromTriplets(triplets.begin(), triplets.end());
     m.W_sparse.makeCompressed();
-    PrepareKernels(m);  // the padded layout: bit-identical to the compressed one, faster
   } else {
     Require(in.has_w_dense(), "esn: neither w_dense nor w_sparse is set");
     m.W = MatrixFromProto(in.w_dense(), "esn.w_dense");
     RequireShape(m.W, n, n, "esn.w_dense");
   }
+  PrepareKernels(m);  // the same layouts as the saved model had, so the same bits
   m.W_in = MatrixFromProto(in.w_in(), "esn.w_in");
   RequireShape(m.W_in, n, m.params.input_size, "esn.w_in");
   Require(in.bias_size() == n, "esn.bias: expected reservoir_size values");

@@ -58,16 +58,25 @@ void BM_Train(benchmark::State& st) {
 
 // 2,000 sparse products W x alone (N = 1000, 10 %), as in generate:
 // arg 0 = Eigen's compressed rows (SparseMatVec(W_sparse)), 1 = the padded
-// layout with 16-bit columns (W_padded, what Step uses).
+// layout with 16-bit columns (AVX2), 2 = the windowed layout (AVX-512; what
+// Step uses when the CPU has it).
 void BM_SparseMatVec(benchmark::State& st) {
   const dl::EsnModel m = dl::MakeReservoir(Params(1000, 0.1));
+  const dl::PaddedSparse padded = dl::PadSparse(m.W_sparse);
+  const dl::WindowedSparse windowed = dl::WindowSparse(m.W_sparse);
+  if (st.range(0) == 2 && !dl::HasAvx512()) {
+    st.SkipWithError("no AVX-512 on this CPU");
+    return;
+  }
   Eigen::VectorXd x = Eigen::VectorXd::LinSpaced(1000, -0.5, 0.5), y(1000);
   for (auto _ : st) {
     for (int t = 0; t < 2000; ++t) {
       if (st.range(0) == 0) {
         dl::SparseMatVec(m.W_sparse, x, y);
+      } else if (st.range(0) == 1) {
+        dl::SparseMatVec(padded, x.data(), y.data());
       } else {
-        dl::SparseMatVec(m.W_padded, x.data(), y.data());
+        dl::SparseMatVec(windowed, x.data(), y.data());
       }
       benchmark::DoNotOptimize(y.data());
     }
@@ -101,6 +110,6 @@ BENCHMARK(BM_Train)
     ->Args({1000, 100})
     ->Args({1000, 10})
     ->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_SparseMatVec)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_SparseMatVec)->Arg(0)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_ConceptorStep)->Arg(100)->Arg(1000)->Unit(benchmark::kMillisecond);
 BENCHMARK_MAIN();

@@ -42,11 +42,13 @@ EsnParams SineParams() {
 TEST(Esn, SpectralRadiusIsScaled) {
   EsnParams p = SineParams();
   p.spectral_radius = 1.25;
-  EXPECT_NEAR(SpectralRadius(MakeReservoir(p).W), 1.25, 1e-9);
+  // W is rounded to float after scaling: the radius moves by ~1e-8.
+  EXPECT_NEAR(SpectralRadius(MakeReservoir(p).W), 1.25, 1e-7);
+  EXPECT_TRUE(IsFloatExact(MakeReservoir(p).W.data(), MakeReservoir(p).W.size()));
   p.density = 0.1;
   const EsnModel sparse = MakeReservoir(p);
   EXPECT_TRUE(sparse.is_sparse());
-  EXPECT_NEAR(SpectralRadius(Eigen::MatrixXd(sparse.W_sparse)), 1.25, 1e-9);
+  EXPECT_NEAR(SpectralRadius(Eigen::MatrixXd(sparse.W_sparse)), 1.25, 1e-7);
   EXPECT_NEAR(static_cast<double>(sparse.W_sparse.nonZeros()) / (100.0 * 100.0), 0.1, 0.02);
 }
 
@@ -182,8 +184,9 @@ namespace direx::learner {
 namespace {
 
 // Rows of every length 0..40 (so every remainder mod 4 and mod 16, and
-// empty rows) up to `cols`, random distinct columns and values.
-SparseMatrix IrregularSparse(int cols, std::uint64_t seed) {
+// empty rows) up to `cols`, random distinct columns and values (floats if
+// `float_values`, as MakeReservoir makes them).
+SparseMatrix IrregularSparse(int cols, std::uint64_t seed, bool float_values = false) {
   std::mt19937_64 rng(seed);
   std::uniform_int_distribution<int> col(0, cols - 1);
   std::uniform_real_distribution<double> value(-1.0, 1.0);
@@ -195,7 +198,8 @@ SparseMatrix IrregularSparse(int cols, std::uint64_t seed) {
       const int c = col(rng);
       if (used[static_cast<std::size_t>(c)]) continue;
       used[static_cast<std::size_t>(c)] = true;
-      entries.emplace_back(r, c, value(rng));
+      const double v = value(rng);
+      entries.emplace_back(r, c, float_values ? static_cast<double>(static_cast<float>(v)) : v);
       ++k;
     }
   }
@@ -293,21 +297,112 @@ TEST(Kernels, PaddedSparseNeedsSixteenBitColumns) {
   EXPECT_TRUE(Matches(PadSparse(wide.leftCols(65536)), SparseMatrix(wide.leftCols(65536))));
 }
 
-TEST(Esn, SparseStepsWithAndWithoutThePaddedLayoutAgree) {
-  EsnParams p = SineParams();
-  p.density = 0.1;
-  const Eigen::RowVectorXd s = Sine(400, 20.0);
-  EsnState state;
-  const EsnModel fast = TrainPredictor(MakeReservoir(p), s, &state);
-  ASSERT_TRUE(Matches(fast.W_padded, fast.W_sparse));
-  EsnModel plain = fast;
-  plain.W_padded = PaddedSparse{};
-  EsnState a = state, b = state;
-  Eigen::MatrixXd out_fast(1, 200), out_plain(1, 200);
-  Generate(fast, a, out_fast);
-  Generate(plain, b, out_plain);
-  EXPECT_LT((out_fast - out_plain).cwiseAbs().maxCoeff(), 1e-10);
-  EXPECT_LT((a.x - b.x).cwiseAbs().maxCoeff(), 1e-10);
+// Every layout a model can run with gives the same trajectory (to the
+// last bits: the windowed kernel sums in another order).
+TEST(Esn, StepsAgreeInEveryLayout) {
+  for (double density : {1.0, 0.1}) {
+    EsnParams p = SineParams();
+    p.density = density;
+    const Eigen::RowVectorXd s = Sine(400, 20.0);
+    EsnState state;
+    const EsnModel fast = TrainPredictor(MakeReservoir(p), s, &state);
+    std::vector<EsnModel> models{fast};
+    if (density < 1.0) {
+      EXPECT_STREQ(RecurrentKernel(fast), HasAvx512() ? "sparse-windowed" : "sparse-padded");
+      EsnModel padded = fast;
+      padded.W_windowed = WindowedSparse{};
+      padded.W_padded = PadSparse(fast.W_sparse);
+      EXPECT_STREQ(RecurrentKernel(padded), "sparse-padded");
+      EsnModel plain = padded;
+      plain.W_padded = PaddedSparse{};
+      EXPECT_STREQ(RecurrentKernel(plain), "sparse-compressed");
+      models.push_back(padded);
+      models.push_back(plain);
+    } else {
+      EXPECT_STREQ(RecurrentKernel(fast), HasAvx2Fma() ? "dense-float" : "dense");
+      EsnModel plain = fast;
+      plain.W_float = Eigen::MatrixXf();
+      EXPECT_STREQ(RecurrentKernel(plain), "dense");
+      models.push_back(plain);
+    }
+    EsnState a = state;
+    Eigen::MatrixXd out_fast(1, 200);
+    Generate(models[0], a, out_fast);
+    for (std::size_t i = 1; i < models.size(); ++i) {
+      EsnState b = state;
+      Eigen::MatrixXd out(1, 200);
+      Generate(models[i], b, out);
+      // The dense float kernel gives W's bits exactly.
+      if (density == 1.0) {
+        EXPECT_EQ(out_fast, out) << RecurrentKernel(models[i]);
+      }
+      EXPECT_LT((out_fast - out).cwiseAbs().maxCoeff(), 1e-10) << RecurrentKernel(models[i]);
+      EXPECT_LT((a.x - b.x).cwiseAbs().maxCoeff(), 1e-10) << RecurrentKernel(models[i]);
+    }
+  }
+}
+
+TEST(Kernels, FloatDenseMatVecHasTheBitsOfTheDoubleOne) {
+  for (int n : {1, 3, 7, 100, 257}) {
+    const Eigen::MatrixXf Af = Eigen::MatrixXf::Random(n, n + 2);
+    const Eigen::MatrixXd A = Af.cast<double>();
+    ASSERT_TRUE(IsFloatExact(A.data(), A.size()));
+    const Eigen::VectorXd x = Eigen::VectorXd::LinSpaced(n + 2, -1.0, 0.9);
+    Eigen::VectorXd yf(n), yd(n);
+    DenseMatVec(Af, x, yf);
+    DenseMatVec(A, x, yd);
+    EXPECT_TRUE(yf.isApprox(A * x, 1e-12)) << n;
+    if (HasAvx2Fma()) {
+      EXPECT_EQ(yf, yd) << n;
+    }
+  }
+  const double not_float = 0.1;
+  EXPECT_FALSE(IsFloatExact(&not_float, 1));
+}
+
+// The windowed layout: rows not a multiple of 8, columns not a multiple of
+// 16, empty rows and rows with many entries in one window (the overflow).
+TEST(Kernels, WindowedSparseMatVecMatchesEigenAndItsPortableKernel) {
+  for (int cols : {1, 17, 50, 1000}) {
+    const SparseMatrix A = IrregularSparse(cols, static_cast<std::uint64_t>(cols) + 5, true);
+    const WindowedSparse P = WindowSparse(A);
+    ASSERT_TRUE(Matches(P, A)) << cols;
+    if (cols == 50) {
+      EXPECT_GT(P.overflow_column.size(), 100u);
+    }
+    std::mt19937_64 rng(9);
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    Eigen::VectorXd x(cols);
+    for (int i = 0; i < cols; ++i) x(i) = u(rng);
+    const Eigen::VectorXd expected = A * x;
+    const Eigen::VectorXd scale = A.cwiseAbs() * x.cwiseAbs();
+    Eigen::VectorXd fast(A.rows()), portable(A.rows());
+    SparseMatVec(P, x.data(), fast.data());
+    SparseMatVecPortable(P, x.data(), portable.data());
+    for (int r = 0; r < A.rows(); ++r) {
+      EXPECT_LE(std::abs(fast(r) - expected(r)), 1e-12 * scale(r)) << cols << " row " << r;
+      EXPECT_EQ(fast(r), portable(r)) << cols << " row " << r;
+      if (A.row(r).nonZeros() == 0) {
+        EXPECT_EQ(fast(r), 0.0);
+      }
+    }
+  }
+  // Values that are not floats: no windowed layout (the model uses another).
+  EXPECT_FALSE(Matches(WindowSparse(IrregularSparse(50, 4)), IrregularSparse(50, 4)));
+}
+
+TEST(Kernels, WindowedSparseDoesNotSpreadNonFiniteInputs) {
+  const SparseMatrix A = IrregularSparse(50, 3, true);
+  const WindowedSparse P = WindowSparse(A);
+  ASSERT_TRUE(Matches(P, A));
+  for (double bad : {std::numeric_limits<double>::infinity(), std::nan("")}) {
+    Eigen::VectorXd x = Eigen::VectorXd::Constant(50, 0.5);
+    x(17) = bad;
+    Eigen::VectorXd y(A.rows());
+    SparseMatVec(P, x.data(), y.data());
+    for (int r = 0; r < A.rows(); ++r)
+      EXPECT_EQ(std::isfinite(y(r)), A.coeff(r, 17) == 0.0) << "row " << r;
+  }
 }
 
 }  // namespace

@@ -41,10 +41,9 @@ TEST(ModelIo, EsnRoundTripIsBitExactDenseAndSparse) {
     const EsnModel back = EsnFromProto(proto);
     EXPECT_EQ(back.is_sparse(), m.is_sparse());
     EXPECT_EQ(Eigen::MatrixXd(back.W_sparse), Eigen::MatrixXd(m.W_sparse));
-    // A loaded sparse model gets the fast layout too.
-    if (m.is_sparse()) {
-      EXPECT_TRUE(Matches(back.W_padded, back.W_sparse));
-    }
+    // A loaded model gets the same fast layout.
+    EXPECT_STREQ(RecurrentKernel(back), RecurrentKernel(m));
+    EXPECT_STRNE(RecurrentKernel(back), m.is_sparse() ? "sparse-compressed" : "dense");
     EXPECT_EQ(back.W, m.W);
     EXPECT_EQ(back.W_in, m.W_in);
     EXPECT_EQ(back.b, m.b);
