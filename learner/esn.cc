@@ -221,11 +221,16 @@ Eigen::MatrixXd CollectFeatures(const EsnModel& model, EsnState& state,
   return features;
 }
 
-Eigen::MatrixXd RidgeSolve(const Eigen::MatrixXd& features, const Eigen::MatrixXd& targets,
-                           double ridge, bool unregularised_first) {
+Eigen::MatrixXd RidgeSolve(const Eigen::Ref<const Eigen::MatrixXd>& features,
+                           const Eigen::Ref<const Eigen::MatrixXd>& targets, double ridge,
+                           bool unregularised_first) {
   Require(features.cols() == targets.cols(), "targets must have as many columns as features");
   Require(features.cols() > 0, "training data must not be empty");
   if (HasAvx2Fma()) {
+    // The AVX2 solve reads plain column-major arrays.
+    if (features.outerStride() != features.rows() || targets.outerStride() != targets.rows())
+      return RidgeSolve(Eigen::MatrixXd(features), Eigen::MatrixXd(targets), ridge,
+                        unregularised_first);
     Eigen::MatrixXd w_out(targets.rows(), features.rows());
     if (!avx2::RidgeSolve(features.data(), static_cast<long>(features.rows()),
                           static_cast<long>(features.cols()), targets.data(),

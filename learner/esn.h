@@ -141,9 +141,11 @@ Eigen::MatrixXd CollectFeatures(const EsnModel& model, EsnState& state,
                                 const Eigen::MatrixXd& inputs);
 
 /// Ridge regression W_out = Y Fᵀ (F Fᵀ + β I')⁻¹ by an LDLT solve, where I'
-/// leaves the intercept row (if `unregularised_first`) unpenalised.
-Eigen::MatrixXd RidgeSolve(const Eigen::MatrixXd& features, const Eigen::MatrixXd& targets,
-                           double ridge, bool unregularised_first);
+/// leaves the intercept row (if `unregularised_first`) unpenalised. Blocks of
+/// whole columns (e.g. rightCols) are read in place, without a copy.
+Eigen::MatrixXd RidgeSolve(const Eigen::Ref<const Eigen::MatrixXd>& features,
+                           const Eigen::Ref<const Eigen::MatrixXd>& targets, double ridge,
+                           bool unregularised_first);
 
 /// Teacher-forced training: drives a zero state with `inputs` (K x T),
 /// discards the first params.washout steps and fits W_out to `targets`
