@@ -34,6 +34,7 @@ void BM_Generate(benchmark::State& st) {
   const Eigen::RowVectorXd mg = dl::MackeyGlass(2100, 1);
   dl::EsnState trained;
   const dl::EsnModel m = dl::TrainPredictor(dl::MakeReservoir(Params(n, density)), mg, &trained);
+  st.SetLabel(dl::RecurrentKernel(m));
   Eigen::MatrixXd out(1, 2000);
   for (auto _ : st) {
     dl::EsnState s = trained;
@@ -49,6 +50,7 @@ void BM_Train(benchmark::State& st) {
   const double density = static_cast<double>(st.range(1)) / 100.0;
   const Eigen::RowVectorXd mg = dl::MackeyGlass(2101, 1);
   const dl::EsnModel res = dl::MakeReservoir(Params(n, density));
+  st.SetLabel(dl::RecurrentKernel(res));
   for (auto _ : st) {
     dl::EsnState s;
     const dl::EsnModel m = dl::TrainPredictor(res, mg, &s);
