@@ -393,13 +393,13 @@ bool IsFloatExact(const double* value, Eigen::Index count) {
 }
 
 WindowedSparse WindowSparse(const Eigen::SparseMatrix<double, Eigen::RowMajor>& A) {
-  WindowedSparse p;
-  if (A.rows() == 0 || A.cols() == 0 || !IsFloatExact(A.valuePtr(), A.nonZeros())) return p;
   if (!A.isCompressed()) {
     Eigen::SparseMatrix<double, Eigen::RowMajor> compressed = A;
     compressed.makeCompressed();
-    if (!IsFloatExact(compressed.valuePtr(), compressed.nonZeros())) return p;
+    return WindowSparse(compressed);
   }
+  WindowedSparse p;
+  if (A.rows() == 0 || A.cols() == 0 || !IsFloatExact(A.valuePtr(), A.nonZeros())) return p;
   constexpr int kW = WindowedSparse::kWindow, kC = WindowedSparse::kChunk;
   constexpr int kS = WindowedSparse::kSlots;
   p.rows = A.rows();

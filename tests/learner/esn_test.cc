@@ -6,6 +6,7 @@
 #include <cmath>
 #include <random>
 #include <stdexcept>
+#include <utility>
 #include <vector>
 
 #include "learner/kernels.h"
@@ -209,30 +210,44 @@ SparseMatrix IrregularSparse(int cols, std::uint64_t seed, bool float_values = f
   return A;
 }
 
+// `n` values drawn from U(-1, 1), seeded.
+Eigen::VectorXd RandomVector(int n, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  Eigen::VectorXd x(n);
+  for (int i = 0; i < n; ++i) x(i) = u(rng);
+  return x;
+}
+
+// Runs a sparse layout's fast and portable kernels on x; checks both
+// against Eigen to 1e-12 of each row's scale (a relative bound despite
+// cancellation), and that empty rows give exactly 0. Returns {fast, portable}.
+template <class Layout>
+std::pair<Eigen::VectorXd, Eigen::VectorXd> RunBothKernels(const SparseMatrix& A, const Layout& P,
+                                                           const Eigen::VectorXd& x) {
+  const Eigen::VectorXd expected = A * x;
+  const Eigen::VectorXd scale = A.cwiseAbs() * x.cwiseAbs();
+  Eigen::VectorXd fast(A.rows()), portable(A.rows());
+  SparseMatVec(P, x.data(), fast.data());
+  SparseMatVecPortable(P, x.data(), portable.data());
+  for (int r = 0; r < A.rows(); ++r) {
+    EXPECT_LE(std::abs(fast(r) - expected(r)), 1e-12 * scale(r)) << A.cols() << " row " << r;
+    EXPECT_LE(std::abs(portable(r) - expected(r)), 1e-12 * scale(r)) << A.cols() << " row " << r;
+    if (A.row(r).nonZeros() == 0) {
+      EXPECT_EQ(fast(r), 0.0);
+      EXPECT_EQ(portable(r), 0.0);
+    }
+  }
+  return {fast, portable};
+}
+
 TEST(Kernels, PaddedSparseMatVecMatchesEigenOnIrregularRows) {
   for (int cols : {1, 50, 1000}) {
     const SparseMatrix A = IrregularSparse(cols, static_cast<std::uint64_t>(cols));
     const PaddedSparse P = PadSparse(A);
     ASSERT_TRUE(Matches(P, A));
     for (int r = 0; r < A.rows(); ++r) EXPECT_EQ((P.row_start[r + 1] - P.row_start[r]) % 4, 0);
-    std::mt19937_64 rng(7);
-    std::uniform_real_distribution<double> u(-1.0, 1.0);
-    Eigen::VectorXd x(cols);
-    for (int i = 0; i < cols; ++i) x(i) = u(rng);
-    const Eigen::VectorXd expected = A * x;
-    // The scale of each row's sum, for a relative bound despite cancellation.
-    const Eigen::VectorXd scale = A.cwiseAbs() * x.cwiseAbs();
-    Eigen::VectorXd fast(A.rows()), portable(A.rows());
-    SparseMatVec(P, x.data(), fast.data());
-    SparseMatVecPortable(P, x.data(), portable.data());
-    for (int r = 0; r < A.rows(); ++r) {
-      EXPECT_LE(std::abs(fast(r) - expected(r)), 1e-12 * scale(r)) << cols << " row " << r;
-      EXPECT_LE(std::abs(portable(r) - expected(r)), 1e-12 * scale(r)) << cols << " row " << r;
-      if (A.row(r).nonZeros() == 0) {
-        EXPECT_EQ(fast(r), 0.0);
-        EXPECT_EQ(portable(r), 0.0);
-      }
-    }
+    RunBothKernels(A, P, RandomVector(cols, 7));
   }
 }
 
@@ -370,22 +385,11 @@ TEST(Kernels, WindowedSparseMatVecMatchesEigenAndItsPortableKernel) {
     if (cols == 50) {
       EXPECT_GT(P.overflow_column.size(), 100u);
     }
-    std::mt19937_64 rng(9);
-    std::uniform_real_distribution<double> u(-1.0, 1.0);
-    Eigen::VectorXd x(cols);
-    for (int i = 0; i < cols; ++i) x(i) = u(rng);
-    const Eigen::VectorXd expected = A * x;
-    const Eigen::VectorXd scale = A.cwiseAbs() * x.cwiseAbs();
-    Eigen::VectorXd fast(A.rows()), portable(A.rows());
-    SparseMatVec(P, x.data(), fast.data());
-    SparseMatVecPortable(P, x.data(), portable.data());
-    for (int r = 0; r < A.rows(); ++r) {
-      EXPECT_LE(std::abs(fast(r) - expected(r)), 1e-12 * scale(r)) << cols << " row " << r;
-      EXPECT_EQ(fast(r), portable(r)) << cols << " row " << r;
-      if (A.row(r).nonZeros() == 0) {
-        EXPECT_EQ(fast(r), 0.0);
-      }
-    }
+    const auto [fast, portable] = RunBothKernels(A, P, RandomVector(cols, 9));
+    EXPECT_EQ(fast, portable) << cols;
+    SparseMatrix uncompressed = A;
+    uncompressed.uncompress();
+    EXPECT_EQ(WindowSparse(uncompressed).lane_value, P.lane_value) << cols;
   }
   // Values that are not floats: no windowed layout (the model uses another).
   EXPECT_FALSE(Matches(WindowSparse(IrregularSparse(50, 4)), IrregularSparse(50, 4)));
