@@ -43,7 +43,9 @@ TEST(ModelIo, EsnRoundTripIsBitExactDenseAndSparse) {
     EXPECT_EQ(Eigen::MatrixXd(back.W_sparse), Eigen::MatrixXd(m.W_sparse));
     // A loaded model gets the same fast layout.
     EXPECT_STREQ(RecurrentKernel(back), RecurrentKernel(m));
-    EXPECT_STRNE(RecurrentKernel(back), m.is_sparse() ? "sparse-compressed" : "dense");
+    if (m.is_sparse() || HasAvx2Fma()) {  // dense-float needs AVX2
+      EXPECT_STRNE(RecurrentKernel(back), m.is_sparse() ? "sparse-compressed" : "dense");
+    }
     EXPECT_EQ(back.W, m.W);
     EXPECT_EQ(back.W_in, m.W_in);
     EXPECT_EQ(back.b, m.b);
