@@ -72,7 +72,7 @@ __attribute__((target("avx512f,avx512vl,avx512dq,avx2,fma"))) void WindowedMatVe
     const WindowedSparse& P, const double* x, double* y) {
   constexpr int kSlots = WindowedSparse::kSlots;
   const long rows = static_cast<long>(P.rows), cols = static_cast<long>(P.cols);
-  const long full_chunks = rows / 8;
+  const long full_chunks = rows / 8;  // the last chunk may be partial
   const __mmask8 tail = static_cast<__mmask8>((1u << (rows % 8)) - 1u);
   for (long i = 0; i < rows; ++i) y[i] = 0.0;
   const std::uint8_t* column = P.lane_column.data();
@@ -83,8 +83,7 @@ __attribute__((target("avx512f,avx512vl,avx512dq,avx2,fma"))) void WindowedMatVe
         static_cast<__mmask8>((1u << std::min(8L, width)) - 1u), x + first);
     const __m512d hi = _mm512_maskz_loadu_pd(
         static_cast<__mmask8>((1u << std::max(0L, width - 8)) - 1u), x + first + 8);
-    for (long c = 0; c <= full_chunks; ++c) {
-      if (c == full_chunks && tail == 0) break;
+    for (long c = 0; c < static_cast<long>(P.chunks); ++c) {
       const __mmask8 lanes = c < full_chunks ? static_cast<__mmask8>(0xFF) : tail;
       __m512d acc = _mm512_maskz_loadu_pd(lanes, y + 8 * c);
 #pragma GCC unroll 4
@@ -346,9 +345,21 @@ PaddedSparse PadSparse(const Eigen::SparseMatrix<double, Eigen::RowMajor>& A) {
   return p;
 }
 
+namespace {
+
+// A layout of `rows` x `cols` with `non_zeros` entries and a vector of
+// row offsets was built from a matrix of A's shape and non-zero count.
+bool SameShape(Eigen::Index rows, Eigen::Index cols, Eigen::Index non_zeros,
+               const std::vector<int>& row_offsets,
+               const Eigen::SparseMatrix<double, Eigen::RowMajor>& A) {
+  return rows == A.rows() && cols == A.cols() && non_zeros == A.nonZeros() &&
+         static_cast<Eigen::Index>(row_offsets.size()) == A.rows() + 1;
+}
+
+}  // namespace
+
 bool Matches(const PaddedSparse& P, const Eigen::SparseMatrix<double, Eigen::RowMajor>& A) {
-  return P.rows == A.rows() && P.cols == A.cols() && P.non_zeros == A.nonZeros() &&
-         static_cast<Eigen::Index>(P.row_start.size()) == A.rows() + 1;
+  return SameShape(P.rows, P.cols, P.non_zeros, P.row_start, A);
 }
 
 void SparseMatVec(const PaddedSparse& P, const double* x, double* y) {
@@ -435,8 +446,7 @@ WindowedSparse WindowSparse(const Eigen::SparseMatrix<double, Eigen::RowMajor>& 
 }
 
 bool Matches(const WindowedSparse& P, const Eigen::SparseMatrix<double, Eigen::RowMajor>& A) {
-  return P.rows == A.rows() && P.cols == A.cols() && P.non_zeros == A.nonZeros() &&
-         static_cast<Eigen::Index>(P.overflow_start.size()) == A.rows() + 1;
+  return SameShape(P.rows, P.cols, P.non_zeros, P.overflow_start, A);
 }
 
 void SparseMatVec(const WindowedSparse& P, const double* x, double* y) {
