@@ -31,10 +31,15 @@ direx_library(direx_monitor_metrics
   DEPS direx_idl nlohmann_json::nlohmann_json
   TESTS metrics_test.cc)
 
-# report.md with gnuplot plots from a run folder.
+# Behaviour of a run from its per-step record (onset, speed, travel, switches).
+direx_library(direx_monitor_behaviour
+  SOURCES behaviour.cc
+  DEPS Eigen3::Eigen)
+
+# report.md with gnuplot plots from a run folder, and its behaviour summary.
 direx_library(direx_monitor_report
-  SOURCES report.cc
-  DEPS direx_monitor_metrics direx_mcap direx_idl
+  SOURCES report.cc run_summary.cc
+  DEPS direx_monitor_metrics direx_monitor_behaviour direx_mcap direx_idl direx_runtime
   TESTS report_test.cc
   TEST_DEPS direx_proto_schema)
 

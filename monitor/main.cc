@@ -29,6 +29,7 @@
 #include "direx/idl/schema.pb.h"
 #include "monitor/proto_schema.h"
 #include "monitor/recorder.h"
+#include "monitor/run_summary.h"
 #include "monitor/replay.h"
 #include "monitor/report.h"
 #include "services/runtime/core_topics.h"
@@ -122,6 +123,8 @@ int Record(int argc, char** argv) {
   cli.add_option("--late-threshold", late_threshold_s,
                  "A message later than this (s) counts as late");
   cli.add_flag("--progress", progress, "Print a JSON line on stdout after every flush");
+  service.set_component(direx::monitor::RecorderKind().name, false);
+  service.declare_for_spec(direx::monitor::RecorderTopics);
   return service.run(argc, argv, [&](ServiceContext& ctx) {
     const auto& monitor = ctx.spec().monitor();
     if (run_dir.empty()) run_dir = DefaultRunDir(ctx.spec());
@@ -440,7 +443,8 @@ int ReplayCommand(int argc, char** argv) {
 
 int Report(int argc, char** argv) {
   CLI::App app(
-      "Writes RUN_DIR/report.md with PNG plots (gnuplot) from recording.mcap or metrics.csv.",
+      "Writes RUN_DIR/report.md with PNG plots (gnuplot) from recording.mcap or metrics.csv, "
+      "and (with recording.mcap and spec.pbtxt) timeline_<robot>.csv and run_summary.json.",
       "direx-monitor report");
   std::string run_dir;
   direx::monitor::ReportOptions o;
@@ -456,13 +460,17 @@ int Report(int argc, char** argv) {
   }
   try {
     const auto r = direx::monitor::WriteReport(run_dir, o);
-    std::cout << json{{"report", r.report_path},
-                      {"plots", r.plots},
-                      {"source", r.source},
-                      {"messages", r.messages},
-                      {"recording_truncated", r.recording_truncated}}
-                     .dump()
-              << std::endl;
+    json out{{"report", r.report_path},
+             {"plots", r.plots},
+             {"source", r.source},
+             {"messages", r.messages},
+             {"recording_truncated", r.recording_truncated}};
+    // The behaviour summary needs the recording and the run's spec.
+    if (fs::exists(fs::path(run_dir) / "recording.mcap") &&
+        fs::exists(fs::path(run_dir) / "spec.pbtxt")) {
+      out["behaviour"] = direx::monitor::summarize_run_dir(run_dir)["robots"];
+    }
+    std::cout << out.dump() << std::endl;
     return 0;
   } catch (const std::exception& e) {
     std::cerr << "direx-monitor report: error: " << e.what() << std::endl;

@@ -49,7 +49,11 @@ double MetricsCollector::duration_s() const {
 
 void MetricsCollector::TrackTick(TopicStats& topic, std::uint32_t robot, std::uint64_t tick) {
   auto [it, first] = topic.last_tick.try_emplace(robot, tick);
-  if (first) return;
+  if (first) {
+    // Episodes count ticks from 0: a stream that starts later lost its start.
+    topic.dropped += tick;
+    return;
+  }
   std::uint64_t& last = it->second;
   if (tick == last + 1) {
     last = tick;
@@ -57,8 +61,9 @@ void MetricsCollector::TrackTick(TopicStats& topic, std::uint32_t robot, std::ui
     topic.dropped += tick - last - 1;
     last = tick;
   } else if (tick + 1 < last) {
-    // A jump back: a new episode restarted the tick count.
+    // A jump back: a new episode restarted the tick count (from 0).
     ++topic.restarts;
+    topic.dropped += tick;
     last = tick;
   } else {
     ++topic.duplicate_or_old;
@@ -130,6 +135,8 @@ void MetricsCollector::Add(const ReceivedMessage& m) {
   }
   if (m.writer_sequence != 0) {
     auto [last, first] = topic.last_sequence.try_emplace(m.writer_id, m.writer_sequence);
+    // Writers number their samples from 1: a later first one means we missed the start.
+    if (first) topic.sequence_gaps += m.writer_sequence - 1;
     if (!first && m.writer_sequence > last->second) {
       topic.sequence_gaps += m.writer_sequence - last->second - 1;
       last->second = m.writer_sequence;

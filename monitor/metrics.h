@@ -55,10 +55,12 @@ struct TopicStats {
   std::uint64_t bytes = 0;
   std::uint64_t bad_payload = 0;
   std::uint64_t late = 0;
-  // Ticks that never arrived: the sum of gaps in consecutive ticks per robot
-  // (for the per-step types SensorSample, MotorCommand, ControllerState).
+  // Ticks that never arrived: the sum of gaps in consecutive ticks per robot,
+  // counting from tick 0 of each episode, so a stream that starts late counts
+  // too (for the per-step types SensorSample, MotorCommand, ControllerState).
   std::uint64_t dropped = 0;
-  // Samples lost between a writer and us: gaps in its sequence numbers (any type).
+  // Samples lost between a writer and us: gaps in its sequence numbers,
+  // counting from 1, so a writer first heard late counts too (any type).
   std::uint64_t sequence_gaps = 0;
   std::map<std::uint64_t, std::uint64_t> last_sequence;  // per writer
   std::uint64_t duplicate_or_old = 0;                    // tick not after the robot's last one

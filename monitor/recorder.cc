@@ -5,11 +5,77 @@
 #include <google/protobuf/descriptor.h>
 
 #include <algorithm>
+#include <chrono>
 #include <stdexcept>
+#include <thread>
 
 #include "direx/idl/schema.pb.h"
 
 namespace direx::monitor {
+
+std::vector<TopicDecl> RecorderTopics(const ExperimentSpec& spec) {
+  const auto& wanted = spec.monitor().topics();
+  std::vector<TopicDecl> table;
+  for (TopicSpec topic : core_topics()) {
+    if (!wanted.empty() && std::find(wanted.begin(), wanted.end(), topic.name) == wanted.end())
+      continue;
+    topic.qos = Qos::kStream;
+    TopicDecl decl;
+    decl.spec = topic;
+    decl.description = "recorded";
+    decl.optional = true;
+    table.push_back(decl);
+  }
+  return table;
+}
+
+namespace {
+
+class RecorderComponent final : public Component {
+ public:
+  explicit RecorderComponent(ComponentContext& c)
+      : recorded_(c.counters["recorded"]), recorder_(c.bus, OptionsOf(c.spec)) {
+    c.log.info("recording to {}/recording.mcap", c.spec.run_dir());
+  }
+  void run(const std::function<bool()>& stop) override {
+    while (!stop()) {
+      recorded_ = recorder_.stats().written;
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    recorder_.Stop();
+    recorded_ = recorder_.stats().written;
+  }
+
+ private:
+  static RecorderOptions OptionsOf(const ExperimentSpec& spec) {
+    if (spec.run_dir().empty()) throw std::invalid_argument("recorder: run_dir is empty");
+    RecorderOptions o;
+    o.recording_path = spec.run_dir() + "/recording.mcap";
+    o.metrics_path = spec.run_dir() + "/metrics.csv";
+    o.summary_path = spec.run_dir() + "/summary.json";
+    if (spec.monitor().flush_period_s() > 0) o.flush_period_s = spec.monitor().flush_period_s();
+    o.topics.assign(spec.monitor().topics().begin(), spec.monitor().topics().end());
+    return o;
+  }
+  std::atomic<uint64_t>& recorded_;
+  Recorder recorder_;
+};
+
+}  // namespace
+
+const ComponentKind& RecorderKind() {
+  static const ComponentKind kind{
+      "recorder",
+      "direx-monitor",
+      "Records every direx topic of a run to MCAP, with metrics.csv and summary.json.",
+      RecorderTopics,
+      nullptr,
+      [](ComponentContext& c) -> std::unique_ptr<Component> {
+        return std::make_unique<RecorderComponent>(c);
+      },
+      /*drives_time=*/false};
+  return kind;
+}
 
 Recorder::Recorder(Bus& bus, RecorderOptions options) : bus_(bus), options_(std::move(options)) {
   if (!(options_.flush_period_s > 0)) {

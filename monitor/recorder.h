@@ -31,6 +31,7 @@
 #include "monitor/metrics.h"
 #include "monitor/proto_schema.h"
 #include "services/runtime/bus.h"
+#include "services/runtime/component.h"
 
 namespace direx::monitor {
 
@@ -148,5 +149,15 @@ class Recorder {
   std::thread loop_;
   bool stopped_ = false;
 };
+
+// The recorder's table: an optional subscription to every core topic it
+// records (spec monitor.topics, empty = all), each with the deep `stream`
+// reader it creates. Optional: a run need not publish every core topic.
+std::vector<TopicDecl> RecorderTopics(const ExperimentSpec& spec);
+
+// The recorder as a component: records to RUN_DIR/recording.mcap with
+// metrics.csv and summary.json, RUN_DIR = spec.run_dir, and counts
+// `recorded` messages; Stop()s when its run ends.
+const ComponentKind& RecorderKind();
 
 }  // namespace direx::monitor

@@ -327,7 +327,8 @@ struct SimRunner::Impl {
   }
 
   void run(const std::function<bool()>& stop) {
-    if (options.mode == LOCK_STEP && options.start_timeout_s > 0) {
+    paused = options.start_paused;
+    if (options.mode == LOCK_STEP && options.start_timeout_s > 0 && !options.start_paused) {
       // Samples written before a reader matched are lost: start when both sides are there.
       const auto timeout =
           std::chrono::milliseconds(static_cast<int64_t>(options.start_timeout_s * 1000));
@@ -404,6 +405,47 @@ struct SimRunner::Impl {
   std::unique_ptr<Subscriber<MotorCommand>> motors;
   std::unique_ptr<Subscriber<SimControl>> control;
 };
+
+namespace {
+
+class SimComponent final : public Component {
+ public:
+  explicit SimComponent(ComponentContext& c)
+      : runner_(c.bus, c.spec, c.robots, optionsOf(c), c.counters) {
+    c.log.info("serving {} robot(s), {} mode{}", c.robots.empty() ? c.spec.robots_size() : static_cast<int>(c.robots.size()),
+               c.spec.time_mode() == LOCK_STEP ? "lock-step" : "free-running",
+               c.wait_for_start ? ", waiting for the start signal" : "");
+  }
+  void run(const std::function<bool()>& stop) override { runner_.run(stop); }
+
+ private:
+  static RunnerOptions optionsOf(const ComponentContext& c) {
+    RunnerOptions o = optionsFromSpec(c.spec);
+    o.start_paused = c.wait_for_start;
+    return o;
+  }
+  SimRunner runner_;
+};
+
+}  // namespace
+
+const ComponentKind& SimKind() {
+  static const ComponentKind kind{
+      "sim",
+      "direx-sim",
+      "Simbody robots (sphere with three masses, hexapod): sensors out, motors in, "
+      "lock-step or free-running (sim_server/runner.h).",
+      [](const ExperimentSpec&) { return simTopics(); },
+      [](const ExperimentSpec& spec) {
+        for (const RobotSpec& r : spec.robots())
+          resolveParams(spec.sim(), r.kind() == HEXAPOD ? RobotKind::kHexapod : RobotKind::kSphere);
+      },
+      [](ComponentContext& c) -> std::unique_ptr<Component> {
+        return std::make_unique<SimComponent>(c);
+      },
+      /*drives_time=*/true};
+  return kind;
+}
 
 SimRunner::SimRunner(Bus& bus, const ExperimentSpec& spec, const std::vector<uint32_t>& robots,
                      const RunnerOptions& options, direx::Counters& counters)

@@ -34,12 +34,17 @@
 #include "direx/idl/experiment.pb.h"
 #include "services/runtime/bus.h"
 #include "services/runtime/counters.h"
+#include "services/runtime/component.h"
 #include "services/runtime/service.h"
 #include "sim_server/world.h"
 
 namespace direx::sim {
 
 std::vector<TopicDecl> simTopics();
+
+// The sim as a component (services/runtime/component.h): SimRunner over the
+// context's bus, serving the context's robots, until its end time or a stop.
+const ComponentKind& SimKind();
 
 struct RunnerOptions {
   TimeMode mode = LOCK_STEP;
@@ -49,6 +54,9 @@ struct RunnerOptions {
   uint64_t max_ticks = 0;        // iterations before run() returns; 0 = until stopped
   double start_timeout_s =
       10;  // lock-step: wait this long for a motors writer and a sensors reader
+  // Start paused (no sample published) until a SimControl RESUME: the
+  // launcher's start barrier sends it once every reader has matched.
+  bool start_paused = false;
 };
 
 // From the spec: time_mode, sim.lockstep_timeout_s, sim.real_time_factor,

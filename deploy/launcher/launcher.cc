@@ -1,19 +1,19 @@
-// direx: the local launcher. `direx run SPEC` starts the services an
-// experiment spec names as child processes on this machine, checks their
-// wiring, waits until each reports healthy, shows a progress line, stops
-// everything cleanly at the end time or on Ctrl-C, and reports any child that
-// dies with its exit status and last log lines. Each run gets its own DDS
-// partition (the run id) and its own runs/<run-id>/ with the resolved spec,
-// the logs, a timeline of what it observed, plots and a summary.
+// direx: the local launcher. `direx run SPEC` loads the spec, wires the run
+// (every service describes its topics for this spec; a subscription that
+// nobody publishes, or a type or QoS that cannot match, refuses the run with
+// exit 2 before any folder exists), starts the services as processes over DDS
+// or, with --in-process, as components of one direx-node on the in-memory bus,
+// holds the time driver until every reader has matched its writers (the start
+// barrier), supervises them with a progress line, stops everything at the end
+// time or on Ctrl-C, and leaves runs/<run-id>/ with the resolved spec, logs,
+// the recording and the monitor's report and behaviour summary.
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 #include <signal.h>
-#include <sys/stat.h>
 #include <unistd.h>
 
 #include <atomic>
 #include <cmath>
-#include <condition_variable>
 #include <ctime>
 #include <filesystem>
 #include <fstream>
@@ -21,15 +21,13 @@
 #include <iostream>
 #include <map>
 #include <mutex>
-#include <set>
+#include <optional>
 #include <sstream>
 #include <thread>
 
-#include "deploy/launcher/run_summary.h"
-#include "direx/idl/controller.pb.h"
+#include "deploy/launcher/wiring.h"
 #include "direx/idl/health.pb.h"
-#include "direx/idl/motor.pb.h"
-#include "direx/idl/sensor.pb.h"
+#include "direx/idl/sim_control.pb.h"
 #include "services/runtime/dds_bus.h"
 #include "services/runtime/process.h"
 #include "services/runtime/spec.h"
@@ -37,20 +35,39 @@
 
 namespace fs = std::filesystem;
 
-namespace direx {
+namespace direx::launch {
 namespace {
 
 using Clock = std::chrono::steady_clock;
+using namespace std::chrono_literals;
 
 std::atomic<bool> g_stop{false};
+void OnSignal(int) { g_stop = true; }
 
-std::string self_dir() {
+struct Options {
+  std::string spec_path;
+  std::vector<std::string> overrides;
+  std::string runs_dir = "runs";
+  std::optional<double> duration;
+  bool quiet = false;
+  bool in_process = false;
+};
+
+// One process of a distributed run: a placement of one service.
+struct Planned {
+  Placement placement;
+  std::string binary;             // path
+  std::vector<std::string> args;  // without --spec
+  std::vector<uint32_t> robots;
+};
+
+std::string SelfDir() {
   std::error_code ec;
   const fs::path self = fs::read_symlink("/proc/self/exe", ec);
   return ec ? "." : self.parent_path().string();
 }
 
-std::string run_id_of(const ExperimentSpec& spec) {
+std::string RunIdOf(const ExperimentSpec& spec) {
   const std::time_t now = std::time(nullptr);
   std::tm utc{};
   gmtime_r(&now, &utc);
@@ -60,372 +77,514 @@ std::string run_id_of(const ExperimentSpec& spec) {
   return id.str();
 }
 
-// The services of a run: the spec's list, or the default experiment's.
-std::vector<ServiceLaunch> services_of(const ExperimentSpec& spec, const std::string& bin_dir) {
+// The services of a run: the spec's list, or the default experiment's. The
+// recorder comes first and, as services stop in reverse order, stops last.
+std::vector<ServiceLaunch> ServicesOf(const ExperimentSpec& spec) {
   std::vector<ServiceLaunch> services(spec.services().begin(), spec.services().end());
   if (!services.empty()) return services;
-  // The recorder starts first and, as services stop in reverse order, stops
-  // last, so that it records the whole run.
-  if (fs::exists(bin_dir + "/direx-monitor")) {
-    ServiceLaunch monitor;
-    monitor.set_name("monitor");
-    monitor.set_binary("direx-monitor");
-    monitor.add_args("record");
-    services.push_back(monitor);
-  }
-  ServiceLaunch sim;
-  sim.set_name("sim");
-  sim.set_binary("direx-sim");
-  services.push_back(sim);
-  ServiceLaunch controller;
-  controller.set_name("controller");
-  controller.set_binary("direx-controller");
-  services.push_back(controller);
+  auto add = [&](const char* name, const char* binary, const char* arg) {
+    ServiceLaunch s;
+    s.set_name(name);
+    s.set_binary(binary);
+    if (arg != nullptr) s.add_args(arg);
+    services.push_back(s);
+  };
+  add("monitor", "direx-monitor", "record");
+  add("controller", "direx-controller", nullptr);
+  add("sim", "direx-sim", nullptr);
   return services;
 }
 
-struct Declared {
-  std::string service;
-  std::string topic;
-  bool publishes;
+std::string Joined(const std::vector<uint32_t>& ids) {
+  std::string list;
+  for (uint32_t r : ids) list += (list.empty() ? "" : ",") + std::to_string(r);
+  return list;
+}
+
+// One placement per instance; robots split round robin between instances.
+std::vector<Planned> PlanOf(const ExperimentSpec& spec, const std::string& bin_dir) {
+  std::vector<Planned> plan;
+  for (const ServiceLaunch& s : ServicesOf(spec)) {
+    const uint32_t instances = std::max<uint32_t>(1, s.instances());
+    std::vector<uint32_t> all(s.robots().begin(), s.robots().end());
+    if (instances > 1 && all.empty()) {
+      for (const auto& r : spec.robots()) all.push_back(r.id());
+    }
+    for (uint32_t i = 0; i < instances; ++i) {
+      Planned p;
+      p.placement.name = instances > 1 ? s.name() + "-" + std::to_string(i) : s.name();
+      p.binary = bin_dir + "/" + s.binary();
+      p.args.assign(s.args().begin(), s.args().end());
+      for (size_t k = i; k < all.size(); k += instances) p.robots.push_back(all[k]);
+      if (instances == 1) p.robots = all;
+      if (!p.robots.empty()) p.args.insert(p.args.end(), {"--robots", Joined(p.robots)});
+      plan.push_back(std::move(p));
+    }
+  }
+  return plan;
+}
+
+// The launcher's own endpoints: it sends the start signal and reads health.
+Placement LauncherPlacement() {
+  Placement self;
+  self.name = "launcher";
+  self.endpoints.push_back({"sim_control", "direx.SimControl", "command", true, false, false});
+  self.endpoints.push_back({"health", "direx.Health", "stream", false, false, false});
+  return self;
+}
+
+// Fills each placement from `binary args --spec SPEC --describe`; an error
+// message if one fails.
+std::string DescribeAll(std::vector<Planned>& plan, const std::string& spec_file) {
+  for (Planned& p : plan) {
+    if (!fs::exists(p.binary)) return "service '" + p.placement.name + "': no binary " + p.binary;
+    std::vector<std::string> args = p.args;
+    args.insert(args.end(), {"--spec", spec_file, "--describe"});
+    Process describe(p.binary, args);
+    const auto code = describe.wait_exit(20s);
+    if (!code || *code != 0) {
+      return "service '" + p.placement.name + "': `" + p.binary + " --describe` failed: " +
+             describe.describe();
+    }
+    try {
+      ParseDescribe(describe.stdout_text(), p.placement);
+    } catch (const std::exception& e) {
+      return "service '" + p.placement.name + "': " + e.what();
+    }
+  }
+  return "";
+}
+
+// The in-process placement: one direx-node with every component in plan order.
+Planned NodeOf(const std::vector<Planned>& plan, const std::string& bin_dir, std::string* error) {
+  Planned node;
+  node.placement.name = "node";
+  node.binary = bin_dir + "/direx-node";
+  for (const Planned& p : plan) {
+    if (p.placement.component.empty()) {
+      *error = "service '" + p.placement.name + "' is not a component; --in-process runs only "
+               "components (recorder, controller, sim)";
+      return node;
+    }
+    std::string arg = p.placement.component + "=" + p.placement.name;
+    if (!p.robots.empty()) arg += ":" + Joined(p.robots);
+    node.args.insert(node.args.end(), {"--component", arg});
+  }
+  return node;
+}
+
+class Run {
+ public:
+  Run(ExperimentSpec spec, std::string run_dir, bool quiet)
+      : spec_(std::move(spec)), run_dir_(std::move(run_dir)), quiet_(quiet) {}
+
+  int Execute(const std::vector<Planned>& plan, bool in_process, const std::string& bin_dir);
+
+ private:
+  struct Child {
+    std::string name;
+    bool drives_time = false;
+    std::unique_ptr<Process> process;
+  };
+
+  bool Connect();
+  int Start(const std::vector<Planned>& plan, const std::string& spec_file);
+  int Barrier(const std::vector<Planned>& plan);
+  int Supervise(bool in_process, const std::string& time_driver);
+  int StopAll(const std::string& why);
+  void Summarise(double wall_s, const std::string& bin_dir);
+  bool IsReady(const Child& c);
+  std::map<std::string, Health> HealthByName();
+  uint64_t SimSteps(bool in_process, const std::string& time_driver);
+
+  ExperimentSpec spec_;
+  std::string run_dir_;
+  bool quiet_;
+  std::unique_ptr<Bus> bus_;
+  std::unique_ptr<Subscriber<Health>> health_;
+  std::unique_ptr<Publisher<SimControl>> control_;
+  std::mutex health_mutex_;
+  std::map<int, Health> health_by_pid_;
+  std::vector<Child> children_;
 };
 
-// Runs `binary [its args] --describe` (args first: a subcommand such as
-// `direx-monitor record` describes itself) and reads its topic table.
-std::vector<Declared> describe(const std::string& path, const ServiceLaunch& launch, std::string* error) {
-  const std::string& service = launch.name();
-  std::vector<std::string> args(launch.args().begin(), launch.args().end());
-  args.push_back("--describe");
-  Process p(path, args);
-  const auto code = p.wait_exit(std::chrono::seconds(20));
-  if (!code || *code != 0) {
-    *error = service + ": `" + path + " --describe` failed: " + p.describe();
-    return {};
-  }
-  std::vector<Declared> out;
+bool Run::Connect() {
+  DdsOptions options;
+  options.domain_id = spec_.domain_id();
+  options.partition = spec_.partition();
+  options.network = spec_.network();
+  options.participant_name = "direx-launcher@" + std::to_string(getpid());
   try {
-    const auto j = nlohmann::json::parse(p.stdout_text());
-    for (const auto& t : j.at("topics")) {
-      out.push_back({service, t.at("topic"), t.at("direction") == "publish"});
-    }
+    bus_ = make_dds_bus(options);
   } catch (const std::exception& e) {
-    *error = service + ": bad --describe output: " + e.what();
+    std::cerr << "direx: error: " << e.what() << std::endl;
+    return false;
+  }
+  health_ = std::make_unique<Subscriber<Health>>(
+      *bus_, topic_of<Health>("health", Qos::kStream), [this](const Health& h, const SampleInfo&) {
+        std::lock_guard<std::mutex> lock(health_mutex_);
+        health_by_pid_[static_cast<int>(h.pid())] = h;
+      });
+  control_ = std::make_unique<Publisher<SimControl>>(
+      *bus_, topic_of<SimControl>("sim_control", Qos::kCommand));
+  return true;
+}
+
+bool Run::IsReady(const Child& c) {
+  std::lock_guard<std::mutex> lock(health_mutex_);
+  const auto h = health_by_pid_.find(c.process->pid());
+  return h != health_by_pid_.end() && h->second.state() == Health::READY;
+}
+
+std::map<std::string, Health> Run::HealthByName() {
+  std::map<std::string, Health> out;
+  std::lock_guard<std::mutex> lock(health_mutex_);
+  for (const Child& c : children_) {
+    const auto h = health_by_pid_.find(c.process->pid());
+    if (h != health_by_pid_.end()) out[c.name] = h->second;
   }
   return out;
 }
 
-void on_signal(int) { g_stop = true; }
-
-int run(const std::string& spec_path, const std::vector<std::string>& overrides, const std::string& runs_dir,
-        double duration_override, bool quiet) {
-  ExperimentSpec spec;
-  try {
-    spec = load_spec(spec_path, overrides);
-  } catch (const SpecError& e) {
-    std::cerr << "direx: error: " << e.what() << std::endl;
-    return 2;
-  }
-  if (duration_override > 0) spec.set_duration_s(duration_override);
-  const std::string bin_dir = self_dir();
-  const std::string run_id = run_id_of(spec);
-  const std::string run_dir =
-      fs::absolute(spec.run_dir().empty() ? runs_dir + "/" + run_id : spec.run_dir()).lexically_normal().string();
-  if (spec.partition().empty()) spec.set_partition(run_id);
-  spec.set_run_dir(run_dir);  // services that write files (the recorder) write here
-  fs::create_directories(run_dir + "/logs");
-  const std::string spec_file = run_dir + "/spec.pbtxt";
-  std::ofstream(spec_file) << to_text(spec);
-
-  // Wiring: every subscribed topic should have a publisher among the services.
-  const auto services = services_of(spec, bin_dir);
-  std::vector<Declared> declared;
-  for (const auto& s : services) {
-    const std::string path = bin_dir + "/" + s.binary();
-    if (!fs::exists(path)) {
-      std::cerr << "direx: error: service '" << s.name() << "': no binary " << path << std::endl;
-      return 2;
-    }
-    std::string error;
-    auto table = describe(path, s, &error);
-    if (!error.empty()) {
-      std::cerr << "direx: error: " << error << std::endl;
-      return 2;
-    }
-    declared.insert(declared.end(), table.begin(), table.end());
-  }
-  std::set<std::string> published;
-  for (const auto& d : declared) {
-    if (d.publishes) published.insert(d.topic);
-  }
-  for (const auto& d : declared) {
-    if (!d.publishes && published.count(d.topic) == 0) {
-      std::cerr << "direx: note: " << d.service << " subscribes to '" << d.topic
-                << "', which no service of this run publishes" << std::endl;
-    }
-  }
-
-  // The launcher's own participant, in the run's partition.
-  DdsOptions options;
-  options.domain_id = spec.domain_id();
-  options.partition = spec.partition();
-  options.network = spec.network();
-  options.participant_name = "direx-launcher@" + std::to_string(getpid());
-  std::unique_ptr<Bus> bus;
-  try {
-    bus = make_dds_bus(options);
-  } catch (const std::exception& e) {
-    std::cerr << "direx: error: " << e.what() << std::endl;
-    return 1;
-  }
-  RunObserver observer;
-  std::mutex health_mutex;
-  std::map<int, Health> health_by_pid;
-  Subscriber<Health> health(*bus, topic_of<Health>("health", Qos::kStream), [&](const Health& h, const SampleInfo&) {
-    std::lock_guard<std::mutex> lock(health_mutex);
-    health_by_pid[static_cast<int>(h.pid())] = h;
-  });
-  Subscriber<ControllerState> states(*bus, topic_of<ControllerState>("controller_state", Qos::kStream),
-                                     [&](const ControllerState& s, const SampleInfo&) { observer.on_state(s); });
-  Subscriber<MotorCommand> motors(*bus, topic_of<MotorCommand>("motors", Qos::kCommand, true),
-                                  [&](const MotorCommand& m, const SampleInfo&) { observer.on_motors(m); });
-  Subscriber<SensorSample> sensors(*bus, topic_of<SensorSample>("sensors", Qos::kStream),
-                                   [&](const SensorSample& s, const SampleInfo&) { observer.on_sensors(s); });
-
-  // Start the services, each with the resolved spec and its own log.
-  struct Child {
-    std::string name;
-    std::unique_ptr<Process> process;
-  };
-  struct Launch {
-    std::string name, path;
-    std::vector<std::string> args;
-    std::string log;
-  };
-  std::vector<Child> children;
-  std::vector<Launch> launches;
-  std::cerr << "direx: run " << run_id << " in " << run_dir << " (domain " << spec.domain_id() << ", partition "
-            << spec.partition() << ")" << std::endl;
-  for (const auto& s : services) {
-    const uint32_t instances = std::max<uint32_t>(1, s.instances());
-    for (uint32_t i = 0; i < instances; ++i) {
-      // The service's own arguments first: they may name a subcommand.
-      std::vector<std::string> args(s.args().begin(), s.args().end());
-      args.insert(args.end(), {"--spec", spec_file});
-      std::vector<uint32_t> robots(s.robots().begin(), s.robots().end());
-      if (instances > 1) {
-        // Split the robots between the instances, round robin.
-        if (robots.empty()) {
-          for (const auto& r : spec.robots()) robots.push_back(r.id());
-        }
-        std::vector<uint32_t> mine;
-        for (size_t k = i; k < robots.size(); k += instances) mine.push_back(robots[k]);
-        robots = mine;
-      }
-      if (!robots.empty()) {
-        std::string list;
-        for (uint32_t r : robots) list += (list.empty() ? "" : ",") + std::to_string(r);
-        args.insert(args.end(), {"--robots", list});
-      }
-      const std::string name = instances > 1 ? s.name() + "-" + std::to_string(i) : s.name();
-      const std::string log = run_dir + "/logs/" + name + ".log";
-      launches.push_back({name, bin_dir + "/" + s.binary(), args, log});
-    }
-  }
-
-  signal(SIGINT, on_signal);
-  signal(SIGTERM, on_signal);
-  auto stop_all = [&](const std::string& why) {
-    std::cerr << "\ndirex: stopping (" << why << ")" << std::endl;
-    for (auto it = children.rbegin(); it != children.rend(); ++it) it->process->signal(SIGTERM);
-    int failures = 0;
-    for (auto& c : children) {
-      auto code = c.process->wait_exit(std::chrono::seconds(5));
-      if (!code) {
-        std::cerr << "direx: " << c.name << " did not stop within 5 s; killing it" << std::endl;
-        c.process->signal(SIGKILL);
-        code = c.process->wait_exit(std::chrono::seconds(2));
-        ++failures;
-      } else if (*code != 0) {
-        std::cerr << "direx: " << c.name << " exited with " << *code << "\n" << c.process->tail(10);
-        ++failures;
-      }
-    }
-    return failures;
-  };
-  auto dead_child = [&]() -> const Child* {
-    for (const auto& c : children) {
-      if (!c.process->running()) return &c;
-    }
-    return nullptr;
-  };
-
-  // Services start in the order listed, each once the previous one reports
-  // READY: the recorder and the controller are listening before the sim takes
-  // its first step.
-  auto is_ready = [&](const Child& c) {
-    std::lock_guard<std::mutex> lock(health_mutex);
-    auto h = health_by_pid.find(c.process->pid());
-    return h != health_by_pid.end() && h->second.state() == Health::READY;
-  };
-  for (const auto& launch : launches) {
-    children.push_back({launch.name, std::make_unique<Process>(launch.path, launch.args, launch.log)});
-    const Child& child = children.back();
-    const auto ready_deadline = Clock::now() + std::chrono::seconds(30);
-    while (!is_ready(child)) {
-      if (g_stop) return stop_all("interrupted") > 0 ? 1 : 130;
+// Services start in plan order, each once the previous one reports READY.
+int Run::Start(const std::vector<Planned>& plan, const std::string& spec_file) {
+  for (const Planned& p : plan) {
+    std::vector<std::string> args = p.args;
+    args.insert(args.end(), {"--spec", spec_file});
+    if (p.placement.drives_time && p.placement.name != "node") args.push_back("--wait-for-start");
+    const std::string log = run_dir_ + "/logs/" + p.placement.name + ".log";
+    children_.push_back(
+        {p.placement.name, p.placement.drives_time, std::make_unique<Process>(p.binary, args, log)});
+    const Child& child = children_.back();
+    const auto deadline = Clock::now() + 30s;
+    while (!IsReady(child)) {
+      if (g_stop) return StopAll("interrupted") > 0 ? 1 : 130;
       if (!child.process->running()) {
         std::cerr << "direx: error: " << child.name << " exited during start-up with "
-                  << child.process->wait_exit(std::chrono::seconds(1)).value_or(-1) << "; last lines of its log:\n"
+                  << child.process->wait_exit(1s).value_or(-1) << "; last lines of its log:\n"
                   << child.process->tail(15);
-        stop_all("a service failed");
+        StopAll("a service failed");
         return 1;
       }
-      if (Clock::now() > ready_deadline) {
-        std::cerr << "direx: error: " << child.name << " did not report READY within 30 s; last lines of its log:\n"
+      if (Clock::now() > deadline) {
+        std::cerr << "direx: error: " << child.name
+                  << " did not report READY within 30 s; last lines of its log:\n"
                   << child.process->tail(15);
-        stop_all("start-up timeout");
+        StopAll("start-up timeout");
         return 1;
       }
-      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+      std::this_thread::sleep_for(5ms);
     }
   }
-  std::cerr << "direx: " << children.size() << " services ready" << std::endl;
+  return 0;
+}
 
-  // Run until the simulated end time.
-  const auto started = Clock::now();
-  auto last_print = Clock::now() - std::chrono::seconds(10);
-  auto last_progress = Clock::now();
-  double last_sim_time = 0;
-  double printed_sim_time = 0;
-  const bool tty = isatty(STDERR_FILENO) != 0;
-  int code = 0;
-  std::string why = "end time reached";
+// Nothing drives time until every endpoint has matched the peers the wiring
+// expects; then the start signal goes to every time driver.
+int Run::Barrier(const std::vector<Planned>& plan) {
+  std::vector<Placement> placements{LauncherPlacement()};
+  size_t drivers = 0;
+  for (const Planned& p : plan) {
+    placements.push_back(p.placement);
+    drivers += p.placement.drives_time ? 1 : 0;
+  }
+  const std::vector<Expectation> expected = ExpectedMatches(placements);
+  const auto deadline = Clock::now() + 30s;
+  std::vector<std::string> pending;
   while (true) {
-    const double t = observer.sim_time();
-    if (t > last_sim_time) {
-      last_sim_time = t;
+    std::map<std::string, Health> health = HealthByName();
+    Health& self = health["launcher"];
+    for (const LocalEndpoint& e : bus_->local_endpoints()) {
+      EndpointMatch* m = self.add_endpoints();
+      m->set_topic(e.topic);
+      m->set_writer(e.is_writer);
+      m->set_matched(static_cast<uint32_t>(e.matched));
+    }
+    pending = Unmatched(expected, health);
+    if (pending.empty()) break;
+    if (g_stop) return StopAll("interrupted") > 0 ? 1 : 130;
+    for (const Child& c : children_) {
+      if (!c.process->running()) {
+        std::cerr << "direx: error: " << c.name << " exited before the start with "
+                  << c.process->wait_exit(1s).value_or(-1) << "; last lines of its log:\n"
+                  << c.process->tail(15);
+        StopAll("a service failed");
+        return 1;
+      }
+    }
+    if (Clock::now() > deadline) {
+      std::cerr << "direx: error: the services did not all match within 30 s:\n";
+      for (const std::string& p : pending) std::cerr << "  " << p << "\n";
+      StopAll("start barrier timeout");
+      return 1;
+    }
+    std::this_thread::sleep_for(5ms);
+  }
+  if (drivers > 0) {
+    SimControl go;
+    go.set_command(SimControl::RESUME);
+    control_->publish(go);
+  }
+  return 0;
+}
+
+uint64_t Run::SimSteps(bool in_process, const std::string& time_driver) {
+  const std::string key = in_process ? time_driver + ".steps" : "steps";
+  const std::string owner = in_process ? "node" : time_driver;
+  const auto health = HealthByName();
+  const auto h = health.find(owner);
+  if (h == health.end()) return 0;
+  const auto c = h->second.counters().find(key);
+  return c == h->second.counters().end() ? 0 : c->second;
+}
+
+int Run::Supervise(bool in_process, const std::string& time_driver) {
+  const double dt = spec_.sim().control_dt() > 0 ? spec_.sim().control_dt() : 0.01;
+  const bool tty = isatty(STDERR_FILENO) != 0;
+  auto last_print = Clock::now() - 10s;
+  auto last_progress = Clock::now();
+  uint64_t last_steps = 0, printed_steps = 0;
+  std::string why = "end time reached";
+  int code = 0;
+  while (true) {
+    const uint64_t steps = SimSteps(in_process, time_driver);
+    if (steps > last_steps) {
+      last_steps = steps;
       last_progress = Clock::now();
     }
-    if (!quiet && Clock::now() - last_print > std::chrono::milliseconds(tty ? 500 : 5000)) {
-      // Real-time factor over the last interval, not since the start.
+    const double t = static_cast<double>(steps) * dt;
+    if (!quiet_ && Clock::now() - last_print > (tty ? 500ms : 5000ms)) {
       const double interval = std::chrono::duration<double>(Clock::now() - last_print).count();
-      const double rtf = interval < 60 ? (t - printed_sim_time) / interval : 0;
+      const double rtf =
+          interval < 60 ? static_cast<double>(steps - printed_steps) * dt / interval : 0;
       last_print = Clock::now();
-      printed_sim_time = t;
+      printed_steps = steps;
       std::ostringstream line;
-      line << std::fixed << std::setprecision(1) << "t=" << t << "/" << spec.duration_s() << " s  rtf="
-           << rtf << "x";
-      for (const auto& [robot, latest] : observer.latest()) {
-        line << std::setprecision(4) << "  robot " << robot << ": TLE(10 s)=" << latest.first
-             << std::setprecision(2) << " speed=" << latest.second << " m/s";
-      }
+      line << std::fixed << std::setprecision(1) << "t=" << t << "/" << spec_.duration_s()
+           << " s  rtf=" << rtf << "x";
       std::cerr << (tty ? "\r" : "") << line.str() << (tty ? "   " : "\n") << std::flush;
     }
-    if (spec.duration_s() > 0 && t >= spec.duration_s()) break;
     if (g_stop) {
       why = "interrupted";
       code = 130;
       break;
     }
-    if (const Child* c = dead_child()) {
-      // A service that ends by itself with success (the sim at its end time)
-      // ends the run; any other exit is a failure.
-      const int status = c->process->wait_exit(std::chrono::seconds(1)).value_or(-1);
-      if (status == 0) {
-        why = c->name + " finished";
+    const Child* dead = nullptr;
+    for (const Child& c : children_) {
+      if (!c.process->running()) dead = &c;
+    }
+    if (dead != nullptr) {
+      // A time driver that ends by itself with success (the sim at its end
+      // time) ends the run; any other exit is a failure.
+      const int status = dead->process->wait_exit(1s).value_or(-1);
+      if (status == 0 && dead->drives_time) {
+        why = dead->name + " finished";
         break;
       }
-      std::cerr << "\ndirex: error: " << c->name << " died with exit status " << status
+      std::cerr << "\ndirex: error: " << dead->name << " exited with status " << status
                 << "; last lines of its log:\n"
-                << c->process->tail(15);
-      why = c->name + " died";
+                << dead->process->tail(15);
+      why = dead->name + " died";
       code = 1;
       break;
     }
-    if (Clock::now() - last_progress > std::chrono::seconds(30)) {
+    if (Clock::now() - last_progress > 30s && !time_driver.empty()) {
       std::cerr << "\ndirex: error: simulated time stuck at " << t << " s for 30 s" << std::endl;
       why = "no progress";
       code = 1;
       break;
     }
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    std::this_thread::sleep_for(20ms);
   }
-  const int failures = stop_all(why);
-  if (code == 0 && failures > 0) code = 1;
-  const double wall = std::chrono::duration<double>(Clock::now() - started).count();
-  std::cerr << "direx: " << last_sim_time << " s simulated in " << wall << " s" << std::endl;
-  // The monitor's report (plots of TLE, motors, trajectory) first; the
-  // launcher's behaviour summary is appended to it.
-  if (fs::exists(run_dir + "/recording.mcap") && fs::exists(bin_dir + "/direx-monitor")) {
-    Process report(bin_dir + "/direx-monitor", {"report", run_dir}, run_dir + "/logs/report.log");
-    const auto rc = report.wait_exit(std::chrono::minutes(5));
-    if (!rc || *rc != 0) std::cerr << "direx: the report failed:\n" << report.tail(10);
+  const int failures = StopAll(why);
+  return code == 0 && failures > 0 ? 1 : code;
+}
+
+// SIGTERM in reverse start order (the time driver first, the recorder last).
+int Run::StopAll(const std::string& why) {
+  std::cerr << "\ndirex: stopping (" << why << ")" << std::endl;
+  int failures = 0;
+  for (auto it = children_.rbegin(); it != children_.rend(); ++it) {
+    it->process->signal(SIGTERM);
+    auto code = it->process->wait_exit(10s);
+    if (!code) {
+      std::cerr << "direx: " << it->name << " did not stop within 10 s; killing it" << std::endl;
+      it->process->signal(SIGKILL);
+      it->process->wait_exit(2s);
+      ++failures;
+    } else if (*code != 0) {
+      std::cerr << "direx: " << it->name << " exited with " << *code << "\n"
+                << it->process->tail(10);
+      ++failures;
+    }
+  }
+  return failures;
+}
+
+// services.json (counters and wall time), then the monitor's report and
+// behaviour summary of the recording.
+void Run::Summarise(double wall_s, const std::string& bin_dir) {
+  nlohmann::json services = nlohmann::json::object();
+  for (const auto& [name, h] : HealthByName()) {
+    services[name] = std::map<std::string, uint64_t>(h.counters().begin(), h.counters().end());
+    for (const auto& [key, value] : h.counters()) {
+      const std::string base = key.substr(key.find('.') == std::string::npos ? 0 : key.find('.') + 1);
+      for (const char* notable : {"lockstep_miss", "stale_ticks", "divergences", "bad_command_length"}) {
+        if (base == notable && value > 0)
+          std::cerr << "direx: note: " << name << " counted " << value << " " << key << std::endl;
+      }
+    }
+  }
+  std::ofstream(run_dir_ + "/services.json")
+      << nlohmann::json{{"wall_s", wall_s}, {"services", services}}.dump(2) << std::endl;
+  const std::string monitor = bin_dir + "/direx-monitor";
+  if (!fs::exists(run_dir_ + "/recording.mcap") || !fs::exists(monitor)) return;
+  Process report(monitor, {"report", run_dir_}, run_dir_ + "/logs/report.log");
+  const auto rc = report.wait_exit(5min);
+  if (!rc || *rc != 0) {
+    std::cerr << "direx: the report failed:\n" << report.tail(10);
+    return;
   }
   try {
-    const double dt = spec.sim().control_dt() > 0 ? spec.sim().control_dt() : 0.01;
-    nlohmann::json counters = nlohmann::json::object();
-    {
-      std::lock_guard<std::mutex> lock(health_mutex);
-      for (const auto& c : children) {
-        const auto h = health_by_pid.find(c.process->pid());
-        if (h == health_by_pid.end()) continue;
-        counters[c.name] = nlohmann::json(std::map<std::string, uint64_t>(h->second.counters().begin(),
-                                                                         h->second.counters().end()));
-      }
-    }
-    for (const auto& [name, values] : counters.items()) {
-      for (const auto& key : {"lockstep_miss", "stale_ticks", "divergences", "bad_command_length"}) {
-        if (values.contains(key) && values[key].get<uint64_t>() > 0) {
-          std::cerr << "direx: note: " << name << " counted " << values[key] << " " << key << std::endl;
-        }
-      }
-    }
-    // The recording holds every message; the launcher's own view may have
-    // joined late (discovery) or dropped samples under load.
-    const std::string recording = run_dir + "/recording.mcap";
-    RunObserver recorded;
-    const bool from_recording = fs::exists(recording) && observe_recording(recording, recorded) > 0;
-    const nlohmann::json summary = summarize_run(
-        run_dir, spec, (from_recording ? recorded : observer).trajectories(dt), wall, counters);
-    for (const auto& r : summary["robots"]) std::cerr << "direx: " << r.dump() << std::endl;
+    std::ifstream in(run_dir_ + "/run_summary.json");
+    for (const auto& r : nlohmann::json::parse(in)["robots"])
+      std::cerr << "direx: " << r.dump() << std::endl;
   } catch (const std::exception& e) {
-    std::cerr << "direx: could not summarize the run: " << e.what() << std::endl;
+    std::cerr << "direx: could not read run_summary.json: " << e.what() << std::endl;
   }
-  std::cout << run_dir << std::endl;
+}
+
+int Run::Execute(const std::vector<Planned>& plan, bool in_process, const std::string& bin_dir) {
+  if (!Connect()) return 1;
+  signal(SIGINT, OnSignal);
+  signal(SIGTERM, OnSignal);
+  std::cerr << "direx: run " << fs::path(run_dir_).filename().string() << " in " << run_dir_
+            << " (domain " << spec_.domain_id() << ", partition " << spec_.partition()
+            << (in_process ? ", in one process" : "") << ")" << std::endl;
+  const auto started = Clock::now();
+  std::string time_driver;
+  for (const Planned& p : plan) {
+    if (p.placement.drives_time) time_driver = p.placement.name;
+  }
+  std::vector<Planned> processes = plan;
+  if (in_process) {
+    std::string error;
+    processes = {NodeOf(plan, bin_dir, &error)};
+    processes[0].placement.drives_time = true;
+  }
+  int code = Start(processes, run_dir_ + "/spec.pbtxt");
+  if (code != 0) return code;
+  if (!in_process) {
+    code = Barrier(processes);
+    if (code != 0) return code;
+  }
+  std::cerr << "direx: " << children_.size() << (in_process ? " process" : " services")
+            << " ready" << std::endl;
+  code = Supervise(in_process, time_driver);
+  const double wall = std::chrono::duration<double>(Clock::now() - started).count();
+  std::cerr << "direx: run took " << wall << " s" << std::endl;
+  Summarise(wall, bin_dir);
+  std::cout << run_dir_ << std::endl;
   return code;
 }
 
+int RunCommand(const Options& o) {
+  ExperimentSpec spec;
+  try {
+    spec = load_spec(o.spec_path, o.overrides);
+  } catch (const SpecError& e) {
+    std::cerr << "direx: error: " << e.what() << std::endl;
+    return 2;
+  }
+  if (o.duration) {
+    if (!std::isfinite(*o.duration) || *o.duration <= 0) {
+      std::cerr << "direx: error: --duration " << *o.duration
+                << ": must be a finite number of simulated seconds > 0" << std::endl;
+      return 2;
+    }
+    spec.set_duration_s(*o.duration);
+  }
+  const std::string bin_dir = SelfDir();
+  const std::string run_id = RunIdOf(spec);
+  const std::string run_dir = fs::absolute(spec.run_dir().empty() ? o.runs_dir + "/" + run_id
+                                                                  : spec.run_dir())
+                                  .lexically_normal()
+                                  .string();
+  if (spec.partition().empty()) spec.set_partition(run_id);
+  spec.set_run_dir(run_dir);  // services that write files (the recorder) write here
+
+  // Wiring, from each service's table for this very spec, before any folder exists.
+  std::vector<Planned> plan = PlanOf(spec, bin_dir);
+  char tmp[] = "/tmp/direx-spec-XXXXXX";
+  const int fd = mkstemp(tmp);
+  if (fd < 0) {
+    std::cerr << "direx: error: cannot create a temporary file in /tmp" << std::endl;
+    return 1;
+  }
+  close(fd);
+  std::ofstream(tmp) << to_text(spec);
+  std::string error = DescribeAll(plan, tmp);
+  fs::remove(tmp);
+  if (!error.empty()) {
+    std::cerr << "direx: error: " << error << std::endl;
+    return 2;
+  }
+  std::vector<Placement> placements{LauncherPlacement()};
+  for (const Planned& p : plan) placements.push_back(p.placement);
+  const std::vector<std::string> wiring = CheckWiring(placements);
+  if (o.in_process) NodeOf(plan, bin_dir, &error);
+  if (!wiring.empty() || !error.empty()) {
+    for (const std::string& w : wiring) std::cerr << "direx: error: " << w << std::endl;
+    if (!error.empty()) std::cerr << "direx: error: " << error << std::endl;
+    return 2;
+  }
+
+  fs::create_directories(run_dir + "/logs");
+  std::ofstream(run_dir + "/spec.pbtxt") << to_text(spec);
+  Run run(spec, run_dir, o.quiet);
+  return run.Execute(plan, o.in_process, bin_dir);
+}
+
 }  // namespace
-}  // namespace direx
+}  // namespace direx::launch
 
 int main(int argc, char** argv) {
   CLI::App app("direx: run experiments (services on this machine, one run folder each)", "direx");
   app.require_subcommand(0, 1);
   bool describe = false;
   app.add_flag("--describe", describe, "Print the launcher's topics as JSON and exit");
-  std::string spec_path = "";
-  std::vector<std::string> overrides;
-  std::string runs_dir = "runs";
+  direx::launch::Options o;
   double duration = 0;
-  bool quiet = false;
-  auto* run = app.add_subcommand("run", "Run an experiment spec: start its services, wait, stop, summarize");
-  run->add_option("spec", spec_path, "Experiment spec (protobuf text; default: the built-in defaults)")
+  auto* run = app.add_subcommand(
+      "run", "Run an experiment spec: wire, start its services, wait, stop, summarise");
+  run->add_option("spec", o.spec_path,
+                  "Experiment spec (protobuf text; default: the built-in defaults)")
       ->check(CLI::ExistingFile);
-  run->add_option("--set", overrides, "Override a spec field: path=value (repeatable)");
-  run->add_option("--runs-dir", runs_dir, "Where run folders go (default: runs)");
-  run->add_option("--duration", duration, "Simulated seconds (overrides duration_s)");
-  run->add_flag("--quiet", quiet, "No progress line");
+  run->add_option("--set", o.overrides, "Override a spec field: path=value (repeatable)");
+  run->add_option("--runs-dir", o.runs_dir, "Where run folders go (default: runs)");
+  auto* duration_option =
+      run->add_option("--duration", duration, "Simulated seconds (overrides duration_s)");
+  run->add_flag("--in-process", o.in_process,
+                "Run every component in one process on the in-memory bus (direx-node): the same "
+                "messages as the distributed run, without DDS");
+  run->add_flag("--quiet", o.quiet, "No progress line");
   CLI11_PARSE(app, argc, argv);
   if (describe) {
-    const nlohmann::json topics = nlohmann::json::array(
-        {{{"topic", "health"}, {"type", "direx.Health"}, {"direction", "subscribe"}, {"qos", "stream"}},
-         {{"topic", "sensors"}, {"type", "direx.SensorSample"}, {"direction", "subscribe"}, {"qos", "stream"}},
-         {{"topic", "controller_state"}, {"type", "direx.ControllerState"}, {"direction", "subscribe"}, {"qos", "stream"}},
-         {{"topic", "motors"}, {"type", "direx.MotorCommand"}, {"direction", "subscribe"}, {"qos", "command"}}});
+    const auto self = direx::launch::LauncherPlacement();
+    nlohmann::json topics = nlohmann::json::array();
+    for (const auto& e : self.endpoints) {
+      topics.push_back({{"topic", e.topic},
+                        {"type", e.type},
+                        {"direction", e.publishes ? "publish" : "subscribe"},
+                        {"qos", e.qos}});
+    }
     std::cout << nlohmann::json{{"service", "direx"}, {"topics", topics}}.dump(2) << std::endl;
     return 0;
   }
-  if (*run) return direx::run(spec_path, overrides, runs_dir, duration, quiet);
+  if (*run) {
+    if (duration_option->count() > 0) o.duration = duration;
+    return direx::launch::RunCommand(o);
+  }
   std::cout << app.help() << std::endl;
   return 0;
 }

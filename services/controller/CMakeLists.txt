@@ -11,11 +11,17 @@ direx_library(direx_controller_config
   DEPS direx_homeokinesis direx_idl
   TESTS controller_config_test.cc)
 
+# The controller as a component over a Bus (in its own process or in direx-node).
+direx_library(direx_controller_component
+  SOURCES controller_component.cc
+  DEPS direx_controller_config direx_runtime
+  TESTS controller_component_test.cc)
+
 # In-process closed loop with the Simbody robots (no DDS); its tests run the negative
 # control and a short onset check.
 direx_library(direx_hk_loop
   SOURCES closed_loop.cc
-  DEPS direx_homeokinesis direx_sim
+  DEPS direx_homeokinesis direx_sim direx_monitor_behaviour
   TESTS closed_loop_test.cc)
 
 # The experiment CLI (docs/results/controller.md).

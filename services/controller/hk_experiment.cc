@@ -330,8 +330,7 @@ int main(int argc, char** argv) {
       const fs::path csv = fs::path(out_dir) / (robot + "_seed" + std::to_string(cfg.seed) + ".csv");
       WriteCsv(tr, window, csv.string(), decimate);
       csvs.push_back(csv);
-      const std::uint64_t nonfinite = tr.controller_counters.nonfinite_input +
-                                      tr.controller_counters.nonfinite_internal;
+      const std::uint64_t nonfinite = tr.nonfinite_steps;
       if (hexapod) {
         const HexapodSummary h = SummariseHexapod(tr);
         summary << cfg.seed << ',' << h.mean_amplitude << ',' << h.min_amplitude << ','

@@ -141,6 +141,14 @@ struct DiscoveredEndpoint {
   std::string participant_name;
 };
 
+// One of this bus's own writers or readers, with the number of peers it has
+// matched so far (the launcher's start barrier waits on these).
+struct LocalEndpoint {
+  std::string topic;
+  bool is_writer = false;
+  size_t matched = 0;
+};
+
 class Bus {
  public:
   virtual ~Bus() = default;
@@ -155,6 +163,8 @@ class Bus {
   // Calls `on_endpoint` for every endpoint discovered from now on (and, once,
   // for those already known). Used by the recorder to follow new topics.
   virtual void on_discovery(std::function<void(const DiscoveredEndpoint&)> on_endpoint) = 0;
+  // Every writer and reader created on this bus and still alive.
+  virtual std::vector<LocalEndpoint> local_endpoints() const = 0;
   virtual std::string_view kind() const = 0;  // "dds" or "memory"
 };
 

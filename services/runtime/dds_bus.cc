@@ -23,6 +23,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <map>
+#include <set>
 #include <mutex>
 #include <stdexcept>
 
@@ -207,12 +208,15 @@ struct Policies {
 // writer a moment after the writer matched it (discovery is per direction)
 // still gets the samples written in between, so a lock-step loop loses
 // nothing at start-up. A late joiner gets at most the writer's depth per robot.
+// Commands keep as deep a history as streams: with keep-last, a reliable
+// writer overwrites samples that a slow reader has not acknowledged yet (a
+// depth of 4 lost motor commands of a 64-robot run in the recorder).
 Policies policies_of(Qos qos) {
   switch (qos) {
     case Qos::kStream:
       return {true, true, 1024, 1024, 0};
     case Qos::kCommand:
-      return {true, true, 4, 64, 0.5};
+      return {true, true, 1024, 1024, 0.5};
     case Qos::kLatched:
       return {true, true, 1, 1, 0};
     case Qos::kBulk:
@@ -267,20 +271,33 @@ class MatchCount {
   size_t matched_ = 0;
 };
 
+class DdsWriter;
+class DdsReader;
+
+// The bus's own live endpoints, guarded by the bus's entity mutex.
+struct LocalRegistry {
+  std::mutex mutex;
+  std::set<const DdsWriter*> writers;
+  std::set<const DdsReader*> readers;
+};
+
 class DdsWriter final : public Writer, public dds::DataWriterListener {
  public:
-  DdsWriter(TopicSpec topic, std::mutex* bus_mutex) : topic_(std::move(topic)), bus_mutex_(bus_mutex) {
+  DdsWriter(TopicSpec topic, LocalRegistry* registry) : topic_(std::move(topic)), registry_(registry) {
     sample_.outgoing = true;
   }
 
+  // Called with the registry's mutex held.
   void attach(dds::Publisher* publisher, dds::DataWriter* writer) {
     publisher_ = publisher;
     writer_ = writer;
+    registry_->writers.insert(this);
   }
 
   ~DdsWriter() override {
     if (writer_ == nullptr) return;
-    std::lock_guard<std::mutex> lock(*bus_mutex_);
+    std::lock_guard<std::mutex> lock(registry_->mutex);
+    registry_->writers.erase(this);
     publisher_->delete_datawriter(writer_);
   }
 
@@ -315,7 +332,7 @@ class DdsWriter final : public Writer, public dds::DataWriterListener {
 
  private:
   TopicSpec topic_;
-  std::mutex* bus_mutex_;
+  LocalRegistry* registry_;
   dds::Publisher* publisher_ = nullptr;
   dds::DataWriter* writer_ = nullptr;
   std::mutex write_mutex_;
@@ -325,17 +342,20 @@ class DdsWriter final : public Writer, public dds::DataWriterListener {
 
 class DdsReader final : public Reader, public dds::DataReaderListener {
  public:
-  DdsReader(TopicSpec topic, RawCallback on_sample, std::mutex* bus_mutex)
-      : topic_(std::move(topic)), on_sample_(std::move(on_sample)), bus_mutex_(bus_mutex) {}
+  DdsReader(TopicSpec topic, RawCallback on_sample, LocalRegistry* registry)
+      : topic_(std::move(topic)), on_sample_(std::move(on_sample)), registry_(registry) {}
 
+  // Called with the registry's mutex held.
   void attach(dds::Subscriber* subscriber, dds::DataReader* reader) {
     subscriber_ = subscriber;
     reader_ = reader;
+    registry_->readers.insert(this);
   }
 
   ~DdsReader() override {
     if (reader_ == nullptr) return;
-    std::lock_guard<std::mutex> lock(*bus_mutex_);
+    std::lock_guard<std::mutex> lock(registry_->mutex);
+    registry_->readers.erase(this);
     reader_->set_listener(nullptr);
     subscriber_->delete_datareader(reader_);
   }
@@ -373,7 +393,7 @@ class DdsReader final : public Reader, public dds::DataReaderListener {
  private:
   TopicSpec topic_;
   RawCallback on_sample_;
-  std::mutex* bus_mutex_;
+  LocalRegistry* registry_;
   dds::Subscriber* subscriber_ = nullptr;
   dds::DataReader* reader_ = nullptr;
   std::mutex take_mutex_;
@@ -446,8 +466,8 @@ class DdsBus final : public Bus, public dds::DomainParticipantListener {
   }
 
   std::unique_ptr<Writer> create_writer(const TopicSpec& topic, const WriterOptions& options) override {
-    auto writer = std::make_unique<DdsWriter>(topic, &mutex_);
-    std::lock_guard<std::mutex> lock(mutex_);
+    auto writer = std::make_unique<DdsWriter>(topic, &registry_);
+    std::lock_guard<std::mutex> lock(registry_.mutex);
     dds::Topic* dds_topic = topic_for(topic);
     dds::DataWriterQos q = dds::DATAWRITER_QOS_DEFAULT;
     apply_common(q, topic, policies_of(topic.qos).writer_depth);
@@ -473,8 +493,8 @@ class DdsBus final : public Bus, public dds::DomainParticipantListener {
   }
 
   std::unique_ptr<Reader> create_reader(const TopicSpec& topic, RawCallback on_sample) override {
-    auto reader = std::make_unique<DdsReader>(topic, std::move(on_sample), &mutex_);
-    std::lock_guard<std::mutex> lock(mutex_);
+    auto reader = std::make_unique<DdsReader>(topic, std::move(on_sample), &registry_);
+    std::lock_guard<std::mutex> lock(registry_.mutex);
     dds::Topic* dds_topic = topic_for(topic);
     dds::DataReaderQos q = dds::DATAREADER_QOS_DEFAULT;
     apply_common(q, topic, policies_of(topic.qos).reader_depth);
@@ -497,6 +517,16 @@ class DdsBus final : public Bus, public dds::DomainParticipantListener {
     std::lock_guard<std::mutex> lock(discovery_mutex_);
     for (const auto& [guid, endpoint] : endpoints_) on_endpoint(endpoint);
     discovery_callbacks_.push_back(std::move(on_endpoint));
+  }
+
+  std::vector<LocalEndpoint> local_endpoints() const override {
+    std::lock_guard<std::mutex> lock(registry_.mutex);
+    std::vector<LocalEndpoint> out;
+    for (const DdsWriter* w : registry_.writers)
+      out.push_back({w->topic().name, true, w->matched_readers()});
+    for (const DdsReader* r : registry_.readers)
+      out.push_back({r->topic().name, false, r->matched_writers()});
+    return out;
   }
 
   std::string_view kind() const override { return "dds"; }
@@ -592,7 +622,8 @@ class DdsBus final : public Bus, public dds::DomainParticipantListener {
   dds::DomainParticipant* participant_ = nullptr;
   dds::Publisher* publisher_ = nullptr;
   dds::Subscriber* subscriber_ = nullptr;
-  std::mutex mutex_;  // entity creation and deletion
+  // Entity creation and deletion (its mutex), and the live endpoints.
+  mutable LocalRegistry registry_;
   std::map<std::string, dds::Topic*> topics_;
 
   mutable std::mutex discovery_mutex_;

@@ -125,6 +125,16 @@ class MemoryBus final : public Bus {
     callbacks_.push_back(std::move(on_endpoint));
   }
 
+  std::vector<LocalEndpoint> local_endpoints() const override {
+    std::lock_guard<std::mutex> lock(mutex_);
+    std::vector<LocalEndpoint> out;
+    for (const auto& [name, t] : topics_) {
+      for (std::size_t i = 0; i < t.writers.size(); ++i) out.push_back({name, true, t.readers.size()});
+      for (std::size_t i = 0; i < t.readers.size(); ++i) out.push_back({name, false, t.writers.size()});
+    }
+    return out;
+  }
+
   std::string_view kind() const override { return "memory"; }
 
   bool publish(WriterState& writer, std::string_view payload, uint32_t key) {

@@ -8,9 +8,11 @@
 #include <spdlog/spdlog.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <iostream>
 #include <set>
+#include <tuple>
 
 #include "direx/idl/schema.pb.h"
 #include "services/runtime/dds_bus.h"
@@ -181,12 +183,36 @@ void ServiceContext::heartbeat_loop() {
   }
   *announcement.mutable_files() = descriptor_set_of(types);
   schema.publish(announcement);
+  // A heartbeat every second, and at once when an endpoint matches or loses
+  // a peer: the launcher's start barrier waits on these counts.
   uint64_t sequence = 0;
+  std::vector<LocalEndpoint> endpoints;
+  auto last = std::chrono::steady_clock::now();
   do {
-    Health h = health_snapshot();
-    h.set_sequence(++sequence);
-    health.publish(h);
-  } while (!wait_for_stop(std::chrono::seconds(1)));
+    std::vector<LocalEndpoint> now = bus_->local_endpoints();
+    std::sort(now.begin(), now.end(), [](const LocalEndpoint& a, const LocalEndpoint& b) {
+      return std::tie(a.topic, a.is_writer, a.matched) < std::tie(b.topic, b.is_writer, b.matched);
+    });
+    const bool changed = now.size() != endpoints.size() ||
+                         !std::equal(now.begin(), now.end(), endpoints.begin(),
+                                     [](const LocalEndpoint& a, const LocalEndpoint& b) {
+                                       return a.topic == b.topic && a.is_writer == b.is_writer &&
+                                              a.matched == b.matched;
+                                     });
+    if (sequence == 0 || changed || std::chrono::steady_clock::now() - last >= std::chrono::seconds(1)) {
+      endpoints = std::move(now);
+      Health h = health_snapshot();
+      h.set_sequence(++sequence);
+      for (const LocalEndpoint& e : endpoints) {
+        EndpointMatch* m = h.add_endpoints();
+        m->set_topic(e.topic);
+        m->set_writer(e.is_writer);
+        m->set_matched(static_cast<uint32_t>(e.matched));
+      }
+      health.publish(h);
+      last = std::chrono::steady_clock::now();
+    }
+  } while (!wait_for_stop(std::chrono::milliseconds(20)));
   Health h = health_snapshot();
   h.set_state(Health::STOPPING);
   h.set_sequence(++sequence);
@@ -220,9 +246,15 @@ std::string Service::describe_json() const {
                       {"keyed", decl.spec.keyed},
                       {"exclusive_ownership", decl.spec.exclusive_ownership},
                       {"rate_hz", decl.rate_hz},
+                      {"optional", decl.optional},
                       {"description", decl.description}});
   }
-  return direx::describe_json(name_, topics);
+  nlohmann::json out = nlohmann::json::parse(direx::describe_json(name_, topics));
+  if (!component_.empty()) {
+    out["component"] = component_;
+    out["drives_time"] = drives_time_;
+  }
+  return out.dump(2);
 }
 
 int Service::run(int argc, char** argv, const Body& body) {
@@ -234,11 +266,6 @@ int Service::run(int argc, char** argv, const Body& body) {
     const int code = app_.exit(e);
     return code == 0 ? 0 : 2;
   }
-  if (describe_) {
-    std::cout << describe_json() << std::endl;
-    return 0;
-  }
-
   ExperimentSpec spec;
   spdlog::level::level_enum level = spdlog::level::info;
   try {
@@ -246,9 +273,17 @@ int Service::run(int argc, char** argv, const Body& body) {
     spec = load_spec(spec_path_, overrides_);
     level = parse_level(log_level_.empty() ? spec.log_level() : log_level_);
     for (const auto& check : checks_) check(spec);
+    for (const auto& topics : spec_topics_) {
+      for (TopicDecl& decl : topics(spec)) topics_.push_back(std::move(decl));
+    }
   } catch (const std::exception& e) {
     std::cerr << name_ << ": error: " << e.what() << std::endl;
     return 2;
+  }
+  // The table for this spec: the launcher describes with the run's spec.
+  if (describe_) {
+    std::cout << describe_json() << std::endl;
+    return 0;
   }
   if (print_spec_) {
     std::cout << to_text(spec);

@@ -54,6 +54,9 @@ struct TopicDecl {
   bool publishes = false;  // false: subscribes
   double rate_hz = 0;      // nominal rate; 0 = event-driven
   std::string description;
+  // A subscription that may have no publisher in a run (the recorder's); the
+  // launcher's wiring check refuses a run where a non-optional one has none.
+  bool optional = false;
 };
 
 template <class Msg>
@@ -146,6 +149,11 @@ class Service {
   // Service-specific options are added here before run().
   CLI::App& cli() { return app_; }
   void declare(TopicDecl topic);
+  // Topics that depend on the resolved spec (e.g. `motors` only when the
+  // controller drives): added after the spec is loaded, before --describe.
+  using SpecTopics = std::function<std::vector<TopicDecl>(const ExperimentSpec&)>;
+  void declare_for_spec(SpecTopics topics) { spec_topics_.push_back(std::move(topics)); }
+  // The table so far (after run() has resolved the spec: all of it).
   const std::vector<TopicDecl>& topics() const { return topics_; }
   // Runs after the spec is resolved, before anything starts: a check that
   // throws (e.g. std::invalid_argument naming the field) is a bad-input error,
@@ -156,6 +164,14 @@ class Service {
   // bus on the spec's domain. Returns the process exit code.
   int run(int argc, char** argv, const Body& body);
 
+  // Marks the service as running one component of kind `kind` ("sim"); a
+  // time driver starts its run (the launcher's start barrier). Both go into
+  // --describe.
+  void set_component(std::string kind, bool drives_time) {
+    component_ = std::move(kind);
+    drives_time_ = drives_time;
+  }
+
   // The --describe JSON (also used by the launcher's wiring check).
   std::string describe_json() const;
 
@@ -164,6 +180,9 @@ class Service {
   CLI::App app_;
   std::vector<TopicDecl> topics_;
   std::vector<std::function<void(const ExperimentSpec&)>> checks_;
+  std::vector<SpecTopics> spec_topics_;
+  std::string component_;
+  bool drives_time_ = false;
   std::string spec_path_;
   std::vector<std::string> overrides_;
   bool describe_ = false;

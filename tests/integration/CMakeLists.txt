@@ -12,3 +12,11 @@ direx_test(network_safety_test network_safety_test.cc DEPS direx_test_support LA
 direx_test(lockstep_test lockstep_test.cc DEPS direx_test_support LABELS integration)
 direx_test(launcher_test launcher_test.cc DEPS direx_test_support LABELS integration)
 direx_test(failover_test failover_test.cc DEPS direx_test_support LABELS integration)
+
+# The deliberately late reader of the start-barrier test.
+add_executable(direx-test-slow-reader slow_reader.cc)
+target_compile_options(direx-test-slow-reader PRIVATE ${DIREX_WARNINGS})
+target_link_libraries(direx-test-slow-reader PRIVATE direx_runtime)
+target_link_libraries(launcher_test PRIVATE direx_mcap direx_idl)
+add_dependencies(launcher_test direx direx-node direx-sim direx-controller direx-monitor
+                 direx-test-slow-reader)

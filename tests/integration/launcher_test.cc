@@ -1,7 +1,7 @@
 // `direx run`: the launcher starts the services of a spec, waits for their
 // health, runs to the end time and leaves a run folder; a service that dies is
 // reported with its name, exit status and last log lines.
-// Domain ids 47..48 belong to this file.
+// Each test takes its domain from tests/support/domain.h.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -9,6 +9,11 @@
 #include <filesystem>
 #include <fstream>
 
+#include "direx/idl/controller.pb.h"
+#include "direx/idl/motor.pb.h"
+#include "direx/idl/sensor.pb.h"
+#include "monitor/mcap_reader.h"
+#include "tests/support/domain.h"
 #include "tests/support/process.h"
 
 namespace direx {
@@ -19,6 +24,15 @@ using direx::testing::binary;
 using direx::testing::Process;
 using ::testing::HasSubstr;
 namespace fs = std::filesystem;
+
+std::string Domain() { return "domain_id=" + std::to_string(direx::testing::unique_domain_id()); }
+
+std::string ReadFile(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream text;
+  text << in.rdbuf();
+  return text.str();
+}
 
 std::string last_line(const std::string& text) {
   std::string t = text;
@@ -31,7 +45,7 @@ TEST(Launcher, RunsTheSphereExperimentAndLeavesARunFolder) {
   fs::remove_all(runs);
   Process direx(binary("direx"),
                 {"run", std::string(DIREX_SOURCE_DIR) + "/deploy/experiments/sphere_homeokinesis.pbtxt",
-                 "--runs-dir", runs, "--duration", "3", "--set", "domain_id=47", "--quiet"});
+                 "--runs-dir", runs, "--duration", "3", "--set", Domain(), "--quiet"});
   const auto code = direx.wait_exit(180s);
   ASSERT_TRUE(code.has_value()) << direx.describe();
   ASSERT_EQ(*code, 0) << direx.describe();
@@ -56,16 +70,16 @@ TEST(Launcher, ReportsAServiceThatDiesWithItsStatusAndLog) {
   const std::string dir = ::testing::TempDir() + "launcher_fail";
   fs::remove_all(dir);
   fs::create_directories(dir);
-  // A ping without a responder gives up after its discovery deadline (exit 1).
+  // The wiring is right, but the recorder cannot create its file (exit 1).
   std::ofstream(dir + "/spec.pbtxt") << "name: \"fails\"\n"
-                                        "services { name: \"lonely\" binary: \"direx-demo-ping\" }\n"
-                                        "demo { discovery_timeout_s: 0.5 }\n";
-  Process direx(binary("direx"), {"run", dir + "/spec.pbtxt", "--runs-dir", dir, "--set", "domain_id=48"});
+                                        "services { name: \"recorder\" binary: \"direx-monitor\" "
+                                        "args: \"record\" args: \"--out\" args: \"/proc/direx/none.mcap\" }\n";
+  Process direx(binary("direx"), {"run", dir + "/spec.pbtxt", "--runs-dir", dir, "--set", Domain()});
   const auto code = direx.wait_exit(60s);
   ASSERT_TRUE(code.has_value()) << direx.describe();
   EXPECT_EQ(*code, 1);
-  EXPECT_THAT(direx.stderr_text(), HasSubstr("lonely exited during start-up with 1"));
-  EXPECT_THAT(direx.stderr_text(), HasSubstr("no direx-demo-pong answered"));
+  EXPECT_THAT(direx.stderr_text(), HasSubstr("recorder exited during start-up with 1"));
+  EXPECT_THAT(direx.stderr_text(), HasSubstr("/proc/direx/none.mcap"));
 }
 
 TEST(Launcher, BadSpecExitsTwoNamingTheField) {
@@ -75,6 +89,126 @@ TEST(Launcher, BadSpecExitsTwoNamingTheField) {
   EXPECT_EQ(direx.wait_exit(20s).value_or(-1), 2);
   EXPECT_THAT(direx.stderr_text(), HasSubstr(path + ":1:14"));
   EXPECT_THAT(direx.stderr_text(), HasSubstr("eps_cc"));
+}
+
+// Runs `direx run SPEC ARGS...` to its end and returns the run folder.
+fs::path RunToEnd(const std::string& spec, std::vector<std::string> args, std::string* log = nullptr) {
+  args.insert(args.begin(), {"run", spec});
+  Process direx(binary("direx"), args);
+  const auto code = direx.wait_exit(240s);
+  if (log != nullptr) *log = direx.stderr_text();
+  EXPECT_TRUE(code.has_value()) << direx.describe();
+  EXPECT_EQ(code.value_or(-1), 0) << direx.describe();
+  return last_line(direx.stdout_text());
+}
+
+// Every payload of the per-step topics, in recorded order per topic, with the
+// writer's wall-clock fields cleared (they differ between any two runs).
+std::map<std::string, std::vector<std::string>> Payloads(const fs::path& recording) {
+  std::map<std::string, std::vector<std::string>> out;
+  monitor::mcap::Reader reader(recording.string());
+  reader.Scan([&](const monitor::mcap::Channel& channel, const monitor::mcap::Schema*,
+                  const monitor::mcap::MessageView& m) {
+    const int size = static_cast<int>(m.data.size());
+    if (channel.topic == "sensors") {
+      SensorSample s;
+      EXPECT_TRUE(s.ParseFromArray(m.data.data(), size));
+      s.clear_publish_time_ns();
+      s.clear_achieved_rtf();
+      s.clear_lag_s();
+      out[channel.topic].push_back(s.SerializeAsString());
+    } else if (channel.topic == "motors" || channel.topic == "exploration") {
+      MotorCommand c;
+      EXPECT_TRUE(c.ParseFromArray(m.data.data(), size));
+      c.clear_publish_time_ns();
+      out[channel.topic].push_back(c.SerializeAsString());
+    } else if (channel.topic == "controller_state") {
+      out[channel.topic].push_back(std::string(m.data));
+    }
+  });
+  return out;
+}
+
+// The same spec and seed give the same messages and the same timeline, byte
+// for byte, whether the components run as processes over DDS or in one
+// process on the in-memory bus.
+TEST(Launcher, InProcessAndDistributedRunsGiveTheSameMessages) {
+  const std::string spec = std::string(DIREX_SOURCE_DIR) + "/deploy/experiments/sphere_homeokinesis.pbtxt";
+  for (const std::string kind : {"SPHERE", "HEXAPOD"}) {
+    const std::string runs = ::testing::TempDir() + "launcher_placements_" + kind;
+    fs::remove_all(runs);
+    const std::vector<std::string> common = {"--runs-dir", runs, "--duration", "3", "--set", Domain(),
+                                             "--set", "robots[0].kind=" + kind, "--quiet"};
+    std::vector<std::string> in_process = common;
+    in_process.push_back("--in-process");
+    const fs::path a = RunToEnd(spec, in_process);
+    const fs::path b = RunToEnd(spec, common);
+    ASSERT_TRUE(fs::exists(a / "timeline_0.csv")) << a;
+    ASSERT_TRUE(fs::exists(b / "timeline_0.csv")) << b;
+    EXPECT_TRUE(fs::exists(a / "logs" / "node.log"));
+    EXPECT_TRUE(fs::exists(b / "logs" / "sim.log"));
+    EXPECT_EQ(ReadFile(a / "timeline_0.csv"), ReadFile(b / "timeline_0.csv")) << kind;
+    EXPECT_EQ(ReadFile(a / "run_summary.json"), ReadFile(b / "run_summary.json")) << kind;
+    const auto pa = Payloads(a / "recording.mcap");
+    const auto pb = Payloads(b / "recording.mcap");
+    for (const char* topic : {"sensors", "motors", "exploration", "controller_state"}) {
+      ASSERT_EQ(pa.count(topic), 1u) << kind << " " << topic;
+      EXPECT_EQ(pa.at(topic).size(), 300u) << kind << " " << topic;
+      EXPECT_TRUE(pa.at(topic) == pb.at(topic)) << kind << " " << topic << ": " << pa.at(topic).size()
+                                                << " vs " << pb.at(topic).size() << " messages";
+    }
+  }
+}
+
+// A reader that joins 3 s late holds the sim until it has matched: it gets
+// every tick, though 2,000 lock-step ticks take well under 3 s and the
+// sensors history (1,024 per robot) could not have kept them all.
+TEST(Launcher, StartBarrierWaitsForASlowReader) {
+  const std::string dir = ::testing::TempDir() + "launcher_barrier";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  std::ofstream(dir + "/spec.pbtxt")
+      << "name: \"barrier\"\n"
+         "duration_s: 20\n"
+         "robots { id: 0 }\n"
+         "controller { drive_motors: true ownership_strength: 10 }\n"
+         "services { name: \"monitor\" binary: \"direx-monitor\" args: \"record\" }\n"
+         "services { name: \"controller\" binary: \"direx-controller\" }\n"
+         "services { name: \"slow\" binary: \"direx-test-slow-reader\" }\n"
+         "services { name: \"sim\" binary: \"direx-sim\" }\n";
+  std::string log;
+  const fs::path run = RunToEnd(dir + "/spec.pbtxt", {"--runs-dir", dir, "--set", Domain(), "--quiet"}, &log);
+  EXPECT_THAT(ReadFile(run / "logs" / "slow.log"), HasSubstr("ticks 2000 first 0 last 1999")) << log;
+  std::ifstream in(run / "summary.json");
+  const auto summary = nlohmann::json::parse(in);
+  for (const char* topic : {"sensors", "motors", "exploration", "controller_state"}) {
+    EXPECT_EQ(summary["topics"][topic]["count"], 2000) << topic;
+    EXPECT_EQ(summary["topics"][topic]["dropped"], 0) << topic;
+  }
+}
+
+// A subscription that no service publishes refuses the run before any
+// process starts or any folder exists.
+TEST(Launcher, RefusesAnUnpublishedSubscriptionBeforeMakingAFolder) {
+  const std::string dir = ::testing::TempDir() + "launcher_wiring";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  std::ofstream(dir + "/spec.pbtxt") << "robots { id: 0 }\n"
+                                        "services { name: \"sim\" binary: \"direx-sim\" }\n";
+  Process direx(binary("direx"), {"run", dir + "/spec.pbtxt", "--runs-dir", dir + "/runs"});
+  EXPECT_EQ(direx.wait_exit(60s).value_or(-1), 2) << direx.describe();
+  EXPECT_THAT(direx.stderr_text(),
+              HasSubstr("sim subscribes to 'motors' (direx.MotorCommand, command, exclusive ownership), "
+                        "which no service of this run publishes"));
+  EXPECT_FALSE(fs::exists(dir + "/runs"));
+}
+
+TEST(Launcher, RefusesANonPositiveDuration) {
+  for (const char* bad : {"0", "-1", "nan", "inf"}) {
+    Process direx(binary("direx"), {"run", "--duration", bad});
+    EXPECT_EQ(direx.wait_exit(20s).value_or(-1), 2) << bad << ": " << direx.describe();
+    EXPECT_THAT(direx.stderr_text(), HasSubstr("--duration")) << bad;
+  }
 }
 
 }  // namespace

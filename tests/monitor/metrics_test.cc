@@ -48,8 +48,8 @@ TEST(Metrics, TleRunningMeanPerRobot) {
   MetricsCollector metrics(p);
   Feeder f{&metrics, {}};
   for (int i = 1; i <= 10; ++i) {
-    f.Send("controller_state", State(0, static_cast<std::uint64_t>(i), i), kT0 + i * kMs);
-    f.Send("controller_state", State(1, static_cast<std::uint64_t>(i), 100.0), kT0 + i * kMs);
+    f.Send("controller_state", State(0, static_cast<std::uint64_t>(i - 1), i), kT0 + i * kMs);
+    f.Send("controller_state", State(1, static_cast<std::uint64_t>(i - 1), 100.0), kT0 + i * kMs);
   }
   const RobotTle& r0 = metrics.tle().at(0);
   EXPECT_EQ(r0.samples, 10u);
@@ -83,7 +83,8 @@ TEST(Metrics, DropsDuplicatesAndRestartsFromTickGaps) {
   }
   const TopicStats& t = metrics.topics().at("sensors");
   EXPECT_EQ(t.count, 11u);
-  EXPECT_EQ(t.dropped, 2u);  // ticks 3 and 4
+  // Ticks 3 and 4 of robot 2, and 0..9 of robot 3, whose stream started late.
+  EXPECT_EQ(t.dropped, 12u);
   EXPECT_EQ(t.duplicate_or_old, 1u);
   EXPECT_EQ(t.restarts, 1u);
 }
@@ -100,17 +101,30 @@ TEST(Metrics, SequenceGapsPerWriter) {
   EXPECT_EQ(metrics.Summary()["topics"]["health"]["sequence_gaps"], 2);
 }
 
+// A recorder that misses the first samples of a stream must not report 0 dropped.
+TEST(Metrics, AStreamThatStartsLateCountsItsMissingStart) {
+  MetricsCollector metrics;
+  SensorSample s;
+  s.set_tick(3);
+  const std::string bytes = s.SerializeAsString();
+  ReceivedMessage m{"sensors", "direx.SensorSample", kT0, 0, bytes, true, 7, 4};
+  metrics.Add(m);
+  EXPECT_EQ(metrics.topics().at("sensors").dropped, 3u);        // ticks 0..2
+  EXPECT_EQ(metrics.topics().at("sensors").sequence_gaps, 3u);  // samples 1..3 of writer 7
+  EXPECT_EQ(metrics.Summary()["topics"]["sensors"]["dropped"], 3);
+}
+
 TEST(Metrics, LateAndBadPayloads) {
   MetricsParams p;
   p.late_threshold_s = 0.1;
   MetricsCollector metrics(p);
   Feeder f{&metrics, {}};
   SensorSample s;
-  s.set_tick(1);
+  s.set_tick(0);
   f.Send("sensors", s, kT0 + 50 * kMs, kT0);  // 50 ms: on time
-  s.set_tick(2);
+  s.set_tick(1);
   f.Send("sensors", s, kT0 + 300 * kMs, kT0);  // 300 ms: late
-  s.set_tick(3);
+  s.set_tick(2);
   f.Send("sensors", s, kT0 + 301 * kMs);  // publish time unknown: not judged
 
   const std::string garbage("\x10\xff\xff", 3);

@@ -60,7 +60,7 @@ TEST(ClosedLoop, OnsetWithinTwentySeconds) {
     const Trajectory tr = RunClosedLoop(c);
     const double onset = OnsetTime(tr, kWindow, kThreshold);
     EXPECT_TRUE(std::isfinite(onset)) << "seed " << seed << ": no rolling within 20 s";
-    EXPECT_EQ(tr.controller_counters.nonfinite_input, 0u);
+    EXPECT_EQ(tr.nonfinite_steps, 0u);
   }
 }
 

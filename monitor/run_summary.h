@@ -1,6 +1,7 @@
-// What the launcher observes of a run, assembled per robot into the same
-// Trajectory the in-process experiments use, so that a distributed run is
-// analysed exactly like an in-process one (services/controller/closed_loop.h).
+// The behaviour summary of a run folder: its recording's sensors, controller
+// state and motors assembled per robot into a Trajectory (monitor/behaviour.h),
+// written as timeline_<robot>.csv and run_summary.json, and appended to
+// report.md. `direx-monitor report RUN_DIR` runs it after the plots.
 #pragma once
 
 #include <nlohmann/json.hpp>
@@ -15,9 +16,9 @@
 #include "direx/idl/experiment.pb.h"
 #include "direx/idl/motor.pb.h"
 #include "direx/idl/sensor.pb.h"
-#include "services/controller/closed_loop.h"
+#include "monitor/behaviour.h"
 
-namespace direx {
+namespace direx::monitor {
 
 // Thread-safe: the three topics arrive on different DDS threads.
 class RunObserver {
@@ -31,7 +32,7 @@ class RunObserver {
   std::map<uint32_t, std::pair<double, double>> latest() const;
 
   // Ticks for which sensors, controller state and motors all arrived, in order.
-  std::map<uint32_t, controller::Trajectory> trajectories(double control_dt) const;
+  std::map<uint32_t, Trajectory> trajectories(double control_dt) const;
 
  private:
   struct Row {
@@ -47,17 +48,21 @@ class RunObserver {
   double sim_time_ = 0;
 };
 
-// Writes RUN_DIR/timeline_<robot>.csv and RUN_DIR/run_summary.json (rolling
-// onset, mean speed, behaviour switches per robot; the thresholds used), and
-// appends a "Behaviour" section to RUN_DIR/report.md. Returns the summary.
 // Feeds every sensors, controller_state and motors message of an MCAP
 // recording into `observer`. Returns the number of messages used; throws
 // std::runtime_error naming the file if it is not a readable recording.
 uint64_t observe_recording(const std::string& path, RunObserver& observer);
 
-// `services` (name -> last health counters) goes into the summary as is.
+// Writes RUN_DIR/timeline_<robot>.csv and RUN_DIR/run_summary.json (rolling
+// onset, mean speed, behaviour switches per robot; the thresholds used), and
+// appends a "Behaviour" section to RUN_DIR/report.md.
+// The summary of `trajectories` (no wall-clock or path in it: a seed gives the
+// same file in any placement). Returns it.
 nlohmann::json summarize_run(const std::string& run_dir, const ExperimentSpec& spec,
-                             const std::map<uint32_t, controller::Trajectory>& trajectories,
-                             double wall_seconds, const nlohmann::json& services);
+                             const std::map<uint32_t, Trajectory>& trajectories);
 
-}  // namespace direx
+// summarize_run of RUN_DIR/recording.mcap with RUN_DIR/spec.pbtxt; throws
+// std::runtime_error / SpecError naming the file that is missing or bad.
+nlohmann::json summarize_run_dir(const std::string& run_dir);
+
+}  // namespace direx::monitor

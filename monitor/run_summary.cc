@@ -1,11 +1,12 @@
-#include "deploy/launcher/run_summary.h"
+#include "monitor/run_summary.h"
 
 #include <cmath>
 #include <fstream>
 
 #include "monitor/mcap_reader.h"
+#include "services/runtime/spec.h"
 
-namespace direx {
+namespace direx::monitor {
 namespace {
 
 // Coherent rolling: net displacement over a 5 s window of at least 0.2 m/s.
@@ -73,11 +74,11 @@ std::map<uint32_t, std::pair<double, double>> RunObserver::latest() const {
   return out;
 }
 
-std::map<uint32_t, controller::Trajectory> RunObserver::trajectories(double control_dt) const {
+std::map<uint32_t, Trajectory> RunObserver::trajectories(double control_dt) const {
   std::lock_guard<std::mutex> lock(mutex_);
-  std::map<uint32_t, controller::Trajectory> out;
+  std::map<uint32_t, Trajectory> out;
   for (const auto& [robot, rows] : rows_) {
-    controller::Trajectory& tr = out[robot];
+    Trajectory& tr = out[robot];
     tr.control_dt = control_dt;
     for (const auto& [tick, row] : rows) {
       if (!row.has_sensors || !row.has_state || !row.has_motors) continue;
@@ -104,15 +105,15 @@ std::map<uint32_t, controller::Trajectory> RunObserver::trajectories(double cont
 }
 
 uint64_t observe_recording(const std::string& path, RunObserver& observer) {
-  monitor::mcap::Reader reader(path);
+  mcap::Reader reader(path);
   uint64_t used = 0;
   SensorSample sensors;
   ControllerState state;
   MotorCommand motors;
   // A killed recorder leaves a truncated file: the scan reads up to its last
   // complete record.
-  reader.Scan([&](const monitor::mcap::Channel& channel, const monitor::mcap::Schema*,
-                  const monitor::mcap::MessageView& message) {
+  reader.Scan([&](const mcap::Channel& channel, const mcap::Schema*,
+                  const mcap::MessageView& message) {
     const auto size = static_cast<int>(message.data.size());
     if (channel.topic == "sensors" && sensors.ParseFromArray(message.data.data(), size)) {
       observer.on_sensors(sensors);
@@ -129,8 +130,7 @@ uint64_t observe_recording(const std::string& path, RunObserver& observer) {
 }
 
 nlohmann::json summarize_run(const std::string& run_dir, const ExperimentSpec& spec,
-                             const std::map<uint32_t, controller::Trajectory>& trajectories,
-                             double wall_seconds, const nlohmann::json& services) {
+                             const std::map<uint32_t, Trajectory>& trajectories) {
   nlohmann::json robots = nlohmann::json::array();
   std::ofstream md(run_dir + "/report.md", std::ios::app);
   md << "\n## Behaviour (direx launcher)\n\n"
@@ -145,14 +145,14 @@ nlohmann::json summarize_run(const std::string& run_dir, const ExperimentSpec& s
     }
     const std::string csv = run_dir + "/timeline_" + std::to_string(robot) + ".csv";
     nlohmann::json entry = {{"robot", robot}, {"kind", RobotKind_Name(kind)}, {"steps", tr.steps()},
-                            {"timeline", csv}};
+                            {"timeline", "timeline_" + std::to_string(robot) + ".csv"}};
     if (tr.steps() == 0) {
       robots.push_back(entry);
       continue;
     }
-    controller::WriteCsv(tr, kWindowS, csv);
+    WriteCsv(tr, kWindowS, csv);
     if (kind == SPHERE) {
-      const auto s = controller::SummariseSphere(tr, kWindowS, kThreshold);
+      const auto s = SummariseSphere(tr, kWindowS, kThreshold);
       entry.update({{"onset_s", number(s.onset_s)},
                     {"rolling_fraction", number(s.rolling_fraction)},
                     {"mean_speed", number(s.mean_speed)},
@@ -166,7 +166,7 @@ nlohmann::json summarize_run(const std::string& run_dir, const ExperimentSpec& s
       md << "| " << robot << " | sphere | " << tr.steps() << " | " << or_null(s.onset_s) << " | " << s.mean_speed
          << " | " << s.net_distance << " | " << s.axis_switches << " | " << s.tle_median << " |\n";
     } else {
-      const auto h = controller::SummariseHexapod(tr);
+      const auto h = SummariseHexapod(tr);
       entry.update({{"mean_joint_amplitude", number(h.mean_amplitude)},
                     {"mean_abs_joint_correlation", number(h.mean_abs_correlation)},
                     {"net_distance", number(h.net_distance)},
@@ -178,16 +178,23 @@ nlohmann::json summarize_run(const std::string& run_dir, const ExperimentSpec& s
     }
     robots.push_back(entry);
   }
-  const nlohmann::json summary = {{"run_dir", run_dir},
-                                  {"seed", spec.seed()},
+  // Nothing here depends on the wall clock or the run folder: the same seed
+  // gives the same file, whatever the placement.
+  const nlohmann::json summary = {{"seed", spec.seed()},
                                   {"duration_s", spec.duration_s()},
-                                  {"wall_s", wall_seconds},
                                   {"window_s", kWindowS},
                                   {"threshold_m_per_s", kThreshold},
-                                  {"robots", robots},
-                                  {"services", services}};
+                                  {"robots", robots}};
   std::ofstream(run_dir + "/run_summary.json") << summary.dump(2) << std::endl;
   return summary;
 }
 
-}  // namespace direx
+nlohmann::json summarize_run_dir(const std::string& run_dir) {
+  const ExperimentSpec spec = load_spec(run_dir + "/spec.pbtxt", {});
+  const double dt = spec.sim().control_dt() > 0 ? spec.sim().control_dt() : 0.01;
+  RunObserver recorded;
+  observe_recording(run_dir + "/recording.mcap", recorded);
+  return summarize_run(run_dir, spec, recorded.trajectories(dt));
+}
+
+}  // namespace direx::monitor

@@ -1,0 +1,211 @@
+#include "services/controller/controller_component.h"
+
+#include <Eigen/Dense>
+
+#include <chrono>
+#include <sstream>
+#include <string>
+#include <thread>
+
+#include "services/controller/controller_config.h"
+#include "services/controller/homeokinesis.h"
+#include "services/controller/sensor_noise.h"
+#include "services/runtime/seed.h"
+
+namespace direx::controller {
+namespace {
+
+constexpr const char* kSource = "direx-controller";
+
+std::vector<TopicDecl> TopicsFor(const ExperimentSpec& spec) {
+  std::vector<TopicDecl> t = {
+      subscribes<SensorSample>("sensors", Qos::kStream, 100, "x_t of every robot"),
+      publishes<MotorCommand>("exploration", Qos::kCommand, 100, "homeokinetic motor proposal y_t"),
+      publishes<ControllerState>("controller_state", Qos::kStream, 100,
+                                 "TLE, |xi|^2, running means; C, A, h at a decimation"),
+  };
+  if (spec.controller().drive_motors()) {
+    t.push_back(publishes<MotorCommand>("motors", Qos::kCommand, 100,
+                                        "y_t with controller.ownership_strength",
+                                        /*exclusive_ownership=*/true));
+  }
+  return t;
+}
+
+void ToMatrix(const Eigen::MatrixXd& m, Matrix* out) {
+  out->set_rows(static_cast<uint32_t>(m.rows()));
+  out->set_cols(static_cast<uint32_t>(m.cols()));
+  out->clear_data();
+  for (Eigen::Index r = 0; r < m.rows(); ++r) {
+    for (Eigen::Index c = 0; c < m.cols(); ++c) out->add_data(m(r, c));
+  }
+}
+
+// Motors of a robot whose samples do not say (older sims).
+int MotorsOfKind(const ExperimentSpec& spec, uint32_t robot_id) {
+  for (const auto& robot : spec.robots()) {
+    if (robot.id() == robot_id) {
+      if (robot.kind() == SPHERE) return 3;
+      return spec.sim().hexapod().knee_motors() ? 18 : 12;
+    }
+  }
+  return 0;
+}
+
+}  // namespace
+
+const ComponentKind& ControllerKind() {
+  static const ComponentKind kind{
+      "controller",
+      "direx-controller",
+      "Homeokinetic controller: sensors in, motor proposals and TLE out "
+      "(docs/design.md, services/controller/homeokinesis.h).",
+      TopicsFor,
+      [](const ExperimentSpec& spec) {
+        ParamsFromConfig(spec.controller(), 1, 1, 0.01, 0);
+        NoiseFromConfig(spec.controller(), 0);
+      },
+      [](ComponentContext& c) -> std::unique_ptr<Component> {
+        return std::make_unique<ControllerComponent>(c);
+      },
+      /*drives_time=*/false};
+  return kind;
+}
+
+// One robot's controller and its reusable buffers and messages.
+struct ControllerComponent::RobotLoop {
+  std::unique_ptr<Homeokinesis> controller;
+  std::unique_ptr<SensorNoise> noise;
+  Eigen::VectorXd x, y;
+  MotorCommand command;
+  ControllerState state;
+  uint64_t steps = 0;
+  uint64_t episode = 0;
+  int64_t last_tick = -1;
+};
+
+ControllerComponent::ControllerComponent(ComponentContext& c)
+    : spec_(c.spec),
+      log_(c.log),
+      served_(c.robots.begin(), c.robots.end()),
+      steps_(c.counters["steps"]),
+      skipped_(c.counters["nonfinite_samples"]),
+      wrong_size_(c.counters["bad_sample_size"]),
+      foreign_(c.counters["unserved_robot_samples"]),
+      stale_(c.counters["stale_samples"]) {
+  if (served_.empty()) {
+    for (const auto& r : spec_.robots()) served_.insert(r.id());
+  }
+  if (spec_.sim().control_dt() > 0) control_dt_ = spec_.sim().control_dt();
+  const std::vector<TopicDecl> table = TopicsFor(spec_);
+  const ControllerConfig& config = spec_.controller();
+  exploration_ = std::make_unique<Publisher<MotorCommand>>(c.bus, topic_in(table, "exploration"));
+  if (config.drive_motors()) {
+    motors_ = std::make_unique<Publisher<MotorCommand>>(
+        c.bus, topic_in(table, "motors"), WriterOptions{config.ownership_strength()});
+  }
+  state_ = std::make_unique<Publisher<ControllerState>>(c.bus, topic_in(table, "controller_state"));
+  sensors_ = std::make_unique<Subscriber<SensorSample>>(
+      c.bus, topic_in(table, "sensors"),
+      [this](const SensorSample& s, const SampleInfo&) { OnSensors(s); }, &c.counters);
+  std::ostringstream list;
+  for (uint32_t r : served_) list << (list.tellp() > 0 ? "," : "") << r;
+  log_.info("serving robots [{}]{}", list.str(),
+            config.drive_motors()
+                ? ", driving motors with strength " + std::to_string(config.ownership_strength())
+                : ", proposing on exploration only");
+}
+
+ControllerComponent::~ControllerComponent() {
+  // No callback may run into a half-destroyed component.
+  sensors_.reset();
+}
+
+void ControllerComponent::run(const std::function<bool()>& stop) {
+  // Event-driven: the work happens in OnSensors on bus threads.
+  while (!stop()) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+}
+
+ControllerComponent::RobotLoop* ControllerComponent::LoopFor(const SensorSample& sample) {
+  auto it = loops_.find(sample.robot_id());
+  if (it != loops_.end()) return it->second.get();
+  const int n = sample.values_size();
+  const int m = sample.num_motors() > 0 ? static_cast<int>(sample.num_motors())
+                                        : MotorsOfKind(spec_, sample.robot_id());
+  if (n == 0 || m == 0) return nullptr;
+  const ControllerConfig& config = spec_.controller();
+  auto loop = std::make_unique<RobotLoop>();
+  loop->controller = std::make_unique<Homeokinesis>(ParamsFromConfig(
+      config, n, m, control_dt_, derive_seed(spec_.seed(), "controller", sample.robot_id())));
+  loop->noise = std::make_unique<SensorNoise>(
+      NoiseFromConfig(config, derive_seed(spec_.seed(), "sensor_noise", sample.robot_id())), n);
+  loop->x.resize(n);
+  loop->y = Eigen::VectorXd::Zero(m);
+  loop->command.set_robot_id(sample.robot_id());
+  loop->command.set_source(kSource);
+  loop->command.mutable_values()->Resize(m, 0.0);
+  loop->state.set_robot_id(sample.robot_id());
+  loop->state.set_form(FormName(loop->controller->params().form));
+  log_.info("robot {}: {} sensors, {} motors, form {}", sample.robot_id(), n, m,
+            loop->state.form());
+  return loops_.emplace(sample.robot_id(), std::move(loop)).first->second.get();
+}
+
+void ControllerComponent::OnSensors(const SensorSample& sample) {
+  if (served_.count(sample.robot_id()) == 0) {
+    ++foreign_;
+    return;
+  }
+  std::lock_guard<std::mutex> lock(mutex_);
+  RobotLoop* loop = LoopFor(sample);
+  const int n = sample.values_size();
+  if (loop == nullptr || n != loop->x.size()) {
+    ++wrong_size_;
+    return;
+  }
+  // Each tick once: a late joiner receives the sim's recent history, and a
+  // repeated sample must not step the controller twice.
+  const auto tick = static_cast<int64_t>(sample.tick());
+  if (sample.episode() == loop->episode && tick <= loop->last_tick) {
+    ++stale_;
+    return;
+  }
+  loop->episode = sample.episode();
+  loop->last_tick = tick;
+  for (int i = 0; i < n; ++i) loop->x[i] = sample.values(i);
+  loop->noise->Apply(loop->x);
+  const StepInfo info = loop->controller->Step(loop->x, loop->y);
+  if (info.skipped) ++skipped_;
+  ++steps_;
+  ++loop->steps;
+
+  loop->command.set_tick(sample.tick());
+  for (int i = 0; i < loop->y.size(); ++i) loop->command.set_values(i, loop->y[i]);
+  loop->command.set_publish_time_ns(static_cast<uint64_t>(wall_time_ns()));
+  if (motors_) motors_->publish(loop->command);
+  exploration_->publish(loop->command);
+
+  const auto& st = loop->controller->state();
+  ControllerState& s = loop->state;
+  s.set_tick(sample.tick());
+  s.set_tle(info.tle);
+  s.set_xi_norm2(info.xi_sq);
+  s.set_tle_mean(st.tle_mean.mean());
+  s.set_xi_norm2_mean(st.xi_sq_mean.mean());
+  s.set_skipped_steps(st.counters.nonfinite_input);
+  s.set_resets(st.counters.resets);
+  const uint32_t decimation = spec_.controller().matrix_decimation();
+  if (decimation > 0 && loop->steps % decimation == 0) {
+    ToMatrix(st.C, s.mutable_c());
+    ToMatrix(st.A, s.mutable_a());
+    s.clear_h();
+    for (Eigen::Index i = 0; i < st.h.size(); ++i) s.add_h(st.h[i]);
+  } else if (s.has_c()) {
+    s.clear_c();
+    s.clear_a();
+    s.clear_h();
+  }
+  state_->publish(s);
+}
+
+}  // namespace direx::controller

@@ -1,0 +1,72 @@
+// The homeokinetic controller as a component (services/runtime/component.h).
+//
+// Topics (ControllerKind().topics(spec) is the table):
+//   subscribes  sensors           SensorSample     stream   x_t of every served robot
+//   publishes   exploration       MotorCommand     command  the motor proposal y_t for tick t
+//               motors            MotorCommand     command  the same, with ownership strength
+//                                                           controller.ownership_strength; only
+//                                                           when controller.drive_motors
+//               controller_state  ControllerState  stream   TLE, |xi|^2, running means; C, A, h
+//                                                           every controller.matrix_decimation
+//
+// For every robot it serves it runs one Homeokinesis (homeokinesis.h) and one
+// SensorNoise (sensor_noise.h), created on the robot's first sample, seeded
+// with derive_seed(spec.seed, "controller" / "sensor_noise", robot). Each tick
+// is answered once: a repeated or older sample of the same episode (a late
+// joiner's history) is counted as `stale_samples` and not stepped. Samples of
+// robots it does not serve, of the wrong size or without sizes are counted
+// (`unserved_robot_samples`, `bad_sample_size`), never fatal.
+#ifndef DIREX_SERVICES_CONTROLLER_CONTROLLER_COMPONENT_H_
+#define DIREX_SERVICES_CONTROLLER_CONTROLLER_COMPONENT_H_
+
+#include <map>
+#include <memory>
+#include <mutex>
+#include <set>
+
+#include "direx/idl/controller.pb.h"
+#include "direx/idl/motor.pb.h"
+#include "direx/idl/sensor.pb.h"
+#include "services/runtime/component.h"
+#include "services/runtime/topic.h"
+
+namespace direx::controller {
+
+const ComponentKind& ControllerKind();
+
+class ControllerComponent final : public Component {
+ public:
+  explicit ControllerComponent(ComponentContext& context);
+  ~ControllerComponent() override;
+  void run(const std::function<bool()>& stop) override;
+
+  // Samples answered so far (all robots).
+  uint64_t steps() const { return steps_.load(); }
+
+ private:
+  struct RobotLoop;
+  void OnSensors(const SensorSample& sample);
+  RobotLoop* LoopFor(const SensorSample& sample);
+
+  const ExperimentSpec& spec_;
+  spdlog::logger& log_;
+  std::set<uint32_t> served_;
+  double control_dt_ = 0.01;
+  std::atomic<uint64_t>& steps_;
+  std::atomic<uint64_t>& skipped_;
+  std::atomic<uint64_t>& wrong_size_;
+  std::atomic<uint64_t>& foreign_;
+  std::atomic<uint64_t>& stale_;
+
+  std::unique_ptr<Publisher<MotorCommand>> exploration_;
+  std::unique_ptr<Publisher<MotorCommand>> motors_;  // null unless drive_motors
+  std::unique_ptr<Publisher<ControllerState>> state_;
+  std::mutex mutex_;  // the loops; samples of all robots arrive on bus threads
+  std::map<uint32_t, std::unique_ptr<RobotLoop>> loops_;
+  // Last: its callback may run as soon as it exists.
+  std::unique_ptr<Subscriber<SensorSample>> sensors_;
+};
+
+}  // namespace direx::controller
+
+#endif  // DIREX_SERVICES_CONTROLLER_CONTROLLER_COMPONENT_H_

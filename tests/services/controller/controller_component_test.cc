@@ -1,0 +1,133 @@
+// The controller component on the in-memory bus: one answer per tick, seeded
+// only through derive_seed, bad samples counted, its table follows the spec.
+#include "services/controller/controller_component.h"
+
+#include <gtest/gtest.h>
+#include <spdlog/sinks/null_sink.h>
+#include <spdlog/spdlog.h>
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <map>
+#include <vector>
+
+#include "services/controller/controller_config.h"
+#include "services/controller/homeokinesis.h"
+#include "services/controller/sensor_noise.h"
+#include "services/runtime/memory_bus.h"
+#include "services/runtime/seed.h"
+
+namespace direx::controller {
+namespace {
+
+ExperimentSpec SphereSpec(bool drive) {
+  ExperimentSpec spec;
+  spec.set_seed(7);
+  spec.add_robots()->set_id(0);
+  spec.mutable_controller()->set_drive_motors(drive);
+  spec.mutable_controller()->set_ownership_strength(10);
+  spec.mutable_controller()->mutable_noise()->set_strength(0.05);
+  return spec;
+}
+
+SensorSample Sample(uint32_t robot, uint64_t tick, int n, double phase) {
+  SensorSample s;
+  s.set_robot_id(robot);
+  s.set_tick(tick);
+  s.set_episode(1);
+  s.set_num_motors(3);
+  for (int i = 0; i < n; ++i) s.add_values(0.3 * std::sin(0.05 * static_cast<double>(tick) + phase + i));
+  return s;
+}
+
+struct Harness {
+  explicit Harness(const ExperimentSpec& s) : spec(s) {
+    log = std::make_shared<spdlog::logger>("test", std::make_shared<spdlog::sinks::null_sink_mt>());
+    const auto table = ControllerKind().topics(spec);
+    sensors = std::make_unique<Publisher<SensorSample>>(*bus, topic_in(table, "sensors"));
+    exploration = std::make_unique<Subscriber<MotorCommand>>(
+        *bus, topic_in(table, "exploration"),
+        [this](const MotorCommand& m, const SampleInfo&) { proposals.push_back(m); });
+    ComponentContext context{*bus, spec, {}, counters, *log};
+    component = ControllerKind().make(context);
+  }
+  ExperimentSpec spec;
+  std::unique_ptr<Bus> bus = make_memory_bus();
+  std::shared_ptr<spdlog::logger> log;
+  direx::Counters counters;
+  std::unique_ptr<Publisher<SensorSample>> sensors;
+  std::vector<MotorCommand> proposals;
+  std::unique_ptr<Subscriber<MotorCommand>> exploration;
+  std::unique_ptr<Component> component;
+};
+
+TEST(ControllerComponentTest, TableDeclaresMotorsOnlyWhenItDrives) {
+  auto has_motors = [](const ExperimentSpec& spec) {
+    const auto table = ControllerKind().topics(spec);
+    return std::any_of(table.begin(), table.end(),
+                       [](const TopicDecl& t) { return t.spec.name == "motors" && t.publishes; });
+  };
+  EXPECT_TRUE(has_motors(SphereSpec(true)));
+  EXPECT_FALSE(has_motors(SphereSpec(false)));
+}
+
+TEST(ControllerComponentTest, AnswersEveryTickOnceWithTheDerivedSeed) {
+  Harness h(SphereSpec(false));
+  constexpr int kSensors = 6;
+  for (uint64_t t = 0; t < 50; ++t) h.sensors->publish(Sample(0, t, kSensors, 0.0));
+  h.sensors->publish(Sample(0, 20, kSensors, 0.0));  // a late joiner's history: not stepped again
+  ASSERT_EQ(h.proposals.size(), 50u);
+  EXPECT_EQ(h.counters["stale_samples"].load(), 1u);
+  EXPECT_EQ(h.counters["steps"].load(), 50u);
+
+  // The same controller and noise, built by hand from derive_seed, give the same y_t.
+  const ExperimentSpec spec = SphereSpec(false);
+  Homeokinesis reference(
+      ParamsFromConfig(spec.controller(), kSensors, 3, 0.01, derive_seed(spec.seed(), "controller", 0)));
+  SensorNoise noise(NoiseFromConfig(spec.controller(), derive_seed(spec.seed(), "sensor_noise", 0)),
+                    kSensors);
+  Eigen::VectorXd x(kSensors), y = Eigen::VectorXd::Zero(3);
+  for (uint64_t t = 0; t < 50; ++t) {
+    const SensorSample s = Sample(0, t, kSensors, 0.0);
+    for (int i = 0; i < kSensors; ++i) x[i] = s.values(i);
+    noise.Apply(x);
+    reference.Step(x, y);
+    const MotorCommand& m = h.proposals[t];
+    ASSERT_EQ(m.tick(), t);
+    ASSERT_EQ(m.values_size(), 3);
+    for (int i = 0; i < 3; ++i) EXPECT_EQ(m.values(i), y[i]) << "tick " << t << " motor " << i;
+  }
+}
+
+TEST(ControllerComponentTest, CountsSamplesItCannotUseAndKeepsWorking) {
+  Harness h(SphereSpec(false));
+  h.sensors->publish(Sample(5, 0, 6, 0.0));  // robot 5 is not in the spec
+  SensorSample empty;
+  empty.set_robot_id(0);
+  h.sensors->publish(empty);  // no sensors, no motors
+  h.sensors->publish(Sample(0, 0, 6, 0.0));
+  h.sensors->publish(Sample(0, 1, 4, 0.0));  // the size changed under it
+  h.sensors->publish(Sample(0, 2, 6, 0.0));
+  EXPECT_EQ(h.counters["unserved_robot_samples"].load(), 1u);
+  EXPECT_EQ(h.counters["bad_sample_size"].load(), 2u);
+  EXPECT_EQ(h.proposals.size(), 2u);
+}
+
+TEST(ControllerComponentTest, DrivesMotorsWithItsOwnershipStrength) {
+  Harness h(SphereSpec(true));
+  std::vector<MotorCommand> motors;
+  const auto table = ControllerKind().topics(h.spec);
+  Subscriber<MotorCommand> sub(*h.bus, topic_in(table, "motors"),
+                               [&](const MotorCommand& m, const SampleInfo&) { motors.push_back(m); });
+  // A weaker writer on the same topic is not the owner: only the controller's commands pass.
+  Publisher<MotorCommand> weak(*h.bus, topic_in(table, "motors"), WriterOptions{1});
+  MotorCommand other;
+  other.set_source("weak");
+  weak.publish(other);
+  for (uint64_t t = 0; t < 5; ++t) h.sensors->publish(Sample(0, t, 6, 0.0));
+  ASSERT_EQ(motors.size(), 5u);
+  for (const MotorCommand& m : motors) EXPECT_EQ(m.source(), "direx-controller");
+}
+
+}  // namespace
+}  // namespace direx::controller
