@@ -67,16 +67,94 @@ double rateLimit(const WorldParams& p) {
 
 }  // namespace
 
+// ------------------------------------------------------------- servo law
+
+namespace {
+
+// Bound of a velocity servo at |e| = x: LpzRobots' body feeling.
+double velocityBound(const ServoSpec& sv, double x) {
+  return ((1.0 - sv.damp) * std::tanh(x / sv.limit) + sv.damp) * sv.power;
+}
+
+// log(cosh(y)) without overflow.
+double logCosh(double y) {
+  const double a = std::fabs(y);
+  return a + std::log1p(std::exp(-2.0 * a)) - std::log(2.0);
+}
+
+// int_0^x bound(x') dx'.
+double velocityBoundIntegral(const ServoSpec& sv, double x) {
+  return ((1.0 - sv.damp) * sv.limit * logCosh(x / sv.limit) + sv.damp * x) * sv.power;
+}
+
+}  // namespace
+
+void finishServo(ServoSpec& sv) {
+  if (sv.law != ServoSpec::Law::kVelocity) return;
+  // g(x) = gain speed x - bound(x) is convex with g(0) <= 0: one root on x >= 0
+  // (none if the spring starts above the bound: cross = 0).
+  const double k = sv.gain * sv.speed;
+  auto g = [&](double x) { return k * x - velocityBound(sv, x); };
+  double lo = 0, hi = sv.limit;
+  if (k <= 0) {
+    sv.cross = 1e300;  // spring never reaches the bound
+    return;
+  }
+  while (g(hi) < 0) hi *= 2;
+  if (g(lo) >= 0 && k >= (1.0 - sv.damp) * sv.power / sv.limit) {
+    sv.cross = 0;
+    return;
+  }
+  for (int i = 0; i < 200; ++i) {
+    const double mid = 0.5 * (lo + hi);
+    (g(mid) < 0 ? lo : hi) = mid;
+  }
+  sv.cross = 0.5 * (lo + hi);
+}
+
+ServoForce servoForce(const ServoSpec& sv, double e, double u, double integral) {
+  ServoForce f;
+  double total = 0;
+  if (sv.law == ServoSpec::Law::kPid) {
+    // Derivative on the measurement: no kick when the target steps.
+    f.spring = clip(sv.kp * e, sv.force_limit);
+    total = clip(sv.kp * (e + integral - clip(sv.kd * u, sv.d_clip)), sv.force_limit);
+  } else {
+    const double bound = velocityBound(sv, std::fabs(e));
+    f.spring = clip(sv.gain * sv.speed * e, bound);
+    total = clip(sv.gain * (sv.speed * e - u), bound);
+  }
+  // The clip is monotone, so without the integral `damper` opposes u (or is 0).
+  f.damper = total - f.spring;
+  return f;
+}
+
+double servoPotential(const ServoSpec& sv, double e) {
+  const double x = std::fabs(e);
+  if (sv.law == ServoSpec::Law::kPid) {
+    const double x0 = sv.force_limit / sv.kp;  // where the spring saturates
+    return x <= x0 ? 0.5 * sv.kp * x * x : sv.force_limit * (x - 0.5 * x0);
+  }
+  const double k = sv.gain * sv.speed;
+  if (x <= sv.cross) return 0.5 * k * x * x;
+  return 0.5 * k * sv.cross * sv.cross + velocityBoundIntegral(sv, x) -
+         velocityBoundIntegral(sv, sv.cross);
+}
+
 // ---------------------------------------------------------------- ServoBank
 
 ServoBank::ServoBank(const SimTK::SimbodyMatterSubsystem& matter,
                      const SimTK::GeneralForceSubsystem& forces, std::vector<ServoSpec> servos)
-    : matter_(matter), forces_(forces), servos_(std::move(servos)) {}
+    : matter_(matter), forces_(forces), servos_(std::move(servos)) {
+  for (ServoSpec& sv : servos_) finishServo(sv);
+}
 
 void ServoBank::realizeTopology(State& s) const {
   const int n = static_cast<int>(servos_.size());
   slots_ = forces_.allocateDiscreteVariable(
       s, SimTK::Stage::Dynamics, new SimTK::Value<SimTK::Vector>(SimTK::Vector(2 * n, 0.0)));
+  z_ = forces_.allocateZ(s, SimTK::Vector(n + 2, 0.0));
+  power_.assign(static_cast<std::size_t>(n + 2), 0.0);
 }
 
 const SimTK::Vector& ServoBank::slots(const State& s) const {
@@ -106,36 +184,91 @@ void ServoBank::applyCommands(State& s, const double* commands, double dt) const
 void ServoBank::calcForce(const State& s, SimTK::Vector_<SimTK::SpatialVec>&,
                           SimTK::Vector_<SimTK::Vec3>&, SimTK::Vector& mobility_forces) const {
   const SimTK::Vector& v = slots(s);
-  const int n = static_cast<int>(servos_.size());
-  for (int i = 0; i < n; ++i) {
-    const ServoSpec& sv = servos_[static_cast<std::size_t>(i)];
+  const std::size_t n = servos_.size();
+  double servo_loss = 0, stop_loss = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const ServoSpec& sv = servos_[i];
+    const int k = static_cast<int>(i);
     const MobilizedBody& mb = matter_.getMobilizedBody(sv.body);
     const double q = mb.getOneQ(s, sv.q);
     const double u = mb.getOneU(s, sv.q);
-    const double e = v[i] - q;
-    double f = 0;
-    if (sv.law == ServoSpec::Law::kPid) {
-      // Derivative on the measurement: no kick when the target steps.
-      f = clip(sv.kp * (e + v[n + i] - clip(sv.kd * u, sv.d_clip)), sv.force_limit);
-    } else {
-      const double bound =
-          ((1.0 - sv.damp) * std::tanh(std::fabs(e) / sv.limit) + sv.damp) * sv.power;
-      f = clip(sv.gain * (sv.speed * e - u), bound);
-    }
+    const ServoForce f = servoForce(sv, v[k] - q, u, v[static_cast<int>(n) + k]);
+    const double servo = f.spring + f.damper;
+    power_[i] = servo * u;
+    servo_loss -= f.damper * u;
+    // End stop: spring -stop_k x; the rest (the damper, and never pulling back
+    // into the stop) dissipates.
+    double stop = 0, spring = 0;
     if (q > sv.hi) {
-      f += std::min(0.0, -sv.stop_k * (q - sv.hi) - sv.stop_b * u);
+      spring = -sv.stop_k * (q - sv.hi);
+      stop = std::min(0.0, spring - sv.stop_b * u);
     } else if (q < sv.lo) {
-      f += std::max(0.0, -sv.stop_k * (q - sv.lo) - sv.stop_b * u);
+      spring = -sv.stop_k * (q - sv.lo);
+      stop = std::max(0.0, spring - sv.stop_b * u);
     }
-    mb.applyOneMobilityForce(s, sv.q, f, mobility_forces);
+    stop_loss -= (stop - spring) * u;
+    mb.applyOneMobilityForce(s, sv.q, servo + stop, mobility_forces);
   }
+  power_[n] = servo_loss;
+  power_[n + 1] = stop_loss;
+}
+
+void ServoBank::realizeAcceleration(const State& s) const {
+  SimTK::Vector& zdot = forces_.updZDot(s);
+  for (std::size_t k = 0; k < power_.size(); ++k) zdot[z_ + static_cast<int>(k)] = power_[k];
+}
+
+double ServoBank::servoElastic(const State& s) const {
+  const SimTK::Vector& v = slots(s);
+  double sum = 0;
+  for (std::size_t i = 0; i < servos_.size(); ++i)
+    sum += servoPotential(servos_[i], v[static_cast<int>(i)] - position(s, static_cast<int>(i)));
+  return sum;
+}
+
+double ServoBank::stopElastic(const State& s) const {
+  double sum = 0;
+  for (std::size_t i = 0; i < servos_.size(); ++i) {
+    const ServoSpec& sv = servos_[i];
+    const double q = position(s, static_cast<int>(i));
+    const double x = q > sv.hi ? q - sv.hi : q < sv.lo ? q - sv.lo : 0.0;
+    sum += 0.5 * sv.stop_k * x * x;
+  }
+  return sum;
+}
+
+double ServoBank::work(const State& s, int i) const { return forces_.getZ(s)[z_ + i]; }
+double ServoBank::servoLoss(const State& s) const {
+  return forces_.getZ(s)[z_ + static_cast<int>(servos_.size())];
+}
+double ServoBank::stopLoss(const State& s) const {
+  return forces_.getZ(s)[z_ + static_cast<int>(servos_.size()) + 1];
 }
 
 // ------------------------------------------------------------ GroundContact
 
 void GroundContact::realizeTopology(State& s) const {
-  z_ = forces_.allocateZ(s, SimTK::Vector(static_cast<int>(2 * points_.size()), 0.0));
-  sdot_.assign(2 * points_.size(), 0.0);
+  // [bristle deflections (2 per point), dissipated energy]
+  z_ = forces_.allocateZ(s, SimTK::Vector(static_cast<int>(2 * points_.size() + 1), 0.0));
+  sdot_.assign(2 * points_.size() + 1, 0.0);
+}
+
+double GroundContact::elastic(const State& s) const {
+  const SimTK::Vector& z = forces_.getZ(s);
+  double sum = 0;
+  for (std::size_t i = 0; i < points_.size(); ++i) {
+    const ContactPoint& cp = points_[i];
+    const Vec3 centre = matter_.getMobilizedBody(cp.body).getBodyTransform(s) * cp.station;
+    const double depth = cp.radius - centre[2];
+    if (depth > 0) sum += 0.4 * cp.k * depth * depth * std::sqrt(depth);
+    const int zi = z_ + static_cast<int>(2 * i);
+    sum += 0.5 * cp.sigma0 * (z[zi] * z[zi] + z[zi + 1] * z[zi + 1]);
+  }
+  return sum;
+}
+
+double GroundContact::loss(const State& s) const {
+  return forces_.getZ(s)[z_ + static_cast<int>(2 * points_.size())];
 }
 
 int GroundContact::countContacts(const State& s) const {
@@ -151,6 +284,8 @@ void GroundContact::calcForce(const State& s, SimTK::Vector_<SimTK::SpatialVec>&
                               SimTK::Vector_<SimTK::Vec3>&, SimTK::Vector&) const {
   const SimTK::Vector& z = forces_.getZ(s);
   const double relax = std::min(50.0, rate_limit_);
+  // Lost power: -d/dt(Hertz + bristle energy) - (power of the contact force).
+  double lost = 0;
   for (std::size_t i = 0; i < points_.size(); ++i) {
     const ContactPoint& cp = points_[i];
     const int zi = z_ + static_cast<int>(2 * i);
@@ -167,9 +302,12 @@ void GroundContact::calcForce(const State& s, SimTK::Vector_<SimTK::SpatialVec>&
       v = mb.getBodyOriginVelocity(s) + mb.getBodyAngularVelocity(s) % (contact - X_GB.p());
       fn = cp.k * depth * std::sqrt(depth) * (1.0 + 1.5 * cp.c * (-v[2]));
     }
+    // Hertz spring power k d^1.5 v_z released; F_n v_z received by the body.
+    if (depth > 0) lost += (cp.k * depth * std::sqrt(depth) - std::max(fn, 0.0)) * v[2];
     if (fn <= 0) {  // airborne (Hunt-Crossley never pulls): the bristle relaxes
       sdot_[2 * i] = -relax * sx;
       sdot_[2 * i + 1] = -relax * sy;
+      lost += cp.sigma0 * relax * (sx * sx + sy * sy);
       continue;
     }
     const double limit = cp.mu * fn;
@@ -194,8 +332,10 @@ void GroundContact::calcForce(const State& s, SimTK::Vector_<SimTK::SpatialVec>&
       fx = scale * v[0];
       fy = scale * v[1];
     }
+    lost -= cp.sigma0 * (sx * sdot_[2 * i] + sy * sdot_[2 * i + 1]) + fx * v[0] + fy * v[1];
     mb.applyForceToBodyPoint(s, ~X_GB * contact, Vec3(fx, fy, fn), body_forces);
   }
+  sdot_[2 * points_.size()] = lost;
 }
 
 void GroundContact::realizeAcceleration(const State& s) const {
@@ -212,6 +352,17 @@ void SpinDamper::calcForce(const State& s, SimTK::Vector_<SimTK::SpatialVec>& bo
   const double excess = wz - clip(wz, dead_band_);
   if (excess != 0) mb.applyBodyTorque(s, Vec3(0, 0, -damping_ * excess), body_forces);
 }
+
+double SpinDamper::power(const State& s) const {
+  const double wz = matter_.getMobilizedBody(body_).getBodyAngularVelocity(s)[2];
+  return damping_ * (wz - clip(wz, dead_band_)) * wz;  // >= 0: excess has the sign of wz
+}
+
+void SpinDamper::realizeTopology(State& s) const { z_ = forces_->allocateZ(s, SimTK::Vector(1, 0.0)); }
+
+void SpinDamper::realizeAcceleration(const State& s) const { forces_->updZDot(s)[z_] = power(s); }
+
+double SpinDamper::loss(const State& s) const { return forces_->getZ(s)[z_]; }
 
 // -------------------------------------------------------------------- Model
 
@@ -278,8 +429,11 @@ void Model::buildSphere() {
                                    rateLimit(params));
   SimTK::Force::Custom(forces, ground);
   contact = ground;
-  if (sp.spin_damping > 0)
-    SimTK::Force::Custom(forces, new SpinDamper(matter, base, sp.spin_damping, 0.2));
+  if (sp.spin_damping > 0) {
+    auto* spin_damper = new SpinDamper(matter, forces, base, sp.spin_damping, 0.2);
+    SimTK::Force::Custom(forces, spin_damper);
+    spin = spin_damper;
+  }
 
   num_motors = 3;
   motor_servo = {0, 1, 2};

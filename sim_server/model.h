@@ -17,24 +17,48 @@
 namespace direx::sim::detail {
 
 // One position servo acting on one mobility (specs/simbody.md 4.1, 4.3).
+//
+// Both laws have the form F = clip(a(e) - b(u), +-B(e)) with b(u) u >= 0 and a
+// clip that is monotone in its argument, so F - f_s(e), f_s(e) = clip(a(e), +-B(e)),
+// never has the sign of u: for a held target the servo is a spring of potential
+// Phi(e) = int_0^e f_s plus a damper that only removes energy (docs/results/sim.md,
+// "Servo law"). The optional PID integral (LpzRobots, ki > 0) breaks this.
 struct ServoSpec {
   enum class Law { kPid, kVelocity };
   SimTK::MobilizedBodyIndex body;
   int q = 0;  // mobility of `body`; q and u coincide for Slider, Pin, Universal
   Law law = Law::kPid;
   double scale = 1;  // target = command * scale
-  // PID: F = clip(kp (e + I - clip(kd u, +-d_clip)), +-force_limit); I advanced per tick.
+  // PD(+I): F = clip(kp (e + I - clip(kd u, +-d_clip)), +-force_limit); I advanced per
+  // tick, only if ki > 0 (opt-in, not passive).
   double kp = 0, kd = 0, d_clip = 0, ki = 0, i_clip = 0, force_limit = 0;
   // Velocity servo: F = clip(gain (speed e - u), +-((1-damp) tanh(|e|/limit) + damp) power).
   double speed = 0, gain = 0, power = 0, damp = 0, limit = 1;
+  // Velocity servo: the spring is gain speed |e| below |e| = cross and the bound above
+  // (set by finishServo; the two cross once since the bound is concave).
+  double cross = 0;
   // End stops at [lo, hi]: linear spring-damper F = -k x - b u beyond a stop, never
   // pulling back into it. (Simbody's MobilityLinearStop damps with k x d u, whose
   // rate grows with the penetration and made light links blow up in explicit steps.)
   double lo = 0, hi = 0, stop_k = 0, stop_b = 0;
 };
 
+// Computes ServoSpec::cross of a velocity servo.
+void finishServo(ServoSpec& sv);
+
+// A servo's force at error e = target - q and speed u, split into the spring
+// f_s(e) and the rest (the damper; plus the integral term if ki > 0).
+struct ServoForce {
+  double spring = 0, damper = 0;
+};
+ServoForce servoForce(const ServoSpec& sv, double e, double u, double integral);
+// Phi(e) = int_0^e f_s: the energy stored in the servo spring.
+double servoPotential(const ServoSpec& sv, double e);
+
 // All servos in one force element. Targets and PID integrals live in one discrete
-// state variable (gotcha 5), laid out [targets (n), integrals (n)].
+// state variable (gotcha 5), laid out [targets (n), integrals (n)]. The energy
+// audit integrates, as continuous state z (zdot set in realizeAcceleration),
+// [actuator work int f_s+f_d u dt per servo (n), servo damper loss, end-stop loss].
 class ServoBank : public SimTK::Force::Custom::Implementation {
  public:
   ServoBank(const SimTK::SimbodyMatterSubsystem& matter, const SimTK::GeneralForceSubsystem& forces,
@@ -44,6 +68,15 @@ class ServoBank : public SimTK::Force::Custom::Implementation {
                  SimTK::Vector& mobility_forces) const override;
   SimTK::Real calcPotentialEnergy(const SimTK::State&) const override { return 0; }
   void realizeTopology(SimTK::State& s) const override;
+  void realizeAcceleration(const SimTK::State& s) const override;
+
+  // Energy audit at state s: servo springs (sum of Phi), end-stop springs, and the
+  // integrals [work (n), servo loss, stop loss].
+  double servoElastic(const SimTK::State& s) const;
+  double stopElastic(const SimTK::State& s) const;
+  double work(const SimTK::State& s, int i) const;
+  double servoLoss(const SimTK::State& s) const;
+  double stopLoss(const SimTK::State& s) const;
 
   // Writes targets = commands * scale and advances the PID integrals by dt with the
   // error at the current state (LpzRobots evaluates its PID once per tick).
@@ -57,6 +90,8 @@ class ServoBank : public SimTK::Force::Custom::Implementation {
   const SimTK::GeneralForceSubsystem& forces_;
   std::vector<ServoSpec> servos_;
   mutable SimTK::DiscreteVariableIndex slots_;
+  mutable SimTK::ZIndex z_;
+  mutable std::vector<double> power_;  // zdot of the last calcForce, handed to ZDot
 };
 
 // Contact of spheres fixed on bodies with the ground plane z = 0 (see ContactParams).
@@ -89,6 +124,11 @@ class GroundContact : public SimTK::Force::Custom::Implementation {
   void realizeTopology(SimTK::State& s) const override;
   void realizeAcceleration(const SimTK::State& s) const override;
   const std::vector<ContactPoint>& points() const { return points_; }
+  // Energy audit: Hertz springs 2/5 k d^2.5 plus bristles sigma0 |s|^2 / 2 at state s,
+  // and the dissipated energy (the last z: power lost in Hunt-Crossley damping,
+  // friction and bristle damping, integrated).
+  double elastic(const SimTK::State& s) const;
+  double loss(const SimTK::State& s) const;
   // Number of points touching the ground in state s (realized to Position).
   int countContacts(const SimTK::State& s) const;
 
@@ -98,25 +138,32 @@ class GroundContact : public SimTK::Force::Custom::Implementation {
   std::vector<ContactPoint> points_;
   double rate_limit_;
   mutable SimTK::ZIndex z_;
-  mutable std::vector<double> sdot_;  // bristle rates of the last calcForce, handed to ZDot
+  mutable std::vector<double> sdot_;  // bristle rates and lost power of the last calcForce
 };
 
 // Damps spin about world z beyond a dead band (a continuous form of LpzRobots'
 // switch, so that error-controlled integrators see no discontinuity).
 class SpinDamper : public SimTK::Force::Custom::Implementation {
  public:
-  SpinDamper(const SimTK::SimbodyMatterSubsystem& matter, SimTK::MobilizedBodyIndex body,
+  SpinDamper(const SimTK::SimbodyMatterSubsystem& matter,
+             const SimTK::GeneralForceSubsystem& forces, SimTK::MobilizedBodyIndex body,
              double damping, double dead_band)
-      : matter_(matter), body_(body), damping_(damping), dead_band_(dead_band) {}
+      : forces_(&forces), matter_(matter), body_(body), damping_(damping), dead_band_(dead_band) {}
   void calcForce(const SimTK::State& s, SimTK::Vector_<SimTK::SpatialVec>& body_forces,
                  SimTK::Vector_<SimTK::Vec3>& particle_forces,
                  SimTK::Vector& mobility_forces) const override;
   SimTK::Real calcPotentialEnergy(const SimTK::State&) const override { return 0; }
+  void realizeTopology(SimTK::State& s) const override;
+  void realizeAcceleration(const SimTK::State& s) const override;
+  double loss(const SimTK::State& s) const;  // energy it removed so far (one z)
 
  private:
+  double power(const SimTK::State& s) const;
+  const SimTK::GeneralForceSubsystem* forces_ = nullptr;
   const SimTK::SimbodyMatterSubsystem& matter_;
   SimTK::MobilizedBodyIndex body_;
   double damping_, dead_band_;
+  mutable SimTK::ZIndex z_;
 };
 
 // One robot in one MultibodySystem. Not movable (Simbody subsystems hold pointers).
@@ -136,6 +183,7 @@ struct Model {
   SimTK::GeneralForceSubsystem forces;
   const ServoBank* servos = nullptr;              // owned by `forces`
   const GroundContact* contact = nullptr;         // owned by `forces`
+  const SpinDamper* spin = nullptr;               // owned by `forces`; may be null
   SimTK::MobilizedBodyIndex base;                 // shell or trunk
   std::vector<SimTK::MobilizedBodyIndex> bodies;  // every non-ground body, pose order
   std::vector<std::string> names;

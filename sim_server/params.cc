@@ -79,10 +79,13 @@ WorldParams defaultParams(RobotKind robot) {
   WorldParams p;
   p.robot = robot;
   // Fixed steps validated against RungeKuttaMerson in tests/sim_server and
-  // docs/benchmarks/sim.md; both are half the step at which random commands
-  // first made the model diverge.
+  // docs/benchmarks/sim.md. The hexapod's is half the step at which random
+  // commands first made it diverge. The sphere's is 2.5 ms since its servos are
+  // passive (no integral, issue 12): at 5 ms the sine drive from the upright
+  // start settles on a slow attractor the reference does not reach
+  // (docs/results/sim.md); 2.5 ms agrees with RungeKuttaMerson 1e-7 to 0.3 %.
   p.integrator.kind = IntegratorKind::kSemiExplicitEuler;
-  p.integrator.fixed_step = robot == RobotKind::kSphere ? 5e-3 : 1e-3;
+  p.integrator.fixed_step = robot == RobotKind::kSphere ? 2.5e-3 : 1e-3;
   return p;
 }
 

@@ -87,6 +87,8 @@ struct World::Impl {
     clean.assign(ns, 0.0);
     noisy.assign(ns, 0.0);
     noise.assign(ns, 0.0);
+    audit.actuator_work.assign(model.servos->servos().size(), 0.0);
+    total_mass = model.matter.calcSystemMass(s0);
   }
 
   void reset(uint64_t seed) {
@@ -114,6 +116,7 @@ struct World::Impl {
     std::fill(command.begin(), command.end(), 0.0);
     std::fill(noise.begin(), noise.end(), 0.0);
     noise_rng = detail::SplitMix64(detail::streamSeed(seed, 1));
+    audit.setpoint_work = 0;
     observe();
   }
 
@@ -179,6 +182,30 @@ struct World::Impl {
     task.heading = std::atan2(R(1, 0), R(0, 0));
     task.body_height = X.p()[2];
     task.up = Vec3d{R(0, 2), R(1, 2), R(2, 2)};
+    measureEnergy(s);
+  }
+
+  // The energy audit of state s (realized to Velocity).
+  void measureEnergy(const State& s) {
+    const detail::ServoBank& bank = *model.servos;
+    audit.kinetic = model.matter.calcKineticEnergy(s);
+    audit.gravitational =
+        total_mass * model.params.gravity * model.matter.calcSystemMassCenterLocationInGround(s)[2];
+    audit.servo_elastic = bank.servoElastic(s);
+    audit.elastic = model.contact->elastic(s) + bank.stopElastic(s);
+    audit.mechanical = audit.kinetic + audit.gravitational + audit.servo_elastic + audit.elastic;
+    audit.servo_loss = bank.servoLoss(s);
+    audit.passive_loss = model.contact->loss(s) + bank.stopLoss(s) +
+                         (model.spin != nullptr ? model.spin->loss(s) : 0.0);
+    for (std::size_t i = 0; i < audit.actuator_work.size(); ++i)
+      audit.actuator_work[i] = bank.work(s, static_cast<int>(i));
+  }
+
+  // New targets into s; their effect on the servo springs is work of the set-points.
+  void applyCommands(State& s) {
+    const double before = model.servos->servoElastic(s);
+    model.servos->applyCommands(s, servo_command.data(), model.params.control_dt);
+    audit.setpoint_work += model.servos->servoElastic(s) - before;
   }
 
   // Non-finite or runaway state: the episode is over.
@@ -239,12 +266,12 @@ struct World::Impl {
     const double t_next = static_cast<double>(tick + 1) * dt;
     try {
       if (own_stepper) {
-        model.servos->applyCommands(state, servo_command.data(), dt);
+        applyCommands(state);
         stepFixed(static_cast<double>(tick) * dt, t_next);
         if (stateIsBad()) diverged = true;
       } else {
         // Targets go into the discrete state of the advanced state (gotcha 5).
-        model.servos->applyCommands(integ->updAdvancedState(), servo_command.data(), dt);
+        applyCommands(integ->updAdvancedState());
         integ->reinitialize(SimTK::Stage::Dynamics, false);
         // The first stepTo after (re)initialize may return without advancing (gotcha 4).
         for (int guard = 0; integ->getTime() < t_next; ++guard) {
@@ -284,6 +311,8 @@ struct World::Impl {
   std::vector<double> command, servo_command, clean, noisy, noise;
   detail::SplitMix64 noise_rng{0};
   TaskSignals task;
+  EnergyAudit audit;
+  double total_mass = 0;
   Counters counters;
   uint64_t steps_base = 0, realizations_base = 0, steps_before = 0, realizations_before = 0;
 };
@@ -310,6 +339,8 @@ bool World::step(const double* motors, std::size_t count) { return impl_->step(m
 const std::vector<double>& World::sensors() const { return impl_->noisy; }
 const std::vector<double>& World::cleanSensors() const { return impl_->clean; }
 const TaskSignals& World::task() const { return impl_->task; }
+const EnergyAudit& World::energy() const { return impl_->audit; }
+int World::numServos() const { return static_cast<int>(impl_->model.servos->servos().size()); }
 const std::vector<double>& World::command() const { return impl_->command; }
 const std::vector<std::string>& World::bodyNames() const { return impl_->model.names; }
 int World::numMotors() const { return impl_->model.num_motors; }

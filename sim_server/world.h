@@ -67,7 +67,7 @@ enum class IntegratorKind {
 struct IntegratorParams {
   IntegratorKind kind = IntegratorKind::kSemiExplicitEuler;
   double accuracy = 1e-3;
-  double fixed_step = 5e-3;  // s; must divide control_dt (hexapod default 1e-3)
+  double fixed_step = 2.5e-3;  // s; must divide control_dt (hexapod default 1e-3)
 };
 
 // Sphererobot3Masses (specs/simbody.md section 3.2). Motors: 3 slider set-points in
@@ -82,7 +82,11 @@ struct SphereParams {
   double pendular_range = 0.2;
   double motor_power_factor = 100.0;  // KP = pendular_mass * factor; force bound +-KP
   double servo_damping = 0.1;         // KD
-  double servo_integral = 0.5;        // KI (integral advanced once per control step)
+  // KI of LpzRobots' PID (0.5 there; integral advanced once per control step). Off by
+  // default: with KI > 0 the servo is not passive and the resting sphere rolls away
+  // (docs/results/sim.md). Without it gravity sags a slider by pendular_mass g / KP
+  // (9.8 cm of the 20 cm travel for a vertical one).
+  double servo_integral = 0.0;
   double spin_damping = 0.04;         // N m s about world z, dead band +-0.2 rad/s
   double stop_stiffness = 5000.0;     // stops at +-1.3 * travel
   bool motor_sensors = false;
@@ -165,6 +169,25 @@ struct TaskSignals {
   Vec3d up;                // body z axis
 };
 
+// Energy bookkeeping of the robot at the current tick, J (docs/results/sim.md).
+// The integrals run from reset() and are integrated with the state (continuous
+// state variables), so they are as accurate as the trajectory. Balances:
+//   mechanical - mechanical(0) = setpoint_work - servo_loss - passive_loss,
+//   sum(actuator_work) = -(change of servo_elastic) + setpoint_work - servo_loss.
+// For held commands setpoint_work does not grow and both losses are >= 0 for
+// passive elements, so mechanical cannot rise.
+struct EnergyAudit {
+  double kinetic = 0;
+  double gravitational = 0;   // M g z of the centre of mass (0 at the ground plane)
+  double servo_elastic = 0;   // sum of the servo spring potentials Phi_i(e_i)
+  double elastic = 0;         // contact springs (Hertz, friction bristles) and end stops
+  double mechanical = 0;      // kinetic + gravitational + servo_elastic + elastic
+  double setpoint_work = 0;   // sum of the jumps of Phi_i when the targets change
+  double servo_loss = 0;      // int -f_damper u dt over the servos
+  double passive_loss = 0;    // contact damping, friction, end-stop and spin damping
+  std::vector<double> actuator_work;  // int f_i u_i dt per servo (World::numServos())
+};
+
 // Pose of one body frame in world coordinates; index-aligned with bodyNames().
 struct Pose {
   Vec3d p;
@@ -213,6 +236,11 @@ class World {
   // The same without noise.
   const std::vector<double>& cleanSensors() const;
   const TaskSignals& task() const;
+  // Energy audit at the current tick (updated by reset() and step()).
+  const EnergyAudit& energy() const;
+  // Servos, i.e. entries of EnergyAudit::actuator_work: sphere x, y, z sliders;
+  // hexapod per leg [up/down, front/back, knee] (knees also when not motors).
+  int numServos() const;
 
   // Body names (fixed) and their current poses, for viewers and logs.
   const std::vector<std::string>& bodyNames() const;

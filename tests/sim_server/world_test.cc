@@ -68,6 +68,7 @@ TEST(WorldTest, ResolveParamsKeepsDefaultsAndNamesBadFields) {
   const WorldParams d = resolveParams(c, RobotKind::kHexapod);
   EXPECT_EQ(d.integrator.fixed_step, defaultParams(RobotKind::kHexapod).integrator.fixed_step);
   EXPECT_EQ(d.hexapod.contact.dissipation, 0.2);
+  EXPECT_EQ(d.sphere.servo_integral, 0.0);  // LpzRobots' PID integral is opt-in (issue 12)
 
   c.mutable_sphere()->set_motor_sensors(true);
   c.set_sensor_noise(0.05);
@@ -94,6 +95,9 @@ TEST(WorldTest, ResolveParamsKeepsDefaultsAndNamesBadFields) {
   bad = direx::SimConfig();
   bad.mutable_sphere()->set_diameter(-1);
   EXPECT_THAT(message(bad), HasSubstr("sphere.diameter"));
+  bad = direx::SimConfig();
+  bad.mutable_sphere()->set_servo_integral(-0.5);
+  EXPECT_THAT(message(bad), HasSubstr("sphere.servo_integral"));
   bad = direx::SimConfig();
   bad.mutable_hexapod()->mutable_contact()->set_friction(-0.1);
   EXPECT_THAT(message(bad), HasSubstr("hexapod.contact.friction"));
