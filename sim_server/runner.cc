@@ -61,6 +61,21 @@ void setVec(Vec3* out, const Vec3d& v) {
   out->set_z(v.z);
 }
 
+// Sized on the first sample, so later ones do not allocate.
+void setEnergy(direx::EnergyAudit* out, const EnergyAudit& a) {
+  out->set_mechanical(a.mechanical);
+  out->set_kinetic(a.kinetic);
+  out->set_gravitational(a.gravitational);
+  out->set_servo_elastic(a.servo_elastic);
+  out->set_elastic(a.elastic);
+  out->set_setpoint_work(a.setpoint_work);
+  out->set_servo_loss(a.servo_loss);
+  out->set_passive_loss(a.passive_loss);
+  const int n = static_cast<int>(a.actuator_work.size());
+  if (out->actuator_work_size() != n) out->mutable_actuator_work()->Resize(n, 0.0);
+  for (int i = 0; i < n; ++i) out->set_actuator_work(i, a.actuator_work[static_cast<std::size_t>(i)]);
+}
+
 }  // namespace
 
 struct SimRunner::Impl {
@@ -249,6 +264,7 @@ struct SimRunner::Impl {
       ts->set_heading(t.heading);
       ts->set_body_height(t.body_height);
       setVec(ts->mutable_up(), t.up);
+      setEnergy(s.mutable_energy(), w.energy());
       s.set_achieved_rtf(achieved);
       s.set_lag_s(lag);
       s.set_publish_time_ns(static_cast<uint64_t>(wall_time_ns()));

@@ -126,6 +126,24 @@ TEST(SimRunnerTest, LockStepStreamsAreBitIdenticalAcrossRuns) {
   EXPECT_EQ(hashes[0], hashes[1]);
 }
 
+TEST(SimRunnerTest, SamplesCarryTheEnergyAudit) {
+  auto bus = make_memory_bus();
+  Recorder rec(*bus);
+  FakeController ctrl(*bus, 1);
+  direx::Counters counters;
+  RunnerOptions o = quick();
+  o.max_ticks = 50;
+  SimRunner runner(*bus, spec({RobotKind::kSphere}), {}, o, counters);
+  runner.run(never);
+  const direx::EnergyAudit& e = rec.last.energy();
+  ASSERT_EQ(e.actuator_work_size(), 3);
+  EXPECT_DOUBLE_EQ(e.mechanical(), e.kinetic() + e.gravitational() + e.servo_elastic() + e.elastic());
+  EXPECT_GT(e.gravitational(), 10.0);  // 3.3 kg at 0.5 m
+  EXPECT_GT(e.setpoint_work(), 0.0);   // the fake controller moved the targets
+  EXPECT_GT(e.servo_loss(), 0.0);
+  EXPECT_NE(e.actuator_work(0), 0.0);
+}
+
 TEST(SimRunnerTest, MissingCommandsAreHeldAndCounted) {
   auto bus = make_memory_bus();
   direx::Counters counters;
