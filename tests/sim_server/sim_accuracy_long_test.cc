@@ -1,6 +1,6 @@
 // Long checks (LABELS long, excluded from the default run): whole-run agreement
-// of the default fixed steps with tight error-controlled references, and
-// robustness under random commands. ctest -L long
+// of the default fixed steps with tight error-controlled references, robustness
+// under random commands, and the robots left alone for 600 s. ctest -L long
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -8,6 +8,7 @@
 
 #include "sim_server/random.h"
 #include "sim_server/world.h"
+#include "tests/sim_server/energy_test_util.h"
 #include "tests/sim_server/sim_test_util.h"
 
 namespace direx::sim {
@@ -82,6 +83,44 @@ TEST(SimAccuracyLongTest, RandomCommandsNeverDivergeAtTheDefaultSteps) {
     randomCommands(w, seed, 60.0);
     EXPECT_FALSE(w.diverged()) << "18 motors, seed " << seed << ": " << w.divergenceReason();
   }
+}
+
+// The short variants are in energy_test (120 s upright, 2 x 60 s random).
+TEST(SimAccuracyLongTest, TheSphereAtRestStaysAtRestFor600SecondsFromElevenStarts) {
+  for (uint64_t seed = 0; seed <= 10; ++seed) {  // 0: upright; 1..10: random orientations
+    WorldParams p = defaultParams(RobotKind::kSphere);
+    p.fixed_start = seed == 0;
+    World w(p, seed);
+    const std::vector<double> zero(3, 0.0);
+    testing::EnergyWatch watch(w);
+    for (int k = 0; k < 60000; ++k) {
+      ASSERT_TRUE(w.step(zero));
+      watch.update(w);
+    }
+    EXPECT_LT(watch.max_displacement, 1e-3) << "seed " << seed;
+    EXPECT_LE(watch.max_above_start, 1e-9) << "seed " << seed;  // J, round-off bound
+    EXPECT_LE(watch.max_rise, 1e-9) << "seed " << seed;
+    EXPECT_GE(watch.min_loss_rate, -1e-12) << "seed " << seed;
+  }
+}
+
+TEST(SimAccuracyLongTest, TheHexapodLeftAloneStandsFor600Seconds) {
+  World w(defaultParams(RobotKind::kHexapod), 2);
+  const std::vector<double> zero(12, 0.0);
+  testing::EnergyWatch watch(w);
+  double lo = 1, min_up = 1;
+  for (int k = 0; k < 60000; ++k) {
+    ASSERT_TRUE(w.step(zero));
+    watch.update(w);
+    lo = std::min(lo, w.task().body_height);
+    min_up = std::min(min_up, w.task().up.z);
+  }
+  EXPECT_GT(lo, 0.28);
+  EXPECT_GT(min_up, 0.99);
+  EXPECT_LT(watch.max_displacement, 0.02);
+  EXPECT_LE(watch.max_above_start, 1e-9);
+  EXPECT_LE(watch.max_rise, 1e-6);
+  EXPECT_GE(watch.min_loss_rate, -1e-9);
 }
 
 }  // namespace
