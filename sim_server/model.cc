@@ -114,18 +114,17 @@ void finishServo(ServoSpec& sv) {
 
 ServoForce servoForce(const ServoSpec& sv, double e, double u, double integral) {
   ServoForce f;
-  double total = 0;
   if (sv.law == ServoSpec::Law::kPid) {
     // Derivative on the measurement: no kick when the target steps.
     f.spring = clip(sv.kp * e, sv.force_limit);
-    total = clip(sv.kp * (e + integral - clip(sv.kd * u, sv.d_clip)), sv.force_limit);
+    f.total = clip(sv.kp * (e + integral - clip(sv.kd * u, sv.d_clip)), sv.force_limit);
   } else {
     const double bound = velocityBound(sv, std::fabs(e));
     f.spring = clip(sv.gain * sv.speed * e, bound);
-    total = clip(sv.gain * (sv.speed * e - u), bound);
+    f.total = clip(sv.gain * (sv.speed * e - u), bound);
   }
   // The clip is monotone, so without the integral `damper` opposes u (or is 0).
-  f.damper = total - f.spring;
+  f.damper = f.total - f.spring;
   return f;
 }
 
@@ -193,7 +192,7 @@ void ServoBank::calcForce(const State& s, SimTK::Vector_<SimTK::SpatialVec>&,
     const double q = mb.getOneQ(s, sv.q);
     const double u = mb.getOneU(s, sv.q);
     const ServoForce f = servoForce(sv, v[k] - q, u, v[static_cast<int>(n) + k]);
-    const double servo = f.spring + f.damper;
+    const double servo = f.total;  // not spring + damper, which rounds differently
     power_[i] = servo * u;
     servo_loss -= f.damper * u;
     // End stop: spring -stop_k x; the rest (the damper, and never pulling back

@@ -46,10 +46,10 @@ struct ServoSpec {
 // Computes ServoSpec::cross of a velocity servo.
 void finishServo(ServoSpec& sv);
 
-// A servo's force at error e = target - q and speed u, split into the spring
-// f_s(e) and the rest (the damper; plus the integral term if ki > 0).
+// A servo's force `total` at error e = target - q and speed u, split for the audit
+// into the spring f_s(e) and the rest (the damper; plus the integral term if ki > 0).
 struct ServoForce {
-  double spring = 0, damper = 0;
+  double total = 0, spring = 0, damper = 0;
 };
 ServoForce servoForce(const ServoSpec& sv, double e, double u, double integral);
 // Phi(e) = int_0^e f_s: the energy stored in the servo spring.

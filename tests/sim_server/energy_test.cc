@@ -153,7 +153,7 @@ TEST(EnergyTest, AfterTheDriveStopsTheSphereCoastsToRest) {
   // Rolling resistance (contact damping and bristles) takes ~8 s per e-fold.
   EXPECT_LT(v30, 0.6 * v20);
   EXPECT_LT(EnergyWatch::speed(w), 0.05);  // the old PID kept rolling at 1.12 m/s
-  EXPECT_LE(watch.max_rise, 1e-6);         // J; discrete-time wobble of the contact
+  EXPECT_LE(watch.max_rise, 1e-9);         // J; measured 0: it only falls
   EXPECT_LT(EnergyWatch::held(w), watch.start_energy - 1.0);  // J lost while coasting
 }
 
@@ -263,7 +263,7 @@ TEST(EnergyTest, TheHexapodLeftAloneStandsStillAndItsEnergyNeverRises) {
   EXPECT_GT(min_up, 0.99);
   EXPECT_LT(watch.max_displacement, 0.02);
   EXPECT_LE(watch.max_above_start, 1e-9);
-  EXPECT_LE(watch.max_rise, 1e-6);
+  EXPECT_LE(watch.max_rise, 1e-8);  // J; measured 3e-10 (contact springs, fixed step)
   EXPECT_GE(watch.min_loss_rate, -1e-9);
   EXPECT_LT(watch.speed(w), 1e-3);
 }

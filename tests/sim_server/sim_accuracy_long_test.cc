@@ -119,7 +119,7 @@ TEST(SimAccuracyLongTest, TheHexapodLeftAloneStandsFor600Seconds) {
   EXPECT_GT(min_up, 0.99);
   EXPECT_LT(watch.max_displacement, 0.02);
   EXPECT_LE(watch.max_above_start, 1e-9);
-  EXPECT_LE(watch.max_rise, 1e-6);
+  EXPECT_LE(watch.max_rise, 1e-8);
   EXPECT_GE(watch.min_loss_rate, -1e-9);
 }
 
