@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <utility>
 
 #include "sim_server/random.h"
@@ -91,21 +92,22 @@ double velocityBoundIntegral(const ServoSpec& sv, double x) {
 
 void finishServo(ServoSpec& sv) {
   if (sv.law != ServoSpec::Law::kVelocity) return;
-  // g(x) = gain speed x - bound(x) is convex with g(0) <= 0: one root on x >= 0
-  // (none if the spring starts above the bound: cross = 0).
+  // g(x) = k x - bound(x) is convex (the bound is concave) with g(0) = -damp power
+  // <= 0, so it has one root on x > 0, or none if damp = 0 and the spring starts
+  // above the bound (cross = 0: the spring is the bound everywhere).
   const double k = sv.gain * sv.speed;
   auto g = [&](double x) { return k * x - velocityBound(sv, x); };
-  double lo = 0, hi = sv.limit;
-  if (k <= 0) {
-    sv.cross = 1e300;  // spring never reaches the bound
+  if (!(k > 0)) {  // no spring at all: Phi = 0 k x^2 / 2 = 0 everywhere
+    sv.cross = std::numeric_limits<double>::infinity();
     return;
   }
-  while (g(hi) < 0) hi *= 2;
-  if (g(lo) >= 0 && k >= (1.0 - sv.damp) * sv.power / sv.limit) {
+  if (sv.damp == 0 && k >= sv.power / sv.limit) {
     sv.cross = 0;
     return;
   }
-  for (int i = 0; i < 200; ++i) {
+  double lo = 0, hi = sv.limit;
+  while (g(hi) < 0) hi *= 2;
+  for (int i = 0; i < 200 && hi - lo > 1e-15 * hi; ++i) {
     const double mid = 0.5 * (lo + hi);
     (g(mid) < 0 ? lo : hi) = mid;
   }
@@ -357,7 +359,9 @@ double SpinDamper::power(const State& s) const {
   return damping_ * (wz - clip(wz, dead_band_)) * wz;  // >= 0: excess has the sign of wz
 }
 
-void SpinDamper::realizeTopology(State& s) const { z_ = forces_->allocateZ(s, SimTK::Vector(1, 0.0)); }
+void SpinDamper::realizeTopology(State& s) const {
+  z_ = forces_->allocateZ(s, SimTK::Vector(1, 0.0));
+}
 
 void SpinDamper::realizeAcceleration(const State& s) const { forces_->updZDot(s)[z_] = power(s); }
 

@@ -73,7 +73,8 @@ void setEnergy(direx::EnergyAudit* out, const EnergyAudit& a) {
   out->set_passive_loss(a.passive_loss);
   const int n = static_cast<int>(a.actuator_work.size());
   if (out->actuator_work_size() != n) out->mutable_actuator_work()->Resize(n, 0.0);
-  for (int i = 0; i < n; ++i) out->set_actuator_work(i, a.actuator_work[static_cast<std::size_t>(i)]);
+  for (int i = 0; i < n; ++i)
+    out->set_actuator_work(i, a.actuator_work[static_cast<std::size_t>(i)]);
 }
 
 }  // namespace

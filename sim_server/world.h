@@ -87,8 +87,8 @@ struct SphereParams {
   // (docs/results/sim.md). Without it gravity sags a slider by pendular_mass g / KP
   // (9.8 cm of the 20 cm travel for a vertical one).
   double servo_integral = 0.0;
-  double spin_damping = 0.04;         // N m s about world z, dead band +-0.2 rad/s
-  double stop_stiffness = 5000.0;     // stops at +-1.3 * travel
+  double spin_damping = 0.04;      // N m s about world z, dead band +-0.2 rad/s
+  double stop_stiffness = 5000.0;  // stops at +-1.3 * travel
   bool motor_sensors = false;
   bool angular_velocity_sensors = false;
   ContactParams contact{5e5, 1.0, 0.9, 0.05, 5000.0, 25.0};
@@ -178,13 +178,13 @@ struct TaskSignals {
 // passive elements, so mechanical cannot rise.
 struct EnergyAudit {
   double kinetic = 0;
-  double gravitational = 0;   // M g z of the centre of mass (0 at the ground plane)
-  double servo_elastic = 0;   // sum of the servo spring potentials Phi_i(e_i)
-  double elastic = 0;         // contact springs (Hertz, friction bristles) and end stops
-  double mechanical = 0;      // kinetic + gravitational + servo_elastic + elastic
-  double setpoint_work = 0;   // sum of the jumps of Phi_i when the targets change
-  double servo_loss = 0;      // int -f_damper u dt over the servos
-  double passive_loss = 0;    // contact damping, friction, end-stop and spin damping
+  double gravitational = 0;           // M g z of the centre of mass (0 at the ground plane)
+  double servo_elastic = 0;           // sum of the servo spring potentials Phi_i(e_i)
+  double elastic = 0;                 // contact springs (Hertz, friction bristles) and end stops
+  double mechanical = 0;              // kinetic + gravitational + servo_elastic + elastic
+  double setpoint_work = 0;           // sum of the jumps of Phi_i when the targets change
+  double servo_loss = 0;              // int -f_damper u dt over the servos
+  double passive_loss = 0;            // contact damping, friction, end-stop and spin damping
   std::vector<double> actuator_work;  // int f_i u_i dt per servo (World::numServos())
 };
 

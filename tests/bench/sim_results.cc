@@ -3,12 +3,11 @@
 // the energy audit, and the default fixed steps against RungeKuttaMerson
 // references.   build/bin/sim_results [N]
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <string>
 #include <vector>
-
-#include <cmath>
 
 #include "sim_server/world.h"
 #include "tests/sim_server/energy_test_util.h"
@@ -97,10 +96,11 @@ void energyRows(int seeds) {
     World w(p, 0);
     const testing::EnergyWatch a = leftAlone(w, 60.0);
     const testing::EnergyWatch b = leftAlone(w, 60.0);
-    std::printf("  with KI 0.5 (old): displacement 60 s / 120 s, m  %.3g / %.3g, speed %.4f m/s, "
-                "energy above start %.3g J\n",
-                a.max_displacement, a.max_displacement + b.max_displacement, speed(w),
-                std::max(a.max_above_start, b.max_above_start + b.start_energy - a.start_energy));
+    std::printf(
+        "  with KI 0.5 (old): displacement 60 s / 120 s, m  %.3g / %.3g, speed %.4f m/s, "
+        "energy above start %.3g J\n",
+        a.max_displacement, a.max_displacement + b.max_displacement, speed(w),
+        std::max(a.max_above_start, b.max_above_start + b.start_energy - a.start_energy));
   }
   // Sine drive: random starts and upright.
   Stat d20, net, net_up;
@@ -146,12 +146,13 @@ void energyRows(int seeds) {
       w.step(m);
       peak[k / 1000] = std::max(peak[k / 1000], speed(w));
     }
-    std::printf("sphere held (0.5, 0, 0) upright, 60 s: distance %.4f m (pi/2 R_eff %.4f), "
-                "T from down %.2f deg, peak speed per 10 s: %.3f %.3f %.3f %.3f %.3f %.3f\n",
-                testing::planarDistance(w.task().position, p0),
-                0.5 * std::acos(-1.0) * w.task().body_height,
-                std::acos(-worldZ(w, m)) * 180 / std::acos(-1.0), peak[0], peak[1], peak[2],
-                peak[3], peak[4], peak[5]);
+    std::printf(
+        "sphere held (0.5, 0, 0) upright, 60 s: distance %.4f m (pi/2 R_eff %.4f), "
+        "T from down %.2f deg, peak speed per 10 s: %.3f %.3f %.3f %.3f %.3f %.3f\n",
+        testing::planarDistance(w.task().position, p0),
+        0.5 * std::acos(-1.0) * w.task().body_height,
+        std::acos(-worldZ(w, m)) * 180 / std::acos(-1.0), peak[0], peak[1], peak[2], peak[3],
+        peak[4], peak[5]);
     Stat angle, v;
     const std::vector<double> g{0.5, -0.5, 0.25};
     for (int seed = 1; seed <= seeds; ++seed) {
@@ -160,9 +161,10 @@ void energyRows(int seeds) {
       angle.add(std::acos(std::min(1.0, -worldZ(r, g))) * 180 / std::acos(-1.0));
       v.add(speed(r));
     }
-    std::printf("sphere held (0.5, -0.5, 0.25), random starts, 60 s: T from down, deg  %s, "
-                "speed m/s %s\n",
-                angle.str().c_str(), v.str().c_str());
+    std::printf(
+        "sphere held (0.5, -0.5, 0.25), random starts, 60 s: T from down, deg  %s, "
+        "speed m/s %s\n",
+        angle.str().c_str(), v.str().c_str());
   }
   // Audit balance under the drive (upright, 20 s).
   for (const WorldParams& p : {sphere(true), reference(sphere(true), 1e-6)}) {
@@ -170,13 +172,12 @@ void energyRows(int seeds) {
     const double e0 = w.energy().mechanical;
     drive(w, 20.0, 10.0);
     const EnergyAudit& a = w.energy();
-    const double residual =
-        (a.mechanical - e0) - (a.setpoint_work - a.servo_loss - a.passive_loss);
-    std::printf("audit, 20 s drive, %s: set-point work %.3f J, servo loss %.3f, passive loss "
-                "%.3f, residual %.3g J (%.2g of the input)\n",
-                p.integrator.kind == IntegratorKind::kRungeKuttaMerson ? "RKM 1e-6" : "fixed h",
-                a.setpoint_work, a.servo_loss, a.passive_loss, residual,
-                residual / a.setpoint_work);
+    const double residual = (a.mechanical - e0) - (a.setpoint_work - a.servo_loss - a.passive_loss);
+    std::printf(
+        "audit, 20 s drive, %s: set-point work %.3f J, servo loss %.3f, passive loss "
+        "%.3f, residual %.3g J (%.2g of the input)\n",
+        p.integrator.kind == IntegratorKind::kRungeKuttaMerson ? "RKM 1e-6" : "fixed h",
+        a.setpoint_work, a.servo_loss, a.passive_loss, residual, residual / a.setpoint_work);
   }
   // Hexapod left alone 60 s.
   Stat hdisp, habove, hrise;
@@ -197,8 +198,7 @@ void energyRows(int seeds) {
 int main(int argc, char** argv) {
   const int seeds = argc > 1 ? std::atoi(argv[1]) : 5;
   energyRows(seeds);
-  Stat roll, roll_err, stand_lo, stand_hi, stand_up, walk, walk_fwd, walk_up,
-      gentle_err;
+  Stat roll, roll_err, stand_lo, stand_hi, stand_up, walk, walk_fwd, walk_up, gentle_err;
   for (int seed = 1; seed <= seeds; ++seed) {
     // Sphere: the pattern for 20 s.
     {

@@ -106,8 +106,8 @@ TEST(EnergyTest, TheSphereAtRestStaysAtRestAndItsEnergyNeverRises) {
     EXPECT_LT(watch.speed(w), 1e-6) << where;
     // Orientation sensors keep the start; the sliders sag m g / KP = 9.81 cm along
     // gravity: sensor 0.5 q / travel = -0.5 * 0.0981 / 0.2 * (world-z of the axis).
-    const double sag = p.sphere.pendular_mass * p.gravity /
-                       (p.sphere.pendular_mass * p.sphere.motor_power_factor);
+    const double sag =
+        p.sphere.pendular_mass * p.gravity / (p.sphere.pendular_mass * p.sphere.motor_power_factor);
     const double travel = p.sphere.pendular_range * p.sphere.diameter;
     for (std::size_t i = 0; i < 3; ++i) {
       EXPECT_NEAR(w.sensors()[i], x0[i], 1e-9) << where;
@@ -233,8 +233,8 @@ TEST(EnergyTest, TheAuditBalancesUnderTheDrive) {
     const EnergyAudit& a = w.energy();
     const double input = a.setpoint_work;
     EXPECT_GT(input, 10.0);  // J: the drive did real work
-    EXPECT_NEAR(a.mechanical - watch.start_energy,
-                a.setpoint_work - a.servo_loss - a.passive_loss, c.tolerance * input);
+    EXPECT_NEAR(a.mechanical - watch.start_energy, a.setpoint_work - a.servo_loss - a.passive_loss,
+                c.tolerance * input);
     double work = 0;
     for (double x : a.actuator_work) work += x;
     EXPECT_NEAR(work, watch.start_servo_elastic - a.servo_elastic + a.setpoint_work - a.servo_loss,

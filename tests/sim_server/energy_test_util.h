@@ -30,7 +30,8 @@ struct EnergyWatch {
     max_above_start = std::max(max_above_start, e - start_energy);
     max_rise = std::max(max_rise, e - lowest);
     lowest = std::min(lowest, e);
-    min_loss_rate = std::min({min_loss_rate, a.servo_loss - servo_loss, a.passive_loss - passive_loss});
+    min_loss_rate =
+        std::min({min_loss_rate, a.servo_loss - servo_loss, a.passive_loss - passive_loss});
     servo_loss = a.servo_loss;
     passive_loss = a.passive_loss;
   }
@@ -44,10 +45,10 @@ struct EnergyWatch {
 
   Vec3d start;
   double start_energy, start_servo_elastic;
-  double max_displacement = 0;  // planar, m
+  double max_displacement = 0;      // planar, m
   double max_above_start = -1e300;  // max of energy - energy(start), J
-  double max_rise = 0;          // max of energy - (its lowest value so far), J
-  double min_loss_rate = 0;     // lowest per-tick growth of servo_loss or passive_loss, J
+  double max_rise = 0;              // max of energy - (its lowest value so far), J
+  double min_loss_rate = 0;         // lowest per-tick growth of servo_loss or passive_loss, J
   double lowest, servo_loss, passive_loss;
 };
 

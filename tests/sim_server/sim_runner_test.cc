@@ -137,7 +137,8 @@ TEST(SimRunnerTest, SamplesCarryTheEnergyAudit) {
   runner.run(never);
   const direx::EnergyAudit& e = rec.last.energy();
   ASSERT_EQ(e.actuator_work_size(), 3);
-  EXPECT_DOUBLE_EQ(e.mechanical(), e.kinetic() + e.gravitational() + e.servo_elastic() + e.elastic());
+  EXPECT_DOUBLE_EQ(e.mechanical(),
+                   e.kinetic() + e.gravitational() + e.servo_elastic() + e.elastic());
   EXPECT_GT(e.gravitational(), 10.0);  // 3.3 kg at 0.5 m
   EXPECT_GT(e.setpoint_work(), 0.0);   // the fake controller moved the targets
   EXPECT_GT(e.servo_loss(), 0.0);
