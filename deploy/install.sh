@@ -15,6 +15,7 @@ packages=(
   libcli11-dev libspdlog-dev nlohmann-json3-dev
   gnuplot-nox                              # report plots
   python3 python3-protobuf                 # independent decoder check of recordings
+  pybind11-dev python3-dev python3-numpy   # learner Python bindings (learner/python)
   iproute2 procps                          # network namespaces and process tools in tests
 )
 if [[ "${1:-}" == "--with-test-tools" ]]; then

@@ -14,6 +14,7 @@
 #include "services/runtime/describe.h"
 #include "learner/cli/experiments.h"
 #include "learner/cli/sweep.h"
+#include "learner/cli/user_data.h"
 #include "learner/model_io.h"
 
 namespace dl = direx::learner;
@@ -260,8 +261,20 @@ int main(int argc, char** argv) {
   EsnOverrides ov;
   esn->add_option("--pattern", pattern, "mg, lf, hf, sum, sine1, sine2, p5, p5noisy");
   esn->add_option("--size", size, "reservoir size N");
-  esn->add_option("--train", train, "training samples after washout");
+  esn->add_option("--train", train,
+                  "training samples after washout (with --input: default all but --test)");
   ov.Add(esn);
+  dc::EsnFileOptions e_files;
+  esn->add_option("--input", e_files.input,
+                  "your series: CSV (one column per dimension, optional header) or .npy (T, D); "
+                  "replaces --pattern, uses --first-seed only and the EsnParams defaults "
+                  "(leak 0.8, rho 0.96, ridge 1e-4, washout 100) unless overridden");
+  esn->add_option("--target", e_files.target,
+                  "with --input: target series of the same length (input -> target mapping, "
+                  "teacher forced); without it the ESN predicts --input and generates");
+  esn->add_option("--test", e_files.test, "with --input: test steps (default a fifth)");
+  esn->add_option("--output", e_files.output, "with --input: write the test outputs (.csv or .npy)");
+  esn->add_option("--save", e_files.save, "with --input: save the trained ESN (direx.Model)");
 
   // conceptor
   auto* con =
@@ -284,6 +297,19 @@ int main(int argc, char** argv) {
   con->add_option("--size", c_size, "reservoir size");
   con->add_option("--validation-horizon", c_vh, "closed-loop validation horizon");
   con->add_option("--horizon", c_h, "test horizon (84, 500, 2000, ...)");
+  dc::ConceptorFileOptions c_files;
+  int c_washout = -1;
+  con->add_option("--patterns-file", c_files.files,
+                  "your patterns: CSV or .npy files, one pattern per file (all its columns) or "
+                  "per --dims-per-pattern columns; repeatable; replaces --patterns, loads all into "
+                  "one reservoir of seed --first-seed");
+  con->add_option("--dims-per-pattern", c_files.dims_per_pattern,
+                  "with --patterns-file: columns per pattern (default: all of a file)");
+  con->add_option("--washout", c_washout, "washout steps (default 500)");
+  con->add_option("--train", c_files.train,
+                  "with --patterns-file: driving samples after washout (default all but --horizon)");
+  con->add_option("--output", c_files.output,
+                  "with --patterns-file: write each pattern's regenerated continuation");
   std::string c_save;
   con->add_option("--save", c_save,
                   "save the network of --first-seed (all patterns in one reservoir) to this file");
@@ -291,13 +317,18 @@ int main(int argc, char** argv) {
   // regenerate
   auto* regen = app.add_subcommand(
       "regenerate", "load a saved model and regenerate a primitive or a blend (CSV)");
-  std::string r_model, r_weights;
-  int r_primitive = 0, r_steps = 200;
-  regen->add_option("--model", r_model, "model file (direx.Model, binary protobuf)")->required();
-  regen->add_option("--primitive", r_primitive, "primitive index");
+  std::string r_weights;
+  dc::RegenerateOptions regen_opts;
+  regen->add_option("--model", regen_opts.model, "model file (direx.Model, binary protobuf)")->required();
+  regen->add_option("--primitive", regen_opts.primitive, "primitive index");
   regen->add_option("--blend", r_weights,
                     "comma-separated convex weights, one per primitive (overrides --primitive)");
-  regen->add_option("--steps", r_steps, "steps to regenerate");
+  regen->add_option("--steps", regen_opts.steps, "steps to regenerate");
+  regen->add_option("--warmup", regen_opts.warmup,
+                    "plain ESN: series to drive it with before generating (e.g. its training part)");
+  regen->add_option("--input", regen_opts.input, "plain ESN: run it on this input series instead");
+  regen->add_option("--target", regen_opts.target, "with --input: score the outputs against this series");
+  regen->add_option("--output", regen_opts.output, "write the outputs (.csv or .npy) instead of stdout");
 
   // jaeger
   auto* jd = app.add_subcommand("jaeger", "Jaeger's 4-pattern demo, phase-aligned NRMSE");
@@ -348,6 +379,14 @@ int main(int argc, char** argv) {
       dc::RunSweep(s_param, Split(s_patterns), c.seeds, c.first_seed, s_out);
       return 0;
     }
+    if (esn->parsed() && !e_files.input.empty()) {
+      dl::EsnParams p;
+      if (esn->count("--size")) p.reservoir_size = size;
+      p.seed = c.first_seed;
+      ov.Apply(p);
+      if (esn->count("--train")) e_files.train = train;
+      return dc::EsnOnFiles(p, e_files, std::cout);
+    }
     if (esn->parsed()) {
       dl::EsnParams p = dc::DefaultEsnParams(pattern, size);
       ov.Apply(p);
@@ -379,6 +418,11 @@ int main(int argc, char** argv) {
       proto.criterion = criterion;
       proto.horizon = c_h;
       proto.fixed_aperture = c_alpha;
+      if (c_washout >= 0) proto.loading.washout = c_washout;
+      if (!c_files.files.empty()) {
+        c_files.save = c_save;
+        return dc::ConceptorsOnFiles(proto, c_files, c.first_seed, std::cout);
+      }
       const auto names = Split(patterns);
       if (!c_save.empty()) {
         dl::ConceptorNetwork net;
@@ -415,24 +459,8 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (regen->parsed()) {
-      const dl::ConceptorNetwork net = dl::NetworkFromProto(dl::LoadModelFile(r_model));
-      dl::ConceptorState state = dl::MakeConceptorState(net);
-      if (!r_weights.empty()) {
-        const auto w = Split(r_weights);
-        Eigen::VectorXd weights(static_cast<Eigen::Index>(w.size()));
-        for (size_t i = 0; i < w.size(); ++i)
-          weights(static_cast<Eigen::Index>(i)) = std::stod(w[i]);
-        dl::SelectBlend(net, state, weights);
-      } else {
-        dl::SelectPrimitive(net, state, r_primitive);
-      }
-      state.x.setConstant(0.1);
-      std::cout << "step,y\n";
-      for (int t = 0; t < r_steps; ++t) {
-        dl::ConceptorStep(net, state);
-        std::cout << t << "," << state.y(0) << "\n";
-      }
-      return 0;
+      for (const auto& w : Split(r_weights)) regen_opts.blend.push_back(std::stod(w));
+      return dc::RegenerateFromModel(regen_opts, std::cout);
     }
     if (morph->parsed()) {
       const std::vector<double> mus = {0.0, 0.25, 0.5, 0.75, 1.0};

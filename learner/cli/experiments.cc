@@ -131,16 +131,36 @@ ConceptorProtocol DefaultConceptorProtocol(bool all_in_one) {
 
 ConceptorResult RunConceptors(const ConceptorProtocol& c, const std::vector<std::string>& names,
                               std::uint64_t seed, ConceptorNetwork* network) {
+  const int t_end = c.loading.washout + c.train;
+  std::vector<Eigen::MatrixXd> full;
+  for (size_t j = 0; j < names.size(); ++j)
+    full.emplace_back(MakePattern(names[j], t_end + c.horizon, seed + 1000 * j));
+  return RunConceptorsOn(c, full, names, seed, network);
+}
+
+ConceptorResult RunConceptorsOn(const ConceptorProtocol& c,
+                                const std::vector<Eigen::MatrixXd>& full,
+                                const std::vector<std::string>& names, std::uint64_t seed,
+                                ConceptorNetwork* network, std::vector<Eigen::MatrixXd>* outputs) {
+  if (full.empty() || full.size() != names.size())
+    throw std::invalid_argument("patterns: need one name per pattern, and at least one");
   EsnParams params = c.reservoir;
   params.seed = seed;
-  const EsnModel reservoir = MakeReservoir(params);
+  params.input_size = static_cast<int>(full[0].rows());
   const int t_end = c.loading.washout + c.train;
-  std::vector<Eigen::RowVectorXd> full;
   std::vector<Eigen::MatrixXd> train;
-  for (size_t j = 0; j < names.size(); ++j) {
-    full.push_back(MakePattern(names[j], t_end + c.horizon, seed + 1000 * j));
-    train.emplace_back(full.back().leftCols(t_end));
+  for (size_t j = 0; j < full.size(); ++j) {
+    if (full[j].rows() != params.input_size)
+      throw std::invalid_argument("pattern '" + names[j] + "': " + std::to_string(full[j].rows()) +
+                                  " dimensions, the first pattern has " +
+                                  std::to_string(params.input_size));
+    if (full[j].cols() < t_end + c.horizon)
+      throw std::invalid_argument("pattern '" + names[j] + "': " + std::to_string(full[j].cols()) +
+                                  " samples, need washout + train + horizon = " +
+                                  std::to_string(t_end + c.horizon));
+    train.emplace_back(full[j].leftCols(t_end));
   }
+  const EsnModel reservoir = MakeReservoir(params);
   std::vector<DrivenStates> driven;
   ConceptorNetwork net =
       LoadPatterns(reservoir, train, names, std::vector<double>(names.size(), c.fixed_aperture),
@@ -163,11 +183,12 @@ ConceptorResult RunConceptors(const ConceptorProtocol& c, const std::vector<std:
     ConceptorState state = MakeConceptorState(net);
     SelectPrimitive(net, state, jj);
     state.x = driven[j].X.col(driven[j].X.cols() - 1);
-    Eigen::MatrixXd out(1, c.horizon);
+    Eigen::MatrixXd out(params.input_size, c.horizon);
     Regenerate(net, state, out);
-    const double e = Nrmse(full[j].segment(t_end, c.horizon), out);
+    const double e = Nrmse(full[j].middleCols(t_end, c.horizon), out);
     r.nrmse.push_back(std::isfinite(e) ? e : std::numeric_limits<double>::infinity());
     r.apertures.push_back(net.primitives[j].aperture);
+    if (outputs) outputs->push_back(std::move(out));
   }
   if (network) *network = std::move(net);
   return r;

@@ -76,6 +76,15 @@ ConceptorResult RunConceptors(const ConceptorProtocol& protocol,
                               const std::vector<std::string>& patterns, std::uint64_t seed,
                               ConceptorNetwork* network = nullptr);
 
+/// The same protocol on given patterns (D x T each, one D for all, T >=
+/// washout + train + horizon). The reservoir's input size is D. `outputs`,
+/// if given, receives each pattern's regenerated continuation (D x horizon).
+ConceptorResult RunConceptorsOn(const ConceptorProtocol& protocol,
+                                const std::vector<Eigen::MatrixXd>& patterns,
+                                const std::vector<std::string>& names, std::uint64_t seed,
+                                ConceptorNetwork* network = nullptr,
+                                std::vector<Eigen::MatrixXd>* outputs = nullptr);
+
 /// Jaeger's 4-pattern demo: phase-aligned NRMSE per pattern, at the fixed
 /// aperture (criterion "fixed") or the selected one.
 ConceptorResult RunJaegerDemo(std::uint64_t seed, const std::string& criterion,
