@@ -24,3 +24,47 @@ target_link_libraries(learner_bench PRIVATE direx_learner benchmark::benchmark)
 direx_test(esn_cli_test ${PROJECT_SOURCE_DIR}/tests/learner/esn_cli_test.cc DEPS direx_learner)
 target_sources(esn_cli_test PRIVATE cli/experiments.cc)
 add_dependencies(esn_cli_test direx-esn)
+
+# ---------------------------------------------------------------------------
+# Installation (component "learner"): headers, libdirex_learner.a, the
+# generated protobuf headers and library of its model files (libdirex_idl.a),
+# and a CMake package: find_package(direx) gives direx::learner (and
+# direx::idl), which bring Eigen and libprotobuf along.
+#   cmake --install build --component learner --prefix /opt/direx
+set_target_properties(direx_learner PROPERTIES EXPORT_NAME learner POSITION_INDEPENDENT_CODE ON)
+set_target_properties(direx_idl PROPERTIES EXPORT_NAME idl)
+# The build tree's include paths, replaced by the prefix's once installed.
+set_property(TARGET direx_learner PROPERTY INTERFACE_INCLUDE_DIRECTORIES
+             $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}> $<INSTALL_INTERFACE:include>)
+set_property(TARGET direx_idl PROPERTY INTERFACE_INCLUDE_DIRECTORIES
+             $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/idl/direx/idl>
+             $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/idl>
+             $<INSTALL_INTERFACE:include/direx/idl> $<INSTALL_INTERFACE:include>)
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+install(TARGETS direx_learner direx_idl EXPORT direxTargets
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT learner)
+install(TARGETS direx-esn RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT learner)
+install(FILES conceptor.h esn.h kernels.h metrics.h model_io.h series_io.h signals.h
+        DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/learner COMPONENT learner)
+install(DIRECTORY ${PROJECT_BINARY_DIR}/idl/direx/idl/
+        DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/direx/idl COMPONENT learner
+        FILES_MATCHING PATTERN "*.pb.h")
+set(DIREX_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/direx)
+install(EXPORT direxTargets NAMESPACE direx:: DESTINATION ${DIREX_CMAKE_DIR} COMPONENT learner)
+configure_package_config_file(direxConfig.cmake.in ${CMAKE_CURRENT_BINARY_DIR}/direxConfig.cmake
+                              INSTALL_DESTINATION ${DIREX_CMAKE_DIR})
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/direxConfigVersion.cmake
+                                 VERSION ${PROJECT_VERSION} COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/direxConfig.cmake
+              ${CMAKE_CURRENT_BINARY_DIR}/direxConfigVersion.cmake
+        DESTINATION ${DIREX_CMAKE_DIR} COMPONENT learner)
+
+# Installs into a temporary prefix, then configures, builds and runs an
+# outside project against it (tests/learner/install/).
+add_test(NAME learner_install_package
+         COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR}
+                 -DSOURCE_DIR=${PROJECT_SOURCE_DIR}/tests/learner/install
+                 -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install_test
+                 -P ${PROJECT_SOURCE_DIR}/tests/learner/install/run.cmake)
+set_tests_properties(learner_install_package PROPERTIES TIMEOUT 120)
