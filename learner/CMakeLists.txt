@@ -68,3 +68,5 @@ add_test(NAME learner_install_package
                  -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install_test
                  -P ${PROJECT_SOURCE_DIR}/tests/learner/install/run.cmake)
 set_tests_properties(learner_install_package PROPERTIES TIMEOUT 120)
+
+add_subdirectory(python)

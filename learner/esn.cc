@@ -204,7 +204,7 @@ void Generate(const EsnModel& model, EsnState& state, Eigen::Ref<Eigen::MatrixXd
 }
 
 Eigen::MatrixXd CollectFeatures(const EsnModel& model, EsnState& state,
-                                const Eigen::MatrixXd& inputs) {
+                                const Eigen::Ref<const Eigen::MatrixXd>& inputs) {
   const int f = model.feature_size();
   const int n = model.params.reservoir_size;
   Eigen::MatrixXd features(f, inputs.cols());
@@ -249,8 +249,8 @@ Eigen::MatrixXd RidgeSolve(const Eigen::Ref<const Eigen::MatrixXd>& features,
   return ldlt.solve(rhs).transpose();
 }
 
-EsnModel Train(const EsnModel& untrained, const Eigen::MatrixXd& inputs,
-               const Eigen::MatrixXd& targets, EsnState* final_state) {
+EsnModel Train(const EsnModel& untrained, const Eigen::Ref<const Eigen::MatrixXd>& inputs,
+               const Eigen::Ref<const Eigen::MatrixXd>& targets, EsnState* final_state) {
   const EsnParams& p = untrained.params;
   Require(inputs.rows() == p.input_size, "inputs must have input_size rows");
   Require(targets.rows() == p.output_size, "targets must have output_size rows");
@@ -271,7 +271,7 @@ EsnModel Train(const EsnModel& untrained, const Eigen::MatrixXd& inputs,
   return trained;
 }
 
-EsnModel TrainPredictor(const EsnModel& untrained, const Eigen::MatrixXd& series,
+EsnModel TrainPredictor(const EsnModel& untrained, const Eigen::Ref<const Eigen::MatrixXd>& series,
                         EsnState* final_state) {
   Require(series.cols() >= 2, "series must have at least 2 samples");
   const Eigen::Index t = series.cols();

@@ -138,7 +138,7 @@ void Generate(const EsnModel& model, EsnState& state, Eigen::Ref<Eigen::MatrixXd
 /// Drives the reservoir with the columns of `inputs` (K x T) from `state`
 /// and returns the feature vectors f(n) of every step (F x T).
 Eigen::MatrixXd CollectFeatures(const EsnModel& model, EsnState& state,
-                                const Eigen::MatrixXd& inputs);
+                                const Eigen::Ref<const Eigen::MatrixXd>& inputs);
 
 /// Ridge regression W_out = Y Fᵀ (F Fᵀ + β I')⁻¹ by an LDLT solve, where I'
 /// leaves the intercept row (if `unregularised_first`) unpenalised. Blocks of
@@ -151,13 +151,13 @@ Eigen::MatrixXd RidgeSolve(const Eigen::Ref<const Eigen::MatrixXd>& features,
 /// discards the first params.washout steps and fits W_out to `targets`
 /// (L x T). Returns the trained model; `final_state`, if given, receives the
 /// state after the last input (ready for generation).
-EsnModel Train(const EsnModel& untrained, const Eigen::MatrixXd& inputs,
-               const Eigen::MatrixXd& targets, EsnState* final_state = nullptr);
+EsnModel Train(const EsnModel& untrained, const Eigen::Ref<const Eigen::MatrixXd>& inputs,
+               const Eigen::Ref<const Eigen::MatrixXd>& targets, EsnState* final_state = nullptr);
 
 /// One-step-ahead predictor of a series (D x T): inputs s(0..T-2), targets
 /// s(1..T-1). After it, `final_state` has consumed s(T-2) and its y
 /// predicts s(T-1); call GenerativeStep with state.y = s(T-1) to continue.
-EsnModel TrainPredictor(const EsnModel& untrained, const Eigen::MatrixXd& series,
+EsnModel TrainPredictor(const EsnModel& untrained, const Eigen::Ref<const Eigen::MatrixXd>& series,
                         EsnState* final_state = nullptr);
 
 /// Throws std::invalid_argument naming `name` if `m` holds NaN or Inf.

@@ -280,7 +280,7 @@ void WriteNpy(const std::string& path, const Eigen::MatrixXd& series, bool squee
 void WriteSeries(const std::string& path, const Eigen::MatrixXd& series,
                  const std::vector<std::string>& names) {
   if (IsNpyPath(path)) {
-    WriteNpy(path, series);
+    WriteNpy(path, series, /*squeeze=*/false);
   } else {
     WriteCsv(path, series, names);
   }

@@ -62,7 +62,8 @@ void WriteCsv(const std::string& path, const Eigen::MatrixXd& series,
 /// and `squeeze`.
 void WriteNpy(const std::string& path, const Eigen::MatrixXd& series, bool squeeze = true);
 
-/// WriteNpy for paths ending in ".npy", WriteCsv otherwise.
+/// WriteNpy (always (T, D), as the Python module returns) for paths ending in
+/// ".npy", WriteCsv otherwise.
 void WriteSeries(const std::string& path, const Eigen::MatrixXd& series,
                  const std::vector<std::string>& names = {});
 
