@@ -61,7 +61,7 @@ target_link_libraries(direx-monitor-test-publisher PRIVATE direx_runtime)
 
 # Multi-process tests of the binary on Fast DDS (loopback/SHM only).
 direx_test(monitor_cli_test ${PROJECT_SOURCE_DIR}/tests/monitor/monitor_cli_test.cc
-  DEPS direx_mcap nlohmann_json::nlohmann_json)
+  DEPS direx_mcap nlohmann_json::nlohmann_json direx_test_support)
 add_dependencies(monitor_cli_test direx-monitor direx-monitor-test-publisher)
 target_compile_definitions(monitor_cli_test PRIVATE
   DIREX_MONITOR_BIN_DIR="${CMAKE_BINARY_DIR}/bin"

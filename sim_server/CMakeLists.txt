@@ -18,7 +18,8 @@ target_link_libraries(sim_bench PRIVATE direx_sim benchmark::benchmark)
 direx_library(direx_sim_runner
   SOURCES runner.cc
   DEPS direx_sim direx_runtime
-  TESTS sim_runner_test.cc)
+  TESTS sim_runner_test.cc
+  TEST_DEPS direx_test_support)
 add_executable(direx-sim sim_main.cc)
 target_compile_options(direx-sim PRIVATE ${DIREX_WARNINGS})
 target_link_libraries(direx-sim PRIVATE direx_sim_runner)

@@ -194,6 +194,7 @@ class Run {
   int StopAll(const std::string& why);
   void Summarise(double wall_s, const std::string& bin_dir);
   bool IsReady(const Child& c);
+  int Failed(const Child& c, const std::string& when);
   std::map<std::string, Health> HealthByName();
   uint64_t SimSteps(bool in_process, const std::string& time_driver);
 
@@ -206,6 +207,7 @@ class Run {
   std::mutex health_mutex_;
   std::map<int, Health> health_by_pid_;
   std::vector<Child> children_;
+  Clock::time_point loop_end_;
 };
 
 bool Run::Connect() {
@@ -228,6 +230,15 @@ bool Run::Connect() {
   control_ = std::make_unique<Publisher<SimControl>>(
       *bus_, topic_of<SimControl>("sim_control", Qos::kCommand));
   return true;
+}
+
+// A child that ended before the run started: its status and log, then stop the rest.
+int Run::Failed(const Child& c, const std::string& when) {
+  std::cerr << "direx: error: " << c.name << " " << when << " with "
+            << c.process->wait_exit(1s).value_or(-1) << "; last lines of its log:\n"
+            << c.process->tail(15);
+  StopAll("a service failed");
+  return 1;
 }
 
 bool Run::IsReady(const Child& c) {
@@ -260,11 +271,9 @@ int Run::Start(const std::vector<Planned>& plan, const std::string& spec_file) {
     while (!IsReady(child)) {
       if (g_stop) return StopAll("interrupted") > 0 ? 1 : 130;
       if (!child.process->running()) {
-        std::cerr << "direx: error: " << child.name << " exited during start-up with "
-                  << child.process->wait_exit(1s).value_or(-1) << "; last lines of its log:\n"
-                  << child.process->tail(15);
-        StopAll("a service failed");
-        return 1;
+        // A time driver may finish a short run before its READY heartbeat reached us.
+        if (child.drives_time && child.process->wait_exit(1s).value_or(-1) == 0) break;
+        return Failed(child, "exited during start-up");
       }
       if (Clock::now() > deadline) {
         std::cerr << "direx: error: " << child.name
@@ -304,13 +313,7 @@ int Run::Barrier(const std::vector<Planned>& plan) {
     if (pending.empty()) break;
     if (g_stop) return StopAll("interrupted") > 0 ? 1 : 130;
     for (const Child& c : children_) {
-      if (!c.process->running()) {
-        std::cerr << "direx: error: " << c.name << " exited before the start with "
-                  << c.process->wait_exit(1s).value_or(-1) << "; last lines of its log:\n"
-                  << c.process->tail(15);
-        StopAll("a service failed");
-        return 1;
-      }
+      if (!c.process->running()) return Failed(c, "exited before the start");
     }
     if (Clock::now() > deadline) {
       std::cerr << "direx: error: the services did not all match within 30 s:\n";
@@ -396,6 +399,7 @@ int Run::Supervise(bool in_process, const std::string& time_driver) {
     }
     std::this_thread::sleep_for(20ms);
   }
+  loop_end_ = Clock::now();
   const int failures = StopAll(why);
   return code == 0 && failures > 0 ? 1 : code;
 }
@@ -480,7 +484,14 @@ int Run::Execute(const std::vector<Planned>& plan, bool in_process, const std::s
   }
   std::cerr << "direx: " << children_.size() << (in_process ? " process" : " services")
             << " ready" << std::endl;
+  const auto loop_started = Clock::now();
   code = Supervise(in_process, time_driver);
+  // The loop alone (start-up and shutdown aside): what benchmarks compare.
+  const double dt = spec_.sim().control_dt() > 0 ? spec_.sim().control_dt() : 0.01;
+  std::cerr << "direx: " << static_cast<double>(SimSteps(in_process, time_driver)) * dt
+            << " s simulated in "
+            << std::chrono::duration<double>(loop_end_ - loop_started).count() << " s"
+            << std::endl;
   const double wall = std::chrono::duration<double>(Clock::now() - started).count();
   std::cerr << "direx: run took " << wall << " s" << std::endl;
   Summarise(wall, bin_dir);

@@ -153,6 +153,7 @@ void ServiceContext::set_state(Health::State state, const std::string& detail) {
   }
   health_.set_state(state);
   health_.set_detail(detail);
+  state_changed_ = true;  // the heartbeat goes out within 20 ms, not at the next second
 }
 
 Health ServiceContext::health_snapshot() {
@@ -183,8 +184,8 @@ void ServiceContext::heartbeat_loop() {
   }
   *announcement.mutable_files() = descriptor_set_of(types);
   schema.publish(announcement);
-  // A heartbeat every second, and at once when an endpoint matches or loses
-  // a peer: the launcher's start barrier waits on these counts.
+  // A heartbeat every second, and at once when the state changes or an
+  // endpoint matches or loses a peer: the launcher waits on these.
   uint64_t sequence = 0;
   std::vector<LocalEndpoint> endpoints;
   auto last = std::chrono::steady_clock::now();
@@ -199,7 +200,9 @@ void ServiceContext::heartbeat_loop() {
                                        return a.topic == b.topic && a.is_writer == b.is_writer &&
                                               a.matched == b.matched;
                                      });
-    if (sequence == 0 || changed || std::chrono::steady_clock::now() - last >= std::chrono::seconds(1)) {
+    const bool state_changed = state_changed_.exchange(false);
+    if (sequence == 0 || changed || state_changed ||
+        std::chrono::steady_clock::now() - last >= std::chrono::seconds(1)) {
       endpoints = std::move(now);
       Health h = health_snapshot();
       h.set_sequence(++sequence);

@@ -136,6 +136,7 @@ class ServiceContext {
   std::condition_variable stop_cv_;
   std::mutex health_mutex_;
   Health health_;
+  std::atomic<bool> state_changed_{false};
   std::chrono::steady_clock::time_point started_;
   std::thread heartbeat_;
 };

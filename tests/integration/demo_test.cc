@@ -1,5 +1,5 @@
 // The runtime demo as real processes: direx-demo-ping and direx-demo-pong over
-// DDS (shared memory + loopback UDP). Domain ids 40..49 belong to this file.
+// DDS (shared memory + loopback UDP). Each test takes its domain from tests/support/domain.h.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -14,6 +14,7 @@
 #include "services/runtime/dds_bus.h"
 #include "services/runtime/topic.h"
 #include "tests/support/process.h"
+#include "tests/support/domain.h"
 
 namespace direx {
 namespace {
@@ -30,6 +31,8 @@ class ShmClean : public ::testing::Environment {
   void TearDown() override { direx::testing::clean_shared_memory(); }
 };
 [[maybe_unused]] auto* const kShmClean = ::testing::AddGlobalTestEnvironment(new ShmClean);
+
+int D() { return direx::testing::unique_domain_id(); }
 
 std::vector<std::string> on_domain(int domain, std::vector<std::string> args) {
   args.insert(args.begin(), {"--domain", std::to_string(domain)});
@@ -61,8 +64,8 @@ void stop_cleanly(Process& p) {
 }
 
 TEST(Demo, ThousandMessagesArriveOnceInOrderIntact) {
-  Process pong(binary("direx-demo-pong"), on_domain(40, {}));
-  Process ping(binary("direx-demo-ping"), on_domain(40, {"--set", "demo.messages=1000", "--linger"}));
+  Process pong(binary("direx-demo-pong"), on_domain(D(), {}));
+  Process ping(binary("direx-demo-ping"), on_domain(D(), {"--set", "demo.messages=1000", "--linger"}));
   ASSERT_TRUE(ping.wait_for_stdout("\"sent\"", 60s)) << ping.describe();
   const auto got = summary_of(ping);
   EXPECT_EQ(got["sent"], 1000);
@@ -82,9 +85,9 @@ TEST(Demo, ThousandMessagesArriveOnceInOrderIntact) {
 }
 
 TEST(Demo, EightMegabyteMessageRoundTripsIntact) {
-  Process pong(binary("direx-demo-pong"), on_domain(41, {}));
+  Process pong(binary("direx-demo-pong"), on_domain(D(), {}));
   Process ping(binary("direx-demo-ping"),
-               on_domain(41, {"--set", "demo.messages=3", "--set", "demo.payload_bytes=8388608"}));
+               on_domain(D(), {"--set", "demo.messages=3", "--set", "demo.payload_bytes=8388608"}));
   const auto code = ping.wait_exit(60s);
   ASSERT_TRUE(code.has_value()) << ping.describe();
   EXPECT_EQ(*code, 0) << ping.describe();
@@ -97,9 +100,9 @@ TEST(Demo, EightMegabyteMessageRoundTripsIntact) {
 }
 
 TEST(Demo, ResponderDropsAndCountsGarbageAndKeepsServing) {
-  Process pong(binary("direx-demo-pong"), on_domain(42, {}));
+  Process pong(binary("direx-demo-pong"), on_domain(D(), {}));
   DdsOptions options;
-  options.domain_id = 42;
+  options.domain_id = static_cast<uint32_t>(D());
   options.participant_name = "garbage-writer";
   auto bus = make_dds_bus(options);
   auto raw = bus->create_writer(topic_of<Ping>("ping", Qos::kStream));
@@ -118,7 +121,7 @@ TEST(Demo, ResponderDropsAndCountsGarbageAndKeepsServing) {
     }
   }
   ASSERT_TRUE(raw->wait_for_acknowledgments(10s));
-  Process ping(binary("direx-demo-ping"), on_domain(42, {"--set", "demo.messages=100"}));
+  Process ping(binary("direx-demo-ping"), on_domain(D(), {"--set", "demo.messages=100"}));
   const auto code = ping.wait_exit(60s);
   ASSERT_TRUE(code.has_value()) << ping.describe();
   EXPECT_EQ(*code, 0) << ping.describe();
@@ -139,13 +142,13 @@ TEST_P(SpecErrors, NameFileLineColumnAndFieldExitTwoAndStartNothing) {
       "_" + std::to_string(getpid()) + ".pbtxt";
   std::ofstream(path) << text;
   DdsOptions options;
-  options.domain_id = 43;
+  options.domain_id = static_cast<uint32_t>(D());
   auto observer = make_dds_bus(options);
   std::atomic<int> seen{0};
   observer->on_discovery([&](const DiscoveredEndpoint& e) {
     if (e.participant_name.rfind("direx-demo-pong", 0) == 0) seen++;
   });
-  Process pong(binary("direx-demo-pong"), {"--domain", "43", "--spec", path});
+  Process pong(binary("direx-demo-pong"), {"--domain", std::to_string(D()), "--spec", path});
   const auto code = pong.wait_exit(10s);
   ASSERT_TRUE(code.has_value());
   EXPECT_EQ(*code, 2);
@@ -165,11 +168,11 @@ INSTANTIATE_TEST_SUITE_P(
     [](const auto& param) { return param.index == 0 ? std::string("Typo") : std::string("Syntax"); });
 
 TEST(Demo, PingWithoutResponderFailsAfterItsDiscoveryDeadline) {
-  Process ping(binary("direx-demo-ping"), on_domain(44, {"--set", "demo.discovery_timeout_s=0.5"}));
+  Process ping(binary("direx-demo-ping"), on_domain(D(), {"--set", "demo.discovery_timeout_s=0.5"}));
   const auto code = ping.wait_exit(20s);
   ASSERT_TRUE(code.has_value());
   EXPECT_EQ(*code, 1);
-  EXPECT_THAT(ping.stderr_text(), HasSubstr("no direx-demo-pong answered on domain 44"));
+  EXPECT_THAT(ping.stderr_text(), HasSubstr("no direx-demo-pong answered on domain " + std::to_string(D())));
 }
 
 }  // namespace

@@ -11,6 +11,7 @@
 #include <map>
 #include <mutex>
 
+#include "tests/support/domain.h"
 #include "direx/idl/motor.pb.h"
 #include "direx/idl/sensor.pb.h"
 #include "services/runtime/dds_bus.h"
@@ -28,7 +29,7 @@ using direx::testing::wait_until;
 
 TEST(Failover, WeakerControllerTakesOverWhenTheStrongerIsKilled) {
   DdsOptions options;
-  options.domain_id = 49;
+  options.domain_id = static_cast<uint32_t>(direx::testing::unique_domain_id());
   options.participant_name = "failover-observer";
   auto bus = make_dds_bus(options);
   std::mutex mutex;
@@ -47,14 +48,14 @@ TEST(Failover, WeakerControllerTakesOverWhenTheStrongerIsKilled) {
                                      last_tick = s.tick();
                                    });
   auto args = [](int strength) {
-    return std::vector<std::string>{"--domain", "49", "--log-level", "warn", "--set", "network.participant_lease_s=1",
+    return std::vector<std::string>{"--domain", std::to_string(direx::testing::unique_domain_id()), "--log-level", "warn", "--set", "network.participant_lease_s=1",
                                     "--set", "controller.drive_motors=true",
                                     "--set", "controller.ownership_strength=" + std::to_string(strength)};
   };
   Process weak(binary("direx-controller"), args(10));
   Process strong(binary("direx-controller"), args(20));
   // Free-running at real time: the run lasts long enough to kill a writer in it.
-  Process sim(binary("direx-sim"), {"--domain", "49", "--log-level", "warn", "--set", "network.participant_lease_s=1",
+  Process sim(binary("direx-sim"), {"--domain", std::to_string(direx::testing::unique_domain_id()), "--log-level", "warn", "--set", "network.participant_lease_s=1",
                                     "--set", "time_mode=FREE_RUNNING",
                                     "--set", "sim.real_time_factor=1", "--set", "duration_s=30"});
   auto tick = [&] {

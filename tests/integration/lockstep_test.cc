@@ -1,6 +1,6 @@
 // The closed loop as separate processes: direx-sim and direx-controller over
 // DDS in lock-step. The same seed twice gives a bit-identical TLE trace.
-// Domain ids 45..46 belong to this file.
+// Its domain comes from tests/support/domain.h.
 #include <gtest/gtest.h>
 #include <signal.h>
 
@@ -15,6 +15,7 @@
 #include "services/runtime/topic.h"
 #include "tests/support/process.h"
 #include "tests/support/wait.h"
+#include "tests/support/domain.h"
 
 namespace direx {
 namespace {
@@ -78,8 +79,8 @@ Trace run_once(int domain, uint64_t seed) {
 bool bit_identical(double a, double b) { return std::memcmp(&a, &b, sizeof(double)) == 0; }
 
 TEST(LockStep, SameSeedTwiceGivesBitIdenticalTleTrace) {
-  const Trace first = run_once(45, 7);
-  const Trace second = run_once(46, 7);
+  const Trace first = run_once(direx::testing::unique_domain_id(), 7);
+  const Trace second = run_once(direx::testing::unique_domain_id(), 7);
   ASSERT_GE(first.tle_xi.size(), static_cast<size_t>(kTicks));
   ASSERT_EQ(first.tle_xi.size(), second.tle_xi.size());
   EXPECT_EQ(first.lockstep_misses, 0u);

@@ -1,7 +1,7 @@
 // Nothing leaves loopback: while a ping/pong pair runs over DDS, a packet
 // capture on every non-loopback interface sees no RTPS packet and no
 // multicast. A positive control on `lo` shows that the capture filter does
-// see direx traffic. Domain ids 50..51 belong to this file. Needs tcpdump and
+// see direx traffic. Its domain comes from tests/support/domain.h. Needs tcpdump and
 // root (installed by deploy/install.sh --with-test-tools); skipped otherwise.
 #include <gtest/gtest.h>
 #include <ifaddrs.h>
@@ -12,6 +12,7 @@
 #include <set>
 
 #include "tests/support/process.h"
+#include "tests/support/domain.h"
 
 namespace direx {
 namespace {
@@ -67,7 +68,7 @@ TEST(NetworkSafety, NoDdsTrafficLeavesLoopback) {
   {
     Process lo(tcpdump, {"-i", "lo", "-n", "-l", kFilter});
     ASSERT_TRUE(lo.wait_for_stderr("listening on", 10s)) << lo.describe();
-    run_demo(50);
+    run_demo(direx::testing::unique_domain_id());
     EXPECT_GT(captured(lo), 0) << "the capture filter saw no RTPS on lo: the check would be blind";
   }
   std::vector<std::unique_ptr<Process>> captures;
@@ -80,7 +81,7 @@ TEST(NetworkSafety, NoDdsTrafficLeavesLoopback) {
     names.push_back(name);
   }
   if (captures.empty()) GTEST_SKIP() << "no non-loopback interface to watch";
-  run_demo(51);
+  run_demo(direx::testing::unique_domain_id());
   for (size_t i = 0; i < captures.size(); ++i) {
     EXPECT_EQ(captured(*captures[i]), 0) << "DDS traffic on " << names[i] << ":\n" << captures[i]->stdout_text();
   }

@@ -21,6 +21,7 @@
 #include <vector>
 
 #include "monitor/mcap_reader.h"
+#include "tests/support/domain.h"
 
 extern char** environ;
 
@@ -138,9 +139,9 @@ class MonitorCli : public ::testing::Test {
            ("direx_monitor_cli_" + std::to_string(::getpid()) + "_" + info->name());
     fs::remove_all(dir_);
     fs::create_directories(dir_);
-    // A domain per test and process, within 0..101 (higher ids use ephemeral ports).
+    // A domain per test process (tests/support/domain.h).
     static int next = 0;
-    domain_ = std::to_string(20 + (::getpid() * 7 + next) % 80);
+    domain_ = std::to_string(direx::testing::unique_domain_id());
     // A DDS partition of its own too: other tests running at the same time on
     // the same domain (e.g. under ctest -j) never cross-talk with this one.
     partition_ = "direx-monitor-test-" + std::to_string(::getpid()) + "-" + std::to_string(next++);

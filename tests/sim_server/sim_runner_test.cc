@@ -11,6 +11,7 @@
 #include <thread>
 #include <vector>
 
+#include "tests/support/domain.h"
 #include "direx/idl/episode.pb.h"
 #include "direx/idl/motor.pb.h"
 #include "direx/idl/pose.pb.h"
@@ -296,7 +297,7 @@ TEST(SimRunnerTest, UnknownRobotIdsAreRejected) {
 // controller), lock-step, twice. Exclusive ownership and the command QoS are the
 // real ones here.
 TEST(SimRunnerTest, LockStepOverFastDdsIsMissFreeAndDeterministic) {
-  const uint32_t domain = 60 + static_cast<uint32_t>(getpid() % 40);
+  const auto domain = static_cast<uint32_t>(direx::testing::unique_domain_id());
   uint64_t hashes[2];
   for (int run = 0; run < 2; ++run) {
     DdsOptions sim_options, peer_options;

@@ -15,6 +15,7 @@
 #include "services/runtime/memory_bus.h"
 #include "services/runtime/topic.h"
 #include "tests/support/wait.h"
+#include "tests/support/domain.h"
 
 namespace direx {
 namespace {
@@ -22,7 +23,9 @@ namespace {
 using namespace std::chrono_literals;
 using direx::testing::wait_until;
 
-// Domain ids 60..69 belong to this file (each ctest test runs on its own).
+// Each test process takes its domain from tests/support/domain.h.
+uint32_t kDomain() { return static_cast<uint32_t>(direx::testing::unique_domain_id()); }
+
 std::unique_ptr<Bus> dds_bus(uint32_t domain, const std::string& name) {
   DdsOptions options;
   options.domain_id = domain;
@@ -85,8 +88,8 @@ TEST(MemoryBus, DeliversEveryMessageInOrder) {
 }
 
 TEST(DdsBus, DeliversEveryMessageInOrderBetweenParticipants) {
-  auto a = dds_bus(60, "a");
-  auto b = dds_bus(60, "b");
+  auto a = dds_bus(kDomain(), "a");
+  auto b = dds_bus(kDomain(), "b");
   exchange_in_order(*a, *b);
 }
 
@@ -119,14 +122,14 @@ TEST(MemoryBus, LateJoinerGetsLastSamplePerRobot) {
 }
 
 TEST(DdsBus, LateJoinerGetsLastSamplePerRobot) {
-  auto bus = dds_bus(61, "latched");
+  auto bus = dds_bus(kDomain(), "latched");
   late_joiner_gets_latched_state(*bus);
 }
 
 TEST(DdsBus, KeyedTopicServesAFleetOf64Robots) {
   // Fast DDS allows 10 instances by default; the 11th robot's write would fail.
-  auto a = dds_bus(62, "fleet-writer");
-  auto b = dds_bus(62, "fleet-reader");
+  auto a = dds_bus(kDomain(), "fleet-writer");
+  auto b = dds_bus(kDomain(), "fleet-reader");
   const auto topic = topic_of<SensorSample>("sensors", Qos::kStream);
   std::atomic<int> received{0};
   std::vector<std::atomic<int>> per_robot(64);
@@ -195,8 +198,8 @@ TEST(MemoryBus, ExclusiveOwnershipStrongestWriterWinsAndFailsOver) {
 }
 
 TEST(DdsBus, ExclusiveOwnershipStrongestWriterWinsAndFailsOver) {
-  auto a = dds_bus(63, "owners");
-  auto b = dds_bus(63, "sink");
+  auto a = dds_bus(kDomain(), "owners");
+  auto b = dds_bus(kDomain(), "sink");
   exclusive_ownership_strongest_wins(*a, *b);
 }
 
@@ -230,12 +233,12 @@ TEST(MemoryBus, GarbageIsCountedAndGoodMessagesStillArrive) {
 }
 
 TEST(DdsBus, GarbageIsCountedAndGoodMessagesStillArrive) {
-  auto bus = dds_bus(64, "garbage");
+  auto bus = dds_bus(kDomain(), "garbage");
   garbage_is_counted_and_good_messages_still_arrive(*bus);
 }
 
 TEST(DdsBus, BytesWithoutEnvelopeAreFlaggedInvalid) {
-  auto bus = dds_bus(65, "raw");
+  auto bus = dds_bus(kDomain(), "raw");
   const auto topic = topic_of<Ping>("ping", Qos::kStream);
   std::atomic<int> invalid{0};
   auto reader = bus->create_reader(topic, [&](const RawSample& raw) {
@@ -254,8 +257,8 @@ TEST(DdsBus, BytesWithoutEnvelopeAreFlaggedInvalid) {
 }
 
 TEST(DdsBus, EightMegabyteMessageArrivesIntactAcrossParticipants) {
-  auto a = dds_bus(66, "bulk-writer");
-  auto b = dds_bus(66, "bulk-reader");
+  auto a = dds_bus(kDomain(), "bulk-writer");
+  auto b = dds_bus(kDomain(), "bulk-reader");
   const auto topic = topic_of<Matrix>("bulk", Qos::kBulk);
   Matrix sent;
   sent.set_rows(1024);
@@ -277,8 +280,8 @@ TEST(DdsBus, EightMegabyteMessageArrivesIntactAcrossParticipants) {
 }
 
 TEST(DdsBus, DiscoveryReportsRemoteEndpoints) {
-  auto a = dds_bus(67, "announcer");
-  auto b = dds_bus(67, "observer");
+  auto a = dds_bus(kDomain(), "announcer");
+  auto b = dds_bus(kDomain(), "observer");
   const auto topic = topic_of<SensorSample>("sensors", Qos::kStream);
   Publisher<SensorSample> pub(*a, topic);
   EXPECT_TRUE(wait_until([&] {
