@@ -516,7 +516,12 @@ int RunCommand(const Options& o) {
     spec.set_duration_s(*o.duration);
   }
   const std::string bin_dir = SelfDir();
-  const std::string run_id = RunIdOf(spec);
+  // Two runs started in the same second get different folders.
+  std::string run_id = RunIdOf(spec);
+  if (spec.run_dir().empty()) {
+    const std::string base = run_id;
+    for (int n = 2; fs::exists(o.runs_dir + "/" + run_id); ++n) run_id = base + "-" + std::to_string(n);
+  }
   const std::string run_dir = fs::absolute(spec.run_dir().empty() ? o.runs_dir + "/" + run_id
                                                                   : spec.run_dir())
                                   .lexically_normal()

@@ -137,12 +137,19 @@ TEST(Launcher, InProcessAndDistributedRunsGiveTheSameMessages) {
   for (const std::string kind : {"SPHERE", "HEXAPOD"}) {
     const std::string runs = ::testing::TempDir() + "launcher_placements_" + kind;
     fs::remove_all(runs);
+    // A lock-step miss (a command later than the timeout) holds the last
+    // command and so changes the run: on a loaded machine give it room.
     const std::vector<std::string> common = {"--runs-dir", runs, "--duration", "3", "--set", Domain(),
-                                             "--set", "robots[0].kind=" + kind, "--quiet"};
+                                             "--set", "robots[0].kind=" + kind, "--set",
+                                             "sim.lockstep_timeout_s=60", "--quiet"};
     std::vector<std::string> in_process = common;
     in_process.push_back("--in-process");
     const fs::path a = RunToEnd(spec, in_process);
     const fs::path b = RunToEnd(spec, common);
+    ASSERT_NE(a, b);
+    const auto services = nlohmann::json::parse(ReadFile(b / "services.json"));
+    const auto& sim = services.at("services").at("sim");
+    EXPECT_FALSE(sim.contains("lockstep_miss") && sim.at("lockstep_miss") != 0) << sim.dump();
     ASSERT_TRUE(fs::exists(a / "timeline_0.csv")) << a;
     ASSERT_TRUE(fs::exists(b / "timeline_0.csv")) << b;
     EXPECT_TRUE(fs::exists(a / "logs" / "node.log"));
