@@ -81,12 +81,13 @@ std::vector<std::string> CheckWiring(const std::vector<Placement>& placements) {
 }
 
 std::vector<Expectation> ExpectedMatches(const std::vector<Placement>& placements) {
-  std::map<std::string, std::vector<std::string>> publishers, subscribers;
+  std::map<std::string, std::vector<std::string>> publishers, subscribers, optional_readers;
   for (const Placement& p : placements) {
     std::set<std::pair<std::string, bool>> seen;
     for (const Endpoint& e : p.endpoints) {
       if (!seen.insert({e.topic, e.publishes}).second) continue;
       (e.publishes ? publishers : subscribers)[e.topic].push_back(p.name);
+      if (!e.publishes && e.optional) optional_readers[e.topic].push_back(p.name);
     }
   }
   std::vector<Expectation> out;
@@ -97,7 +98,8 @@ std::vector<Expectation> ExpectedMatches(const std::vector<Placement>& placement
       const auto& others = e.publishes ? subscribers : publishers;
       const auto it = others.find(e.topic);
       if (it == others.end()) continue;
-      out.push_back({p.name, e.topic, e.publishes, it->second});
+      out.push_back({p.name, e.topic, e.publishes, it->second, e.optional,
+                     e.publishes ? optional_readers[e.topic] : std::vector<std::string>{}});
     }
   }
   return out;
@@ -121,11 +123,22 @@ std::vector<std::string> Unmatched(const std::vector<Expectation>& expected,
       matched = found ? std::min(matched, m.matched()) : m.matched();
       found = true;
     }
+    // A peer that chose not to create its optional reader is not waited for.
+    size_t required = x.peers.size();
+    for (const std::string& peer : x.optional_peers) {
+      const auto ph = health.find(peer);
+      if (ph == health.end()) continue;
+      const auto& eps = ph->second.endpoints();
+      if (std::none_of(eps.begin(), eps.end(), [&](const EndpointMatch& m) {
+            return m.topic() == x.topic && !m.writer();
+          }))
+        --required;
+    }
     if (!found) {
-      out.push_back(what + ": " + x.placement + " has not created it");
-    } else if (matched < x.peers.size()) {
+      if (!x.optional) out.push_back(what + ": " + x.placement + " has not created it");
+    } else if (matched < required) {
       out.push_back(what + " has matched " + std::to_string(matched) + " of " +
-                    std::to_string(x.peers.size()) + (x.writer ? " readers (" : " writers (") +
+                    std::to_string(required) + (x.writer ? " readers (" : " writers (") +
                     Join(x.peers) + ")");
     }
   }

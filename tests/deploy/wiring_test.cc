@@ -7,6 +7,7 @@
 namespace direx::launch {
 namespace {
 
+using ::testing::Contains;
 using ::testing::ElementsAre;
 using ::testing::HasSubstr;
 using ::testing::IsEmpty;
@@ -81,6 +82,23 @@ TEST(WiringTest, ExpectsEveryPeerAndNamesWhatIsMissing) {
   EXPECT_EQ(pending[1], "recorder's reader of 'sensors': no heartbeat from recorder yet");
   add("recorder", "sensors", false, 1);
   health["sim"].mutable_endpoints(0)->set_matched(2);
+  EXPECT_THAT(Unmatched(expected, health), IsEmpty());
+}
+
+TEST(WiringTest, AnOptionalReaderThatWasNeverCreatedDoesNotHoldTheStart) {
+  Endpoint optional = Sub("sensors");
+  optional.optional = true;
+  const auto expected = ExpectedMatches({P("sim", {Pub("sensors")}), P("recorder", {optional})});
+  std::map<std::string, Health> health;
+  EndpointMatch* m = health["sim"].add_endpoints();
+  m->set_topic("sensors");
+  m->set_writer(true);
+  m->set_matched(0);
+  // No heartbeat from the recorder yet: the sim's writer waits for it.
+  EXPECT_THAT(Unmatched(expected, health),
+              Contains(HasSubstr("sim's writer of 'sensors' has matched 0 of 1")));
+  // Its heartbeat, without that reader: nobody waits for it.
+  health["recorder"].set_service("recorder");
   EXPECT_THAT(Unmatched(expected, health), IsEmpty());
 }
 
