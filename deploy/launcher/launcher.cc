@@ -515,6 +515,28 @@ int RunCommand(const Options& o) {
     }
     spec.set_duration_s(*o.duration);
   }
+  // Names become paths: a run folder and binaries next to the launcher, never elsewhere.
+  auto plain = [](const std::string& name) {
+    return !name.empty() && name.find('/') == std::string::npos && name != "." && name != "..";
+  };
+  if (!spec.name().empty() && !plain(spec.name())) {
+    std::cerr << "direx: error: name \"" << spec.name()
+              << "\": a run name is one path component (no '/', not '.' or '..')" << std::endl;
+    return 2;
+  }
+  for (int i = 0; i < spec.services_size(); ++i) {
+    const ServiceLaunch& s = spec.services(i);
+    if (!plain(s.binary())) {
+      std::cerr << "direx: error: services[" << i << "].binary \"" << s.binary()
+                << "\": a direx binary's name, resolved next to the launcher (no '/')" << std::endl;
+      return 2;
+    }
+    if (!plain(s.name())) {
+      std::cerr << "direx: error: services[" << i << "].name \"" << s.name()
+                << "\": a name is one path component (it names the log file)" << std::endl;
+      return 2;
+    }
+  }
   const std::string bin_dir = SelfDir();
   // Two runs started in the same second get different folders.
   std::string run_id = RunIdOf(spec);

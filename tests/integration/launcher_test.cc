@@ -210,6 +210,24 @@ TEST(Launcher, RefusesAnUnpublishedSubscriptionBeforeMakingAFolder) {
   EXPECT_FALSE(fs::exists(dir + "/runs"));
 }
 
+TEST(Launcher, RefusesNamesThatWouldEscapeTheRunsAndBinaryFolders) {
+  const std::string dir = ::testing::TempDir() + "launcher_names";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"name: \"../escape\"\n", "name \"../escape\""},
+      {"services { name: \"sh\" binary: \"../../../../bin/sh\" args: \"-c\" args: \"touch /tmp/x\" }\n",
+       "services[0].binary"},
+      {"services { name: \"../log\" binary: \"direx-sim\" }\n", "services[0].name"}};
+  for (const auto& [text, expected] : cases) {
+    std::ofstream(dir + "/spec.pbtxt") << text;
+    Process direx(binary("direx"), {"run", dir + "/spec.pbtxt", "--runs-dir", dir + "/runs"});
+    EXPECT_EQ(direx.wait_exit(20s).value_or(-1), 2) << text << direx.describe();
+    EXPECT_THAT(direx.stderr_text(), HasSubstr(expected)) << text;
+    EXPECT_FALSE(fs::exists(dir + "/runs")) << text;
+  }
+}
+
 TEST(Launcher, RefusesANonPositiveDuration) {
   for (const char* bad : {"0", "-1", "nan", "inf"}) {
     Process direx(binary("direx"), {"run", "--duration", bad});
