@@ -4,6 +4,8 @@
 #include <google/protobuf/io/tokenizer.h>
 #include <google/protobuf/text_format.h>
 
+#include <algorithm>
+#include <cmath>
 #include <fstream>
 #include <sstream>
 
@@ -220,7 +222,21 @@ void validate_spec(const ExperimentSpec& spec) {
     throw SpecError("domain_id " + std::to_string(spec.domain_id()) +
                     " is out of range: Fast DDS ports allow 0..232 (use 0..101 for parallel runs)");
   }
-  if (spec.duration_s() < 0) throw SpecError("duration_s must be >= 0");
+  // NaN compares false: `!(x >= 0)` catches it with the negatives.
+  if (!(spec.duration_s() >= 0) || std::isinf(spec.duration_s()))
+    throw SpecError("duration_s must be a finite number of simulated seconds >= 0");
+  // Keyed DDS topics hold at most 256 instances (services/runtime/dds_bus.cc).
+  if (spec.robots_size() > 256) {
+    throw SpecError("robots: " + std::to_string(spec.robots_size()) +
+                    " robots; a run serves at most 256");
+  }
+  for (int i = 0; i < spec.services_size(); ++i) {
+    const uint32_t instances = spec.services(i).instances();
+    if (instances > static_cast<uint32_t>(std::max(1, spec.robots_size()))) {
+      throw SpecError("services[" + std::to_string(i) + "].instances " + std::to_string(instances) +
+                      ": more instances than robots (" + std::to_string(spec.robots_size()) + ")");
+    }
+  }
   std::vector<uint32_t> ids;
   for (const auto& robot : spec.robots()) {
     for (uint32_t id : ids) {

@@ -86,6 +86,10 @@ TEST(Spec, BadOverridesNameTheProblem) {
 
 TEST(Spec, ValidationNamesTheField) {
   EXPECT_THAT(error_of([] { load_spec("", {"domain_id=240"}); }), HasSubstr("domain_id"));
+  for (const char* bad : {"duration_s=nan", "duration_s=inf", "duration_s=-1"})
+    EXPECT_THAT(error_of([&] { load_spec("", {bad}); }), HasSubstr("duration_s")) << bad;
+  EXPECT_THAT(error_of([] { load_spec("", {"services[0].instances=1000000000"}); }),
+              HasSubstr("services[0].instances 1000000000: more instances than robots"));
   EXPECT_THAT(error_of([] { load_spec("", {"robots[0].id=1", "robots[1].id=1"}); }),
               HasSubstr("robot id 1 appears twice"));
 }
