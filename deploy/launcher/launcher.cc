@@ -577,8 +577,19 @@ int RunCommand(const Options& o) {
     return 2;
   }
 
-  fs::create_directories(run_dir + "/logs");
-  std::ofstream(run_dir + "/spec.pbtxt") << to_text(spec);
+  try {
+    fs::create_directories(run_dir + "/logs");
+  } catch (const fs::filesystem_error& e) {
+    std::cerr << "direx: error: cannot create the run folder " << run_dir << ": "
+              << e.code().message() << " (see --runs-dir)" << std::endl;
+    return 2;
+  }
+  std::ofstream spec_out(run_dir + "/spec.pbtxt");
+  if (!(spec_out << to_text(spec)) || !spec_out.flush()) {
+    std::cerr << "direx: error: cannot write " << run_dir << "/spec.pbtxt" << std::endl;
+    return 2;
+  }
+  spec_out.close();
   Run run(spec, run_dir, o.quiet);
   return run.Execute(plan, o.in_process, bin_dir);
 }

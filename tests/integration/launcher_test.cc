@@ -228,6 +228,15 @@ TEST(Launcher, RefusesNamesThatWouldEscapeTheRunsAndBinaryFolders) {
   }
 }
 
+TEST(Launcher, ARunsDirThatCannotBeCreatedIsAClearError) {
+  const std::string file = ::testing::TempDir() + "launcher_runs_is_a_file";
+  std::ofstream(file) << "not a folder\n";
+  Process direx(binary("direx"), {"run", "--runs-dir", file + "/runs", "--set", Domain(),
+                                  "--set", "controller.drive_motors=true"});
+  EXPECT_EQ(direx.wait_exit(60s).value_or(-1), 2) << direx.describe();
+  EXPECT_THAT(direx.stderr_text(), HasSubstr("cannot create the run folder " + file + "/runs/"));
+}
+
 TEST(Launcher, RefusesANonPositiveDuration) {
   for (const char* bad : {"0", "-1", "nan", "inf"}) {
     Process direx(binary("direx"), {"run", "--duration", bad});
