@@ -1,7 +1,9 @@
 // A child process: started with fork/exec, its stdout and stderr either
 // collected in memory in the background (tests) or appended to a log file
 // (the launcher), waited on with deadlines, and killed (SIGKILL) if its owner
-// goes away while it still runs.
+// goes away while it still runs; if the owner dies without cleaning up
+// (SIGKILL), the child gets SIGTERM (PR_SET_PDEATHSIG). Start children from a
+// thread that lives as long as they should: the signal follows that thread.
 #pragma once
 
 #include <chrono>

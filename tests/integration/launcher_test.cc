@@ -6,6 +6,8 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
+#include <csignal>
 #include <filesystem>
 #include <fstream>
 
@@ -15,6 +17,7 @@
 #include "monitor/mcap_reader.h"
 #include "tests/support/domain.h"
 #include "tests/support/process.h"
+#include "tests/support/wait.h"
 
 namespace direx {
 namespace {
@@ -235,6 +238,33 @@ TEST(Launcher, ARunsDirThatCannotBeCreatedIsAClearError) {
                                   "--set", "controller.drive_motors=true"});
   EXPECT_EQ(direx.wait_exit(60s).value_or(-1), 2) << direx.describe();
   EXPECT_THAT(direx.stderr_text(), HasSubstr("cannot create the run folder " + file + "/runs/"));
+}
+
+// The pids of live processes whose command line contains `text`.
+std::vector<int> ProcessesWith(const std::string& text) {
+  std::vector<int> pids;
+  for (const auto& entry : fs::directory_iterator("/proc")) {
+    const std::string name = entry.path().filename().string();
+    if (name.find_first_not_of("0123456789") != std::string::npos) continue;
+    std::string cmdline = ReadFile(entry.path() / "cmdline");
+    std::replace(cmdline.begin(), cmdline.end(), '\0', ' ');
+    if (cmdline.find(text) != std::string::npos) pids.push_back(std::stoi(name));
+  }
+  return pids;
+}
+
+TEST(Launcher, ServicesStopWhenTheLauncherIsKilled) {
+  const std::string runs = ::testing::TempDir() + "launcher_killed";
+  fs::remove_all(runs);
+  Process direx(binary("direx"),
+                {"run", std::string(DIREX_SOURCE_DIR) + "/deploy/experiments/sphere_homeokinesis.pbtxt",
+                 "--runs-dir", runs, "--duration", "100000", "--set", Domain(), "--quiet"});
+  ASSERT_TRUE(direx.wait_for_stderr("services ready", 120s)) << direx.describe();
+  ASSERT_EQ(ProcessesWith(runs + "/").size(), 3u);  // recorder, controller, sim
+  direx.signal(SIGKILL);
+  direx.wait_exit(10s);
+  EXPECT_TRUE(direx::testing::wait_until([&] { return ProcessesWith(runs + "/").empty(); }, 30s))
+      << ProcessesWith(runs + "/").size() << " services still running";
 }
 
 TEST(Launcher, RefusesANonPositiveDuration) {
