@@ -34,7 +34,8 @@ direx_library(direx_monitor_metrics
 # Behaviour of a run from its per-step record (onset, speed, travel, switches).
 direx_library(direx_monitor_behaviour
   SOURCES behaviour.cc
-  DEPS Eigen3::Eigen)
+  DEPS Eigen3::Eigen
+  TESTS behaviour_test.cc)
 
 # report.md with gnuplot plots from a run folder, and its behaviour summary.
 direx_library(direx_monitor_report

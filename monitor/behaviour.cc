@@ -4,7 +4,10 @@
 #include <cmath>
 #include <fstream>
 #include <limits>
+#include <map>
+#include <set>
 #include <stdexcept>
+#include <string>
 
 #include <Eigen/Dense>
 
@@ -218,15 +221,169 @@ HexapodSummary SummariseHexapod(const Trajectory& tr) {
   return s;
 }
 
+std::vector<double> SmoothedSpeed(const Trajectory& tr, const MotionParams& mp) {
+  std::vector<double> out(tr.steps(), 0.0);
+  const double alpha = std::min(1.0, tr.control_dt / mp.smoothing_s);
+  double sx = 0, sy = 0;
+  for (std::size_t k = 1; k < tr.steps(); ++k) {
+    const double vx = (tr.px[k] - tr.px[k - 1]) / tr.control_dt;
+    const double vy = (tr.py[k] - tr.py[k - 1]) / tr.control_dt;
+    sx += alpha * (vx - sx);
+    sy += alpha * (vy - sy);
+    out[k] = std::hypot(sx, sy) / mp.body_length_m;
+  }
+  return out;
+}
+
+double FirstPassageTime(const std::vector<double>& t, const std::vector<double>& signal,
+                        double threshold) {
+  for (std::size_t k = 0; k < signal.size() && k < t.size(); ++k) {
+    if (std::isfinite(signal[k]) && signal[k] >= threshold) return t[k];
+  }
+  return kNaN;
+}
+
+MotionSummary SummariseMotion(const Trajectory& tr, const MotionParams& mp) {
+  MotionSummary s{};
+  const std::size_t N = tr.steps();
+  const std::vector<double> speed = SmoothedSpeed(tr, mp);
+  s.onset_s = FirstPassageTime(tr.t, speed, mp.onset_threshold);
+  s.smoothed_speed_median = Median(speed);
+  if (N < 2) {
+    s.moving_fraction = s.travel_rate = s.windowed_travel_rate = s.path_rate = s.sway_rms = kNaN;
+    return s;
+  }
+  const double L = mp.body_length_m;
+  const double T = static_cast<double>(N - 1) * tr.control_dt;
+  std::size_t moving = 0;
+  for (double v : speed) moving += v >= mp.onset_threshold ? 1 : 0;
+  s.moving_fraction = static_cast<double>(moving) / static_cast<double>(N);
+  s.travel_rate = NetDistance(tr) / L / T;
+  s.path_rate = PathLength(tr) / L / T;
+
+  // Consecutive whole windows; a run shorter than one window uses the run.
+  const auto w = std::max<std::size_t>(
+      1, std::min<std::size_t>(N - 1, static_cast<std::size_t>(
+                                          std::llround(mp.travel_window_s / tr.control_dt))));
+  double sum = 0;
+  int windows = 0;
+  for (std::size_t from = 0; from + w < N; from += w, ++windows) {
+    sum += std::hypot(tr.px[from + w] - tr.px[from], tr.py[from + w] - tr.py[from]) /
+           (static_cast<double>(w) * tr.control_dt);
+  }
+  s.windowed_travel_rate = sum / windows / L;
+
+  // Sway: the velocity about its value smoothed with the shorter sway time constant.
+  const double alpha = std::min(1.0, tr.control_dt / mp.sway_smoothing_s);
+  double sx = 0, sy = 0, sq = 0;
+  for (std::size_t k = 1; k < N; ++k) {
+    const double vx = (tr.px[k] - tr.px[k - 1]) / tr.control_dt;
+    const double vy = (tr.py[k] - tr.py[k - 1]) / tr.control_dt;
+    sx += alpha * (vx - sx);
+    sy += alpha * (vy - sy);
+    sq += (vx - sx) * (vx - sx) + (vy - sy) * (vy - sy);
+  }
+  s.sway_rms = std::sqrt(sq / static_cast<double>(N - 1)) / L;
+  return s;
+}
+
+namespace {
+
+// The nearest of the 26 directions with components in {−1, 0, 1}, as an index 0..25
+// (base-3 digits of the components + 1, skipping the zero vector).
+int DirectionIndex(double x, double y, double z) {
+  int best = -1;
+  double best_cos = -2;
+  int index = 0;
+  for (int a = -1; a <= 1; ++a) {
+    for (int b = -1; b <= 1; ++b) {
+      for (int c = -1; c <= 1; ++c) {
+        if (a == 0 && b == 0 && c == 0) continue;
+        const double cosine = (a * x + b * y + c * z) / std::sqrt(double(a * a + b * b + c * c));
+        if (cosine > best_cos) {
+          best_cos = cosine;
+          best = index;
+        }
+        ++index;
+      }
+    }
+  }
+  return best;
+}
+
+}  // namespace
+
+RollingModes SummariseRollingModes(const Trajectory& tr, const MotionParams& mp,
+                                   const RollingModeParams& rp) {
+  if (rp.omega_offset < 0 || rp.omega_offset + 3 > tr.num_sensors) {
+    throw std::invalid_argument("SummariseRollingModes: the sensors hold no body angular "
+                                "velocity at offset " + std::to_string(rp.omega_offset) +
+                                " (" + std::to_string(tr.num_sensors) + " sensors)");
+  }
+  RollingModes out;
+  const std::vector<double> speed = SmoothedSpeed(tr, mp);
+  const auto block = static_cast<std::size_t>(std::llround(1.0 / tr.control_dt));
+  const std::size_t blocks = block ? tr.steps() / block : 0;
+  out.labels.assign(blocks, -1);
+  int labelled = 0;
+  for (std::size_t b = 0; b < blocks; ++b) {
+    const std::size_t from = b * block, to = from + block;
+    const double v = speed[to - 1];
+    if (!(v >= mp.onset_threshold)) continue;
+    double wx = 0, wy = 0, wz = 0, norm_sum = 0;
+    for (std::size_t k = from; k < to; ++k) {
+      const double* w = &tr.clean[k * tr.num_sensors + rp.omega_offset];
+      wx += w[0];
+      wy += w[1];
+      wz += w[2];
+      norm_sum += std::sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
+    }
+    const double mean_norm = std::sqrt(wx * wx + wy * wy + wz * wz);
+    if (norm_sum <= 0 || mean_norm < 0.5 * norm_sum) continue;
+    const int band = std::min(3, static_cast<int>(std::floor(std::log2(v / mp.onset_threshold))));
+    out.labels[b] = DirectionIndex(wx, wy, wz) * 4 + std::max(0, band);
+    ++labelled;
+  }
+  std::map<int, int> dwell;
+  for (int l : out.labels) {
+    if (l >= 0) ++dwell[l];
+  }
+  std::set<int> directions;
+  int visited_blocks = 0;
+  for (const auto& [label, count] : dwell) {
+    if (count < rp.min_dwell_blocks) continue;
+    ++out.modes_visited;
+    directions.insert(label / 4);
+    visited_blocks += count;
+  }
+  for (const auto& [label, count] : dwell) {
+    if (count < rp.min_dwell_blocks) continue;
+    const double p = static_cast<double>(count) / visited_blocks;
+    out.occupancy_entropy_bits -= p * std::log2(p);
+  }
+  out.directions_visited = static_cast<int>(directions.size());
+  out.labelled_fraction = blocks ? static_cast<double>(labelled) / blocks : kNaN;
+  // Changes between labelled blocks (unlabelled blocks in between are skipped).
+  std::vector<int> seq;
+  for (int l : out.labels) {
+    if (l >= 0) seq.push_back(l);
+  }
+  for (std::size_t i = 2; i + 1 < seq.size(); ++i) {
+    if (seq[i] != seq[i - 1] && seq[i - 1] == seq[i - 2] && seq[i] == seq[i + 1]) ++out.mode_changes;
+  }
+  return out;
+}
+
 void WriteCsv(const Trajectory& tr, double window_s, const std::string& path,
-              int decimation) {
+              int decimation, const MotionParams* motion) {
   std::ofstream out(path);
   if (!out) throw std::runtime_error("cannot write CSV '" + path + "'");
   const std::vector<double> ws = WindowSpeed(tr, window_s);
+  const std::vector<double> smoothed = motion ? SmoothedSpeed(tr, *motion) : std::vector<double>{};
   out << "t,tle,xi_sq,tle_mean,xi_sq_mean";
   for (int j = 0; j < tr.num_motors; ++j) out << ",y" << j;
   for (int i = 0; i < tr.num_sensors; ++i) out << ",x" << i;
-  out << ",px,py,pz,speed,window_speed\n";
+  out << ",px,py,pz,speed,window_speed" << (motion ? ",smoothed_speed_L_per_s\n" : "\n");
   out.precision(7);
   for (std::size_t k = 0; k < tr.steps(); k += static_cast<std::size_t>(std::max(1, decimation))) {
     out << tr.t[k] << ',' << tr.tle[k] << ',' << tr.xi_sq[k] << ',' << tr.tle_mean[k] << ','
@@ -234,7 +391,9 @@ void WriteCsv(const Trajectory& tr, double window_s, const std::string& path,
     for (int j = 0; j < tr.num_motors; ++j) out << ',' << tr.motors[k * tr.num_motors + j];
     for (int i = 0; i < tr.num_sensors; ++i) out << ',' << tr.sensors[k * tr.num_sensors + i];
     out << ',' << tr.px[k] << ',' << tr.py[k] << ',' << tr.pz[k] << ',' << tr.speed[k] << ','
-        << ws[k] << '\n';
+        << ws[k];
+    if (motion) out << ',' << smoothed[k];
+    out << '\n';
   }
   if (!out) throw std::runtime_error("error while writing CSV '" + path + "'");
 }

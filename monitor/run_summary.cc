@@ -9,12 +9,21 @@
 namespace direx::monitor {
 namespace {
 
-// Coherent rolling: net displacement over a 5 s window of at least 0.2 m/s.
-// The sphere is 1 m across: 0.2 m/s is one body length in 5 s, well above the
-// sub-centimetre wobble of a sphere at rest under sensor noise, and below the
-// 1-2 m/s of a fully developed roll (docs/results/controller.md).
+// Motion in body lengths L (monitor/behaviour.h MotionParams): a smoothed speed of
+// 0.2 L/s is one body length in 5 s, far above the sub-millimetre wobble of a body at rest
+// under sensor noise and below the 1-2 L/s of a developed roll. The 5 s window only
+// serves the old window_speed column of the timeline and the axis-switch labels.
 constexpr double kWindowS = 5.0;
-constexpr double kThreshold = 0.2;
+constexpr double kThresholdLPerS = 0.2;
+constexpr double kSmoothingS = 1.0;
+constexpr double kTravelWindowS = 10.0;
+
+// Body length: the sphere's diameter (SphereParams default 1 m, sim_server/world.h), the
+// hexapod's trunk length (1 m, sim_server/model.cc buildHexapod).
+double BodyLength(const ExperimentSpec& spec, RobotKind kind) {
+  if (kind == SPHERE && spec.sim().sphere().diameter() > 0) return spec.sim().sphere().diameter();
+  return 1.0;
+}
 
 double or_null(double v) { return std::isfinite(v) ? v : std::nan(""); }
 
@@ -134,10 +143,15 @@ nlohmann::json summarize_run(const std::string& run_dir, const ExperimentSpec& s
   nlohmann::json robots = nlohmann::json::array();
   std::ofstream md(run_dir + "/report.md", std::ios::app);
   md << "\n## Behaviour (direx launcher)\n\n"
-     << "Coherent motion: net planar displacement over a " << kWindowS << " s window of at least "
-     << kThreshold << " m/s.\n\n"
-     << "| robot | kind | steps | onset of rolling (s) | mean speed (m/s) | net distance (m) | "
-        "behaviour switches | TLE median |\n|---|---|---|---|---|---|---|---|\n";
+     << "Lengths in body lengths L (sphere: diameter; hexapod: trunk length). Onset: first "
+        "passage of the smoothed speed (exponential average of the planar velocity, time "
+        "constant "
+     << kSmoothingS << " s) through " << kThresholdLPerS
+     << " L/s. Travel: |p_end - p_start| / T; sway: RMS of the velocity about its smoothed "
+        "value.\n\n"
+     << "| robot | kind | steps | onset (s) | travel (L/s) | travel per " << kTravelWindowS
+     << " s (L/s) | path rate (L/s) | sway (L/s) | rolling modes |\n"
+        "|---|---|---|---|---|---|---|---|---|\n";
   for (const auto& [robot, tr] : trajectories) {
     RobotKind kind = SPHERE;
     for (const auto& r : spec.robots()) {
@@ -150,40 +164,65 @@ nlohmann::json summarize_run(const std::string& run_dir, const ExperimentSpec& s
       robots.push_back(entry);
       continue;
     }
-    WriteCsv(tr, kWindowS, csv);
+    MotionParams motion;
+    motion.body_length_m = BodyLength(spec, kind);
+    motion.smoothing_s = kSmoothingS;
+    motion.onset_threshold = kThresholdLPerS;
+    motion.travel_window_s = kTravelWindowS;
+    WriteCsv(tr, kWindowS, csv, 1, &motion);
+    const MotionSummary m = SummariseMotion(tr, motion);
+    double mean_instant_speed = 0;
+    for (double v : tr.speed) mean_instant_speed += v;
+    mean_instant_speed /= static_cast<double>(tr.steps()) * motion.body_length_m;
+    entry.update({{"body_length_m", motion.body_length_m},
+                  {"onset_s", number(m.onset_s)},
+                  {"moving_fraction", number(m.moving_fraction)},
+                  {"travel_L_per_s", number(m.travel_rate)},
+                  {"travel_windowed_L_per_s", number(m.windowed_travel_rate)},
+                  {"path_rate_L_per_s", number(m.path_rate)},
+                  {"sway_rms_L_per_s", number(m.sway_rms)},
+                  {"smoothed_speed_median_L_per_s", number(m.smoothed_speed_median)},
+                  {"mean_instant_speed_L_per_s", number(mean_instant_speed)},
+                  {"net_distance_m", number(m.travel_rate * motion.body_length_m *
+                                            static_cast<double>(tr.steps() - 1) * tr.control_dt)}});
+    std::string modes_cell = "–";
     if (kind == SPHERE) {
-      const auto s = SummariseSphere(tr, kWindowS, kThreshold);
-      entry.update({{"onset_s", number(s.onset_s)},
-                    {"rolling_fraction", number(s.rolling_fraction)},
-                    {"mean_speed", number(s.mean_speed)},
-                    {"net_distance", number(s.net_distance)},
-                    {"path_length", number(s.path_length)},
-                    {"behaviour_switches", s.axis_switches},
-                    {"switch_times_s", s.switch_times},
+      const auto s = SummariseSphere(tr, kWindowS, kThresholdLPerS * motion.body_length_m);
+      entry.update({{"axis_switches", s.axis_switches},
+                    {"axis_switch_times_s", s.switch_times},
                     {"tle_median", number(s.tle_median)},
                     {"tle_median_rolling", number(s.tle_rolling_median)},
                     {"tle_median_at_switches", number(s.tle_switch_median)}});
-      md << "| " << robot << " | sphere | " << tr.steps() << " | " << or_null(s.onset_s) << " | " << s.mean_speed
-         << " | " << s.net_distance << " | " << s.axis_switches << " | " << s.tle_median << " |\n";
+      if (spec.sim().sphere().angular_velocity_sensors()) {
+        RollingModeParams rp;
+        rp.omega_offset = 3 + (spec.sim().sphere().motor_sensors() ? 3 : 0);
+        const RollingModes r = SummariseRollingModes(tr, motion, rp);
+        entry["rolling_modes"] = {{"modes_visited", r.modes_visited},
+                                  {"directions_visited", r.directions_visited},
+                                  {"mode_changes", r.mode_changes},
+                                  {"labelled_fraction", number(r.labelled_fraction)},
+                                  {"occupancy_entropy_bits", number(r.occupancy_entropy_bits)}};
+        modes_cell = std::to_string(r.modes_visited);
+      }
     } else {
       const auto h = SummariseHexapod(tr);
       entry.update({{"mean_joint_amplitude", number(h.mean_amplitude)},
                     {"mean_abs_joint_correlation", number(h.mean_abs_correlation)},
-                    {"net_distance", number(h.net_distance)},
-                    {"mean_speed", number(h.mean_speed)},
                     {"upright_fraction", number(h.upright_fraction)},
                     {"dominant_freq_hz", number(h.dominant_freq_hz)}});
-      md << "| " << robot << " | hexapod | " << tr.steps() << " | – | " << h.mean_speed << " | " << h.net_distance
-         << " | – | – |\n";
     }
+    md << "| " << robot << " | " << (kind == SPHERE ? "sphere" : "hexapod") << " | " << tr.steps()
+       << " | " << or_null(m.onset_s) << " | " << m.travel_rate << " | " << m.windowed_travel_rate
+       << " | " << m.path_rate << " | " << m.sway_rms << " | " << modes_cell << " |\n";
     robots.push_back(entry);
   }
   // Nothing here depends on the wall clock or the run folder: the same seed
   // gives the same file, whatever the placement.
   const nlohmann::json summary = {{"seed", spec.seed()},
                                   {"duration_s", spec.duration_s()},
-                                  {"window_s", kWindowS},
-                                  {"threshold_m_per_s", kThreshold},
+                                  {"motion", {{"smoothing_s", kSmoothingS},
+                                              {"onset_threshold_L_per_s", kThresholdLPerS},
+                                              {"travel_window_s", kTravelWindowS}}},
                                   {"robots", robots}};
   std::ofstream(run_dir + "/run_summary.json") << summary.dump(2) << std::endl;
   return summary;
