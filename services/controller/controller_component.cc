@@ -76,6 +76,7 @@ const ComponentKind& ControllerKind() {
 struct ControllerComponent::RobotLoop {
   std::unique_ptr<Homeokinesis> controller;
   std::unique_ptr<SensorNoise> noise;
+  std::unique_ptr<SensorNoise> motor_noise;  // the noise-alone control, else null
   Eigen::VectorXd x, y;
   MotorCommand command;
   ControllerState state;
@@ -139,6 +140,10 @@ ControllerComponent::RobotLoop* ControllerComponent::LoopFor(const SensorSample&
       config, n, m, control_dt_, derive_seed(spec_.seed(), "controller", sample.robot_id())));
   loop->noise = std::make_unique<SensorNoise>(
       NoiseFromConfig(config, derive_seed(spec_.seed(), "sensor_noise", sample.robot_id())), n);
+  if (config.motor_output() == ControllerConfig::COLORED_NOISE) {
+    loop->motor_noise = std::make_unique<SensorNoise>(
+        NoiseFromConfig(config, derive_seed(spec_.seed(), "motor_noise", sample.robot_id())), m);
+  }
   loop->x.resize(n);
   loop->y = Eigen::VectorXd::Zero(m);
   loop->command.set_robot_id(sample.robot_id());
@@ -175,6 +180,10 @@ void ControllerComponent::OnSensors(const SensorSample& sample) {
   for (int i = 0; i < n; ++i) loop->x[i] = sample.values(i);
   loop->noise->Apply(loop->x);
   const StepInfo info = loop->controller->Step(loop->x, loop->y);
+  if (loop->motor_noise) {
+    loop->y.setZero();
+    loop->motor_noise->Apply(loop->y);
+  }
   if (info.skipped) ++skipped_;
   ++steps_;
   ++loop->steps;

@@ -1,5 +1,9 @@
 #include "services/controller/controller_config.h"
 
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
 namespace direx::controller {
 namespace {
 
@@ -24,6 +28,13 @@ Params ParamsFromConfig(const direx::ControllerConfig& c, int num_sensors, int n
   DIREX_COPY(c, reset_on_nonfinite, p.reset_on_nonfinite);
   DIREX_COPY(c, pinv_lambda, p.pinv_lambda);
   DIREX_COPY(c, pinv_fallback_lambda, p.pinv_fallback_lambda);
+  if (c.has_learn_for_s()) {
+    if (!(c.learn_for_s() >= 0) || !std::isfinite(c.learn_for_s())) {
+      throw std::invalid_argument("controller.learn_for_s must be >= 0, got " +
+                                  std::to_string(c.learn_for_s()));
+    }
+    p.learning_steps = std::llround(c.learn_for_s() / control_dt);
+  }
   if (p.form == Form::kSox) {
     DIREX_COPY(c, eps_c, p.sox.eps_c);
     DIREX_COPY(c, eps_a, p.sox.eps_a);

@@ -122,6 +122,10 @@ struct Params {
   int num_motors = 0;
   // Calls before parameters change. -1 selects the form's default (Sox 10, motor space 50).
   int warmup_steps = -1;
+  // Calls (counted since construction: a reset does not restart it) after which the
+  // parameters stop changing, so the learned C, h and the model are frozen and y = g(Cx + h)
+  // with them from then on (the "learned C frozen" control). -1 = learn for ever.
+  std::int64_t learning_steps = -1;
   // d: assumed motor→sensor delay in control steps. Range [1, 9].
   int s4delay = 1;
   // k: sensor smoothing (Sox: exponential average with 1/k; motor space: k-step moving

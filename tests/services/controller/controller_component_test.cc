@@ -8,6 +8,7 @@
 
 #include <Eigen/Dense>
 #include <algorithm>
+#include <cmath>
 #include <map>
 #include <vector>
 
@@ -111,6 +112,52 @@ TEST(ControllerComponentTest, CountsSamplesItCannotUseAndKeepsWorking) {
   EXPECT_EQ(h.counters["unserved_robot_samples"].load(), 1u);
   EXPECT_EQ(h.counters["bad_sample_size"].load(), 2u);
   EXPECT_EQ(h.proposals.size(), 2u);
+}
+
+TEST(ControllerComponentTest, NoiseAloneSendsSeededColouredNoiseOfTheSensorNoise) {
+  // The "noise alone" control: the command is the motor_noise stream, not y = g(Cx + h).
+  ExperimentSpec spec = SphereSpec(false);
+  spec.mutable_controller()->set_motor_output(ControllerConfig::COLORED_NOISE);
+  spec.mutable_controller()->mutable_noise()->set_tau(0.25);
+  Harness h(spec);
+  for (uint64_t t = 0; t < 200; ++t) h.sensors->publish(Sample(0, t, 6, 0.0));
+  ASSERT_EQ(h.proposals.size(), 200u);
+  SensorNoise reference(
+      NoiseFromConfig(spec.controller(), derive_seed(spec.seed(), "motor_noise", 0)), 3);
+  double sum_sq = 0;
+  for (uint64_t t = 0; t < 200; ++t) {
+    Eigen::VectorXd y = Eigen::VectorXd::Zero(3);
+    reference.Apply(y);
+    for (int i = 0; i < 3; ++i) {
+      EXPECT_EQ(h.proposals[t].values(i), y[i]) << "tick " << t;
+      sum_sq += y[i] * y[i];
+    }
+  }
+  // Not the controller's output in disguise: it would be tanh(C x) with |x| ~ 0.3.
+  EXPECT_GT(sum_sq, 0.0);
+  EXPECT_LT(std::sqrt(sum_sq / 600), 0.05);  // s.d. sigma / sqrt(3 (2 - tau)) = 0.022
+}
+
+TEST(ControllerComponentTest, LearnForFreezesTheControllerAfterItsTime) {
+  ExperimentSpec spec = SphereSpec(false);
+  spec.mutable_controller()->set_learn_for_s(1.0);  // 100 steps at 100 Hz
+  Harness frozen(spec);
+  Harness learning(SphereSpec(false));
+  for (uint64_t t = 0; t < 400; ++t) {
+    frozen.sensors->publish(Sample(0, t, 6, 0.0));
+    learning.sensors->publish(Sample(0, t, 6, 0.0));
+  }
+  // Identical while both learn ...
+  for (uint64_t t = 0; t <= 100; ++t) {
+    EXPECT_EQ(frozen.proposals[t].values(0), learning.proposals[t].values(0)) << t;
+  }
+  // ... and apart once learning stopped in one of them (homeokinesis_test checks that the
+  // parameters then stay put).
+  bool differs = false;
+  for (uint64_t t = 150; t < 400; ++t) {
+    differs |= frozen.proposals[t].values(0) != learning.proposals[t].values(0);
+  }
+  EXPECT_TRUE(differs);
 }
 
 TEST(ControllerComponentTest, DrivesMotorsWithItsOwnershipStrength) {

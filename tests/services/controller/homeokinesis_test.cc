@@ -446,6 +446,31 @@ TEST(Sox, ZeroEpsCKeepsControllerFixed) {
   EXPECT_NE(hk.state().A, MatrixXd::Identity(6, 3));  // the model still learns
 }
 
+TEST(MotorSpace, LearningStepsFreezeEveryParameterAfterThem) {
+  // The "learned C frozen" control: learning for 200 calls, then C, h and the model stay
+  // exactly as learned while the TLE is still computed.
+  Params p;
+  p.form = Form::kMotorSpace;
+  p.num_sensors = 6;
+  p.num_motors = 3;
+  p.learning_steps = 200;
+  Homeokinesis hk(p);
+  VectorXd y(3);
+  std::mt19937_64 rng(11);
+  for (int t = 0; t < 200; ++t) hk.Step(RandomMatrix(6, 1, 0.5, rng), y);
+  const State learned = hk.state();
+  EXPECT_NE(learned.C, MatrixXd::Identity(3, 6));  // it did learn
+  for (int t = 0; t < 300; ++t) {
+    const StepInfo info = hk.Step(RandomMatrix(6, 1, 0.5, rng), y);
+    EXPECT_FALSE(info.learned);
+    EXPECT_TRUE(std::isfinite(info.tle));
+  }
+  EXPECT_EQ(hk.state().C, learned.C);
+  EXPECT_EQ(hk.state().h, learned.h);
+  EXPECT_EQ(hk.state().A, learned.A);
+  EXPECT_EQ(hk.state().b, learned.b);
+}
+
 TEST(MotorSpace, UpdatesAreClippedAtSquashSize) {
   Params p;
   p.form = Form::kMotorSpace;
