@@ -3,7 +3,7 @@
 direx_library(direx_sim SIMBODY
   SOURCES world.cc model.cc params.cc
   DEPS direx_idl
-  TESTS world_test.cc sphere_test.cc hexapod_test.cc energy_test.cc)
+  TESTS world_test.cc sphere_test.cc hexapod_test.cc energy_test.cc orientation_limit_test.cc)
 
 # Long experiments (integrator sweeps against the error-controlled reference).
 direx_test(sim_accuracy_long_test ${PROJECT_SOURCE_DIR}/tests/sim_server/sim_accuracy_long_test.cc

@@ -367,6 +367,60 @@ void SpinDamper::realizeAcceleration(const State& s) const { forces_->updZDot(s)
 
 double SpinDamper::loss(const State& s) const { return forces_->getZ(s)[z_]; }
 
+// ------------------------------------------------------- OrientationLimiter
+
+Vec3 OrientationLimiter::torque(const State& s, double* excess, double* rate) const {
+  const MobilizedBody& mb = matter_.getMobilizedBody(body_);
+  const Vec3 up = mb.getBodyRotation(s).z().asVec3();
+  const double tilt = std::acos(std::clamp(up[2], -1.0, 1.0));
+  *excess = tilt - params_.max_tilt;
+  *rate = 0;
+  if (*excess <= 0) {
+    *excess = 0;
+    return Vec3(0);
+  }
+  // Upside down exactly, any horizontal axis will do: the body x axis.
+  Vec3 axis = up % Vec3(0, 0, 1);
+  const double norm = axis.norm();
+  axis = norm > 1e-12 ? axis / norm : mb.getBodyRotation(s).x().asVec3();
+  // omega . axis is minus the tilt rate; the damper opposes the tilt rate.
+  *rate = ~mb.getBodyAngularVelocity(s) * axis;
+  const double damping = params_.damping * std::min(1.0, *excess / 0.1);
+  return (params_.stiffness * *excess - damping * *rate) * axis;
+}
+
+void OrientationLimiter::calcForce(const State& s, SimTK::Vector_<SimTK::SpatialVec>& body_forces,
+                                   SimTK::Vector_<SimTK::Vec3>&, SimTK::Vector&) const {
+  double excess = 0, rate = 0;
+  const Vec3 tau = torque(s, &excess, &rate);
+  if (excess > 0) matter_.getMobilizedBody(body_).applyBodyTorque(s, tau, body_forces);
+}
+
+void OrientationLimiter::realizeTopology(State& s) const {
+  z_ = forces_->allocateZ(s, SimTK::Vector(2, 0.0));
+}
+
+void OrientationLimiter::realizeAcceleration(const State& s) const {
+  double excess = 0, rate = 0;
+  const Vec3 tau = torque(s, &excess, &rate);
+  const double power = ~tau * matter_.getMobilizedBody(body_).getBodyAngularVelocity(s);
+  // The spring's power k e (omega . axis) is minus the rate of its potential; what the
+  // torque does beyond it is the damper's loss (>= 0).
+  SimTK::Vector& zdot = forces_->updZDot(s);
+  zdot[z_] = power;
+  zdot[z_ + 1] = params_.stiffness * excess * rate - power;
+}
+
+double OrientationLimiter::elastic(const State& s) const {
+  double excess = 0, rate = 0;
+  torque(s, &excess, &rate);
+  return 0.5 * params_.stiffness * excess * excess;
+}
+
+double OrientationLimiter::work(const State& s) const { return forces_->getZ(s)[z_]; }
+
+double OrientationLimiter::loss(const State& s) const { return forces_->getZ(s)[z_ + 1]; }
+
 // -------------------------------------------------------------------- Model
 
 Model::Model(const WorldParams& p) : params(p), system(), matter(system), forces(system) {
@@ -375,6 +429,11 @@ Model::Model(const WorldParams& p) : params(p), system(), matter(system), forces
     buildSphere();
   } else {
     buildHexapod();
+  }
+  if (params.orientation_limit.max_tilt > 0) {
+    auto* limit = new OrientationLimiter(matter, forces, base, params.orientation_limit);
+    SimTK::Force::Custom(forces, limit);
+    limiter = limit;
   }
   system.realizeTopology();
   system.realizeModel(system.updDefaultState());

@@ -166,6 +166,35 @@ class SpinDamper : public SimTK::Force::Custom::Implementation {
   mutable SimTK::ZIndex z_;
 };
 
+// LpzRobots' LimitOrientationOperator (OrientationLimitParams in world.h). Continuous
+// state z: [work int tau . omega dt, damper loss].
+class OrientationLimiter : public SimTK::Force::Custom::Implementation {
+ public:
+  OrientationLimiter(const SimTK::SimbodyMatterSubsystem& matter,
+                     const SimTK::GeneralForceSubsystem& forces, SimTK::MobilizedBodyIndex body,
+                     const OrientationLimitParams& params)
+      : forces_(&forces), matter_(matter), body_(body), params_(params) {}
+  void calcForce(const SimTK::State& s, SimTK::Vector_<SimTK::SpatialVec>& body_forces,
+                 SimTK::Vector_<SimTK::Vec3>& particle_forces,
+                 SimTK::Vector& mobility_forces) const override;
+  SimTK::Real calcPotentialEnergy(const SimTK::State&) const override { return 0; }
+  void realizeTopology(SimTK::State& s) const override;
+  void realizeAcceleration(const SimTK::State& s) const override;
+  double elastic(const SimTK::State& s) const;  // stiffness e^2 / 2
+  double work(const SimTK::State& s) const;
+  double loss(const SimTK::State& s) const;
+
+ private:
+  // Torque in ground (zero inside the limit) and the spring's excess e.
+  // rate = omega . axis (minus the tilt rate).
+  SimTK::Vec3 torque(const SimTK::State& s, double* excess, double* rate) const;
+  const SimTK::GeneralForceSubsystem* forces_ = nullptr;
+  const SimTK::SimbodyMatterSubsystem& matter_;
+  SimTK::MobilizedBodyIndex body_;
+  OrientationLimitParams params_;
+  mutable SimTK::ZIndex z_;
+};
+
 // One robot in one MultibodySystem. Not movable (Simbody subsystems hold pointers).
 struct Model {
   explicit Model(const WorldParams& params);
@@ -184,6 +213,7 @@ struct Model {
   const ServoBank* servos = nullptr;              // owned by `forces`
   const GroundContact* contact = nullptr;         // owned by `forces`
   const SpinDamper* spin = nullptr;               // owned by `forces`; may be null
+  const OrientationLimiter* limiter = nullptr;    // owned by `forces`; may be null
   SimTK::MobilizedBodyIndex base;                 // shell or trunk
   std::vector<SimTK::MobilizedBodyIndex> bodies;  // every non-ground body, pose order
   std::vector<std::string> names;

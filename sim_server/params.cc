@@ -123,6 +123,13 @@ WorldParams resolveParams(const direx::SimConfig& c, RobotKind robot) {
   sp.angular_velocity_sensors = s.angular_velocity_sensors();
   applyContact(s.contact(), "sphere.contact.", sp.contact);
 
+  const direx::OrientationLimitConfig& ol = c.orientation_limit();
+  setNonNegative(ol.max_tilt(), "orientation_limit.max_tilt", p.orientation_limit.max_tilt);
+  if (p.orientation_limit.max_tilt >= 3.14159265358979)
+    throw std::invalid_argument("SimConfig.orientation_limit.max_tilt must be below pi");
+  setPositive(ol.stiffness(), "orientation_limit.stiffness", p.orientation_limit.stiffness);
+  setPositive(ol.damping(), "orientation_limit.damping", p.orientation_limit.damping);
+
   const direx::HexapodConfig& h = c.hexapod();
   HexapodParams& hp = p.hexapod;
   hp.knee_motors = h.knee_motors();

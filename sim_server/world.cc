@@ -192,11 +192,14 @@ struct World::Impl {
     audit.gravitational =
         total_mass * model.params.gravity * model.matter.calcSystemMassCenterLocationInGround(s)[2];
     audit.servo_elastic = bank.servoElastic(s);
-    audit.elastic = model.contact->elastic(s) + bank.stopElastic(s);
+    audit.elastic = model.contact->elastic(s) + bank.stopElastic(s) +
+                    (model.limiter != nullptr ? model.limiter->elastic(s) : 0.0);
     audit.mechanical = audit.kinetic + audit.gravitational + audit.servo_elastic + audit.elastic;
     audit.servo_loss = bank.servoLoss(s);
     audit.passive_loss = model.contact->loss(s) + bank.stopLoss(s) +
-                         (model.spin != nullptr ? model.spin->loss(s) : 0.0);
+                         (model.spin != nullptr ? model.spin->loss(s) : 0.0) +
+                         (model.limiter != nullptr ? model.limiter->loss(s) : 0.0);
+    audit.limiter_work = model.limiter != nullptr ? model.limiter->work(s) : 0.0;
     for (std::size_t i = 0; i < audit.actuator_work.size(); ++i)
       audit.actuator_work[i] = bank.work(s, static_cast<int>(i));
   }

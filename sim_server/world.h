@@ -125,6 +125,18 @@ struct HexapodParams {
   ContactParams contact{5e5, 0.2, 0.9, 0.05, 1000.0, 2.5};
 };
 
+// LpzRobots' LimitOrientationOperator on the base body (off while max_tilt is 0). With
+// tilt = angle(body z, world z), e = tilt - max_tilt > 0 and axis = (body z) x (world z)
+// normalised (turning about it reduces the tilt), it applies the torque
+//   tau = (stiffness e + damping min(1, e / 0.1) dtilt/dt) axis.
+// The spring is conservative (potential stiffness e^2 / 2, in EnergyAudit::elastic) and the
+// damper only removes energy (passive_loss): the limiter cannot feed the body.
+struct OrientationLimitParams {
+  double max_tilt = 0.0;   // rad; 0 = off
+  double stiffness = 30.0; // N m/rad
+  double damping = 1.0;    // N m s/rad, full 0.1 rad beyond the limit (continuous force)
+};
+
 // All parameters of one World. Immutable after construction. Start from
 // defaultParams(robot): the member defaults below are the sphere's, and the
 // hexapod needs its own fixed step (1 ms).
@@ -140,6 +152,7 @@ struct WorldParams {
   double max_speed = 1000.0;  // any |u| (rad/s or m/s) beyond this flags divergence
   SphereParams sphere;
   HexapodParams hexapod;
+  OrientationLimitParams orientation_limit;
 };
 
 // Defaults for a robot (the table in docs/benchmarks/sim.md says why).
@@ -184,8 +197,13 @@ struct EnergyAudit {
   double mechanical = 0;              // kinetic + gravitational + servo_elastic + elastic
   double setpoint_work = 0;           // sum of the jumps of Phi_i when the targets change
   double servo_loss = 0;              // int -f_damper u dt over the servos
-  double passive_loss = 0;            // contact damping, friction, end-stop and spin damping
+  double passive_loss = 0;            // contact damping, friction, end-stop, spin and
+                                      // orientation-limit damping
   std::vector<double> actuator_work;  // int f_i u_i dt per servo (World::numServos())
+  // int tau . omega dt of the orientation limiter (0 without one): minus the change of its
+  // spring potential (in `elastic`) minus its damper loss (in `passive_loss`). Not in the
+  // SensorSample (its elastic and loss parts are).
+  double limiter_work = 0;
 };
 
 // Pose of one body frame in world coordinates; index-aligned with bodyNames().
