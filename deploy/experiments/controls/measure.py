@@ -218,6 +218,58 @@ def write_table(args, rows):
         out.append("")
     with open(os.path.join(args.out, "table.md"), "w") as f:
         f.write("\n".join(out) + "\n")
+    write_compact(args, rows)
+
+
+def write_compact(args, rows):
+    """compact.md: per metric one table, settings as rows, conditions as columns (median
+    [IQR]), and the paired gain against each control with its interval."""
+    rng = random.Random(args.boot_seed)
+    settings = sorted({r["setting"] for r in rows}, key=lambda s: (-float(s.split("Hz")[0]), s))
+    conds = sorted({r["condition"] for r in rows}, key=lambda c: (not c.endswith("learning"), c))
+    learning = conds[0]
+    by = {(r["setting"], r["condition"], r["seed"]): r for r in rows}
+    out = []
+    for key, label in METRICS:
+        if all(value_of(r, key) is None for r in rows):
+            continue
+        out += ["### %s" % label, "",
+                "| setting | seeds | " + " | ".join(conds) + " | " +
+                " | ".join("gain vs %s" % c for c in conds[1:]) + " |",
+                "|---" * (2 + 2 * len(conds) - 1) + "|"]
+        for setting in settings:
+            seeds = sorted(s for (st, c, s) in by if st == setting and c == learning)
+            cells = []
+            for c in conds:
+                vals = [value_of(by[(setting, c, s)], key) for s in seeds
+                        if (setting, c, s) in by and value_of(by[(setting, c, s)], key) is not None]
+                cell = "%s [%s, %s]" % (fmt(quantile(vals, 0.5)), fmt(quantile(vals, 0.25)),
+                                        fmt(quantile(vals, 0.75))) if vals else "–"
+                if key == "onset_s" and vals:
+                    rolled = sum(1 for s in seeds if (setting, c, s) in by and
+                                 by[(setting, c, s)].get("onset_s") is not None)
+                    n = sum(1 for s in seeds if (setting, c, s) in by)
+                    cell += " %d/%d" % (rolled, n)
+                cells.append(cell)
+            for c in conds[1:]:
+                diffs = []
+                for s in seeds:
+                    if (setting, c, s) not in by:
+                        continue
+                    a, b = value_of(by[(setting, learning, s)], key), value_of(by[(setting, c, s)], key)
+                    if a is not None and b is not None:
+                        diffs.append(a - b)
+                if not diffs:
+                    cells.append("–")
+                    continue
+                lo, hi = bootstrap_mean(diffs, rng, args.boot)
+                ahead = sum(1 for d in diffs if (d < 0 if key == "onset_s" else d > 0))
+                cells.append("%s [%s, %s] %d/%d" % (fmt(sum(diffs) / len(diffs)), fmt(lo), fmt(hi),
+                                                    ahead, len(diffs)))
+            out.append("| %s | %d | %s |" % (setting, len(seeds), " | ".join(cells)))
+        out.append("")
+    with open(os.path.join(args.out, "compact.md"), "w") as f:
+        f.write("\n".join(out) + "\n")
 
 
 def main():
