@@ -41,7 +41,7 @@ direx_library(direx_monitor_behaviour
 direx_library(direx_monitor_report
   SOURCES report.cc run_summary.cc
   DEPS direx_monitor_metrics direx_monitor_behaviour direx_mcap direx_idl direx_runtime
-  TESTS report_test.cc
+  TESTS report_test.cc run_summary_test.cc
   TEST_DEPS direx_proto_schema)
 
 # Recorder and replay on the direx Bus (Fast DDS or in-memory).
