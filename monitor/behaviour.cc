@@ -1,5 +1,6 @@
 #include "monitor/behaviour.h"
 
+#include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
 #include <fstream>
@@ -8,8 +9,6 @@
 #include <set>
 #include <stdexcept>
 #include <string>
-
-#include <Eigen/Dense>
 
 namespace direx::monitor {
 namespace {
@@ -263,8 +262,8 @@ MotionSummary SummariseMotion(const Trajectory& tr, const MotionParams& mp) {
 
   // Consecutive whole windows; a run shorter than one window uses the run.
   const auto w = std::max<std::size_t>(
-      1, std::min<std::size_t>(N - 1, static_cast<std::size_t>(
-                                          std::llround(mp.travel_window_s / tr.control_dt))));
+      1, std::min<std::size_t>(
+             N - 1, static_cast<std::size_t>(std::llround(mp.travel_window_s / tr.control_dt))));
   double sum = 0;
   int windows = 0;
   for (std::size_t from = 0; from + w < N; from += w, ++windows) {
@@ -316,9 +315,10 @@ int DirectionIndex(double x, double y, double z) {
 RollingModes SummariseRollingModes(const Trajectory& tr, const MotionParams& mp,
                                    const RollingModeParams& rp) {
   if (rp.omega_offset < 0 || rp.omega_offset + 3 > tr.num_sensors) {
-    throw std::invalid_argument("SummariseRollingModes: the sensors hold no body angular "
-                                "velocity at offset " + std::to_string(rp.omega_offset) +
-                                " (" + std::to_string(tr.num_sensors) + " sensors)");
+    throw std::invalid_argument(
+        "SummariseRollingModes: the sensors hold no body angular "
+        "velocity at offset " +
+        std::to_string(rp.omega_offset) + " (" + std::to_string(tr.num_sensors) + " sensors)");
   }
   RollingModes out;
   const std::vector<double> speed = SmoothedSpeed(tr, mp);
@@ -369,13 +369,14 @@ RollingModes SummariseRollingModes(const Trajectory& tr, const MotionParams& mp,
     if (l >= 0) seq.push_back(l);
   }
   for (std::size_t i = 2; i + 1 < seq.size(); ++i) {
-    if (seq[i] != seq[i - 1] && seq[i - 1] == seq[i - 2] && seq[i] == seq[i + 1]) ++out.mode_changes;
+    if (seq[i] != seq[i - 1] && seq[i - 1] == seq[i - 2] && seq[i] == seq[i + 1])
+      ++out.mode_changes;
   }
   return out;
 }
 
-void WriteCsv(const Trajectory& tr, double window_s, const std::string& path,
-              int decimation, const MotionParams* motion) {
+void WriteCsv(const Trajectory& tr, double window_s, const std::string& path, int decimation,
+              const MotionParams* motion) {
   std::ofstream out(path);
   if (!out) throw std::runtime_error("cannot write CSV '" + path + "'");
   const std::vector<double> ws = WindowSpeed(tr, window_s);

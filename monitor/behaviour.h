@@ -74,10 +74,10 @@ HexapodSummary SummariseHexapod(const Trajectory& traj);
 // start at t0 is seen at t0 + smoothing_s·ln(v / (v − threshold)), with no window length
 // below which the onset cannot fall.
 struct MotionParams {
-  double body_length_m = 1.0;    // L
-  double smoothing_s = 1.0;      // time constant of the smoothed velocity
-  double onset_threshold = 0.2;  // L/s of the smoothed speed that counts as moving
-  double travel_window_s = 10.0; // window of the windowed travel rate
+  double body_length_m = 1.0;     // L
+  double smoothing_s = 1.0;       // time constant of the smoothed velocity
+  double onset_threshold = 0.2;   // L/s of the smoothed speed that counts as moving
+  double travel_window_s = 10.0;  // window of the windowed travel rate
   // Time constant of the velocity smoother that separates sway from travel: motion above
   // about 1/(2π·0.25 s) = 0.6 Hz is sway, so a slow turn is not (the onset smoother would
   // count a turn at 0.5 rad/s as 45 % sway).
@@ -92,12 +92,12 @@ double FirstPassageTime(const std::vector<double>& t, const std::vector<double>&
                         double threshold);
 
 struct MotionSummary {
-  double onset_s;             // first passage of SmoothedSpeed through onset_threshold
-  double moving_fraction;     // fraction of steps with SmoothedSpeed ≥ onset_threshold
-  double travel_rate;         // |p_end − p_start| / T, L/s: where the body got to
+  double onset_s;               // first passage of SmoothedSpeed through onset_threshold
+  double moving_fraction;       // fraction of steps with SmoothedSpeed ≥ onset_threshold
+  double travel_rate;           // |p_end − p_start| / T, L/s: where the body got to
   double windowed_travel_rate;  // mean over consecutive travel windows of |Δp| / window, L/s
-  double path_rate;           // Σ|Δp| / T, L/s: everything the body moved
-  double sway_rms;            // RMS of |v − v̄_sway|, L/s: motion faster than sway_smoothing_s
+  double path_rate;             // Σ|Δp| / T, L/s: everything the body moved
+  double sway_rms;              // RMS of |v − v̄_sway|, L/s: motion faster than sway_smoothing_s
   double smoothed_speed_median;  // median of SmoothedSpeed, L/s
 };
 MotionSummary SummariseMotion(const Trajectory& traj, const MotionParams& params);
@@ -114,13 +114,13 @@ struct RollingModeParams {
   int min_dwell_blocks = 3;
 };
 struct RollingModes {
-  int modes_visited = 0;     // distinct (direction, band) labels with ≥ min_dwell_blocks
-  int directions_visited = 0;  // distinct directions among them
-  int mode_changes = 0;      // label changes between consecutive labelled blocks, each side
-                             // persisting ≥ 2 blocks
+  int modes_visited = 0;         // distinct (direction, band) labels with ≥ min_dwell_blocks
+  int directions_visited = 0;    // distinct directions among them
+  int mode_changes = 0;          // label changes between consecutive labelled blocks, each side
+                                 // persisting ≥ 2 blocks
   double labelled_fraction = 0;  // labelled blocks / all blocks
   double occupancy_entropy_bits = 0;  // Shannon entropy of the visited modes' block shares
-  std::vector<int> labels;   // per block: −1 or direction · 4 + band (direction 0..25)
+  std::vector<int> labels;            // per block: −1 or direction · 4 + band (direction 0..25)
 };
 // Throws std::invalid_argument if the sensors do not hold ω at omega_offset.
 RollingModes SummariseRollingModes(const Trajectory& traj, const MotionParams& motion,
@@ -129,8 +129,8 @@ RollingModes SummariseRollingModes(const Trajectory& traj, const MotionParams& m
 // Writes the per-step CSV: t, tle, xi_sq, tle_mean, xi_sq_mean, y0.., x0.., px, py, pz,
 // speed, window_speed [, smoothed_speed_L_per_s when `motion` is given]. Throws
 // std::runtime_error naming the path on I/O failure.
-void WriteCsv(const Trajectory& traj, double window_s, const std::string& path,
-              int decimation = 1, const MotionParams* motion = nullptr);
+void WriteCsv(const Trajectory& traj, double window_s, const std::string& path, int decimation = 1,
+              const MotionParams* motion = nullptr);
 
 }  // namespace direx::monitor
 

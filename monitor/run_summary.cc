@@ -220,9 +220,10 @@ nlohmann::json summarize_run(const std::string& run_dir, const ExperimentSpec& s
   // gives the same file, whatever the placement.
   const nlohmann::json summary = {{"seed", spec.seed()},
                                   {"duration_s", spec.duration_s()},
-                                  {"motion", {{"smoothing_s", kSmoothingS},
-                                              {"onset_threshold_L_per_s", kThresholdLPerS},
-                                              {"travel_window_s", kTravelWindowS}}},
+                                  {"motion",
+                                   {{"smoothing_s", kSmoothingS},
+                                    {"onset_threshold_L_per_s", kThresholdLPerS},
+                                    {"travel_window_s", kTravelWindowS}}},
                                   {"robots", robots}};
   std::ofstream(run_dir + "/run_summary.json") << summary.dump(2) << std::endl;
   return summary;

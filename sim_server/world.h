@@ -132,9 +132,9 @@ struct HexapodParams {
 // The spring is conservative (potential stiffness e^2 / 2, in EnergyAudit::elastic) and the
 // damper only removes energy (passive_loss): the limiter cannot feed the body.
 struct OrientationLimitParams {
-  double max_tilt = 0.0;   // rad; 0 = off
-  double stiffness = 30.0; // N m/rad
-  double damping = 1.0;    // N m s/rad, full 0.1 rad beyond the limit (continuous force)
+  double max_tilt = 0.0;    // rad; 0 = off
+  double stiffness = 30.0;  // N m/rad
+  double damping = 1.0;     // N m s/rad, full 0.1 rad beyond the limit (continuous force)
 };
 
 // All parameters of one World. Immutable after construction. Start from

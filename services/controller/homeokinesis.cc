@@ -53,7 +53,8 @@ void Params::Validate() const {
   CheckRange("num_sensors", num_sensors, 1, 1000);
   CheckRange("num_motors", num_motors, 1, 1000);
   if (warmup_steps != -1) CheckRange("warmup_steps", warmup_steps, 0, 1e9);
-  if (learning_steps != -1) CheckRange("learning_steps", static_cast<double>(learning_steps), 0, 1e15);
+  if (learning_steps != -1)
+    CheckRange("learning_steps", static_cast<double>(learning_steps), 0, 1e15);
   CheckRange("s4delay", s4delay, 1, 9);
   CheckRange("s4avg", s4avg, 1, 9);
   CheckRange("control_dt", control_dt, 1e-6, 10);
@@ -324,9 +325,10 @@ StepInfo Homeokinesis::Step(const Eigen::Ref<const Eigen::VectorXd>& x,
   const int d = params_.s4delay;
   if (t >= d) {
     const int prev = Column(t - d);
-    const bool apply = t >= params_.EffectiveWarmup() &&
-                       (params_.learning_steps < 0 ||
-                        state_.counters.steps <= static_cast<std::uint64_t>(params_.learning_steps));
+    const bool apply =
+        t >= params_.EffectiveWarmup() &&
+        (params_.learning_steps < 0 ||
+         state_.counters.steps <= static_cast<std::uint64_t>(params_.learning_steps));
     if (params_.form == Form::kSox) {
       LearnSox(state_.x_history.col(prev), state_.y_history.col(prev), state_.x_smooth, apply,
                &info);

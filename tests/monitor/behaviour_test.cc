@@ -4,8 +4,8 @@
 
 #include <gtest/gtest.h>
 
-#include <cmath>
 #include <array>
+#include <cmath>
 #include <functional>
 
 namespace direx::monitor {
@@ -80,8 +80,9 @@ TEST(Onset, ScalesWithTheBodyAndIgnoresSlowCreep) {
 TEST(Onset, NeverForJitterInPlace) {
   // 5 mm at 3 Hz: an instantaneous speed of up to 0.09 m/s, no coherent motion. A
   // threshold on the unsmoothed speed with a lower threshold would fire; here nothing may.
-  const Trajectory tr =
-      Make(30, [](double t) { return Point{0.005 * std::sin(2 * kPi * 3 * t), 0.0}; });
+  const Trajectory tr = Make(30, [](double t) {
+    return Point{0.005 * std::sin(2 * kPi * 3 * t), 0.0};
+  });
   MotionParams p;
   p.onset_threshold = 0.05;
   EXPECT_TRUE(std::isnan(SummariseMotion(tr, p).onset_s));
@@ -93,7 +94,9 @@ TEST(TravelAndSway, OscillationInPlaceIsSwayNotTravel) {
   const double a = 0.05, f = 2.0;
   // The sway smoother passes the share ωτ/√(1 + ω²τ²) of a sinusoid.
   const double wt = 2 * kPi * f * MotionParams{}.sway_smoothing_s;
-  const Trajectory tr = Make(60, [=](double t) { return Point{a * std::sin(2 * kPi * f * t), 0.0}; });
+  const Trajectory tr = Make(60, [=](double t) {
+    return Point{a * std::sin(2 * kPi * f * t), 0.0};
+  });
   const MotionSummary m = SummariseMotion(tr, MotionParams{});
   EXPECT_LT(m.travel_rate, 0.002);
   EXPECT_LT(m.windowed_travel_rate, 0.02);
@@ -139,12 +142,15 @@ TEST(RollingModes, CountsAxesWithTheirSenseAndSpeedBands) {
   EXPECT_EQ(r.modes_visited, 2);
   EXPECT_EQ(r.directions_visited, 2);
   EXPECT_EQ(r.mode_changes, 2);
-  EXPECT_NEAR(r.occupancy_entropy_bits, -(2.0 / 3) * std::log2(2.0 / 3) - (1.0 / 3) * std::log2(1.0 / 3), 0.05);
+  EXPECT_NEAR(r.occupancy_entropy_bits,
+              -(2.0 / 3) * std::log2(2.0 / 3) - (1.0 / 3) * std::log2(1.0 / 3), 0.05);
   // The sense matters: rolling about -x is another mode than about +x.
   auto reversed = [](double t) -> std::array<double, 3> {
     return t < 30 ? std::array<double, 3>{2, 0, 0} : std::array<double, 3>{-2, 0, 0};
   };
-  EXPECT_EQ(SummariseRollingModes(Make(60, StartAt(0.0, 1.0), reversed), MotionParams{}).modes_visited, 2);
+  EXPECT_EQ(
+      SummariseRollingModes(Make(60, StartAt(0.0, 1.0), reversed), MotionParams{}).modes_visited,
+      2);
 }
 
 TEST(RollingModes, NoneWithoutCoherentRotationOrMotion) {
@@ -152,10 +158,12 @@ TEST(RollingModes, NoneWithoutCoherentRotationOrMotion) {
   auto flicker = [](double t) -> std::array<double, 3> {
     return {std::fmod(t, 0.2) < 0.1 ? 2.0 : -2.0, 0, 0};
   };
-  EXPECT_EQ(SummariseRollingModes(Make(30, StartAt(0.0, 1.0), flicker), MotionParams{}).modes_visited, 0);
+  EXPECT_EQ(
+      SummariseRollingModes(Make(30, StartAt(0.0, 1.0), flicker), MotionParams{}).modes_visited, 0);
   // Rotating but not moving (spinning in place): not a rolling mode.
   auto spin = [](double) -> std::array<double, 3> { return {0, 0, 3}; };
-  const RollingModes still = SummariseRollingModes(Make(30, StartAt(100.0, 1.0), spin), MotionParams{});
+  const RollingModes still =
+      SummariseRollingModes(Make(30, StartAt(100.0, 1.0), spin), MotionParams{});
   EXPECT_EQ(still.modes_visited, 0);
   EXPECT_EQ(still.labelled_fraction, 0.0);
 }

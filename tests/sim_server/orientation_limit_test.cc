@@ -49,7 +49,7 @@ TEST(OrientationLimit, HoldsTheTiltNearTheLimit) {
   const double worst = MaxTilt(w, 1000);
   EXPECT_GT(worst, 0.5);        // the drive pushes against the limit ...
   EXPECT_LT(worst, 0.5 + 0.5);  // ... which holds it within 0.5 rad of it (0.39 measured;
-                               // 2.7 rad without the limiter)
+                                // 2.7 rad without the limiter)
   EXPECT_NE(w.energy().limiter_work, 0.0);
 }
 
