@@ -56,6 +56,8 @@ METRICS = [
     ("sway_rms_L_per_s", "sway RMS (L/s)"),
     ("moving_fraction", "moving fraction"),
     ("modes_visited", "rolling modes visited"),
+    ("directions_visited", "rolling directions visited"),
+    ("occupancy_entropy_bits", "mode occupancy entropy (bits)"),
     ("mode_changes", "mode changes"),
     ("upright_fraction", "upright fraction"),
 ]
