@@ -34,13 +34,14 @@ direx_library(direx_monitor_metrics
 # Behaviour of a run from its per-step record (onset, speed, travel, switches).
 direx_library(direx_monitor_behaviour
   SOURCES behaviour.cc
-  DEPS Eigen3::Eigen)
+  DEPS Eigen3::Eigen
+  TESTS behaviour_test.cc)
 
 # report.md with gnuplot plots from a run folder, and its behaviour summary.
 direx_library(direx_monitor_report
   SOURCES report.cc run_summary.cc
   DEPS direx_monitor_metrics direx_monitor_behaviour direx_mcap direx_idl direx_runtime
-  TESTS report_test.cc
+  TESTS report_test.cc run_summary_test.cc
   TEST_DEPS direx_proto_schema)
 
 # Recorder and replay on the direx Bus (Fast DDS or in-memory).
