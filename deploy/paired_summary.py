@@ -52,7 +52,9 @@ def main(argv):
     header = "| run | seed | " + " | ".join(label for _, label in FIELDS) + " |"
     lines = [header, "|" + "---|" * (len(FIELDS) + 2)]
     for name, seed, robot in rows:
-        lines.append(f"| {name} | {seed} | " + " | ".join(cell(robot.get(k)) for k, _ in FIELDS) + " |")
+        values = [cell(robot.get(k)) if not (k == "onset_s" and robot.get(k) is None) else "never"
+                  for k, _ in FIELDS]
+        lines.append(f"| {name} | {seed} | " + " | ".join(values) + " |")
     text = "\n".join(lines)
     print(text)
     with open(os.path.join(runs[0], "paired_summary.md"), "w") as f:
