@@ -28,9 +28,11 @@
 #include "deploy/launcher/wiring.h"
 #include "direx/idl/health.pb.h"
 #include "direx/idl/sim_control.pb.h"
+#include "services/runtime/core_topics.h"
 #include "services/runtime/dds_bus.h"
 #include "services/runtime/process.h"
 #include "services/runtime/spec.h"
+#include "services/runtime/service.h"
 #include "services/runtime/topic.h"
 
 namespace fs = std::filesystem;
@@ -128,8 +130,11 @@ std::vector<Planned> PlanOf(const ExperimentSpec& spec, const std::string& bin_d
 Placement LauncherPlacement() {
   Placement self;
   self.name = "launcher";
-  self.endpoints.push_back({"sim_control", "direx.SimControl", "command", true, false, false});
-  self.endpoints.push_back({"health", "direx.Health", "stream", false, false, false});
+  for (const auto& [name, publishes] : {std::pair<const char*, bool>{"sim_control", true}, {"health", false}}) {
+    const TopicSpec t = core_topic(name);
+    self.endpoints.push_back(
+        {t.name, t.type, std::string(to_string(t.qos)), publishes, t.exclusive_ownership, false});
+  }
   return self;
 }
 
@@ -223,12 +228,12 @@ bool Run::Connect() {
     return false;
   }
   health_ = std::make_unique<Subscriber<Health>>(
-      *bus_, topic_of<Health>("health", Qos::kStream), [this](const Health& h, const SampleInfo&) {
+      *bus_, core_topic("health"), [this](const Health& h, const SampleInfo&) {
         std::lock_guard<std::mutex> lock(health_mutex_);
         health_by_pid_[static_cast<int>(h.pid())] = h;
       });
   control_ = std::make_unique<Publisher<SimControl>>(
-      *bus_, topic_of<SimControl>("sim_control", Qos::kCommand));
+      *bus_, core_topic("sim_control"));
   return true;
 }
 
@@ -302,13 +307,7 @@ int Run::Barrier(const std::vector<Planned>& plan) {
   std::vector<std::string> pending;
   while (true) {
     std::map<std::string, Health> health = HealthByName();
-    Health& self = health["launcher"];
-    for (const LocalEndpoint& e : bus_->local_endpoints()) {
-      EndpointMatch* m = self.add_endpoints();
-      m->set_topic(e.topic);
-      m->set_writer(e.is_writer);
-      m->set_matched(static_cast<uint32_t>(e.matched));
-    }
+    add_endpoints(bus_->local_endpoints(), health["launcher"]);
     pending = Unmatched(expected, health);
     if (pending.empty()) break;
     if (g_stop) return StopAll("interrupted") > 0 ? 1 : 130;

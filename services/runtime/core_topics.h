@@ -3,6 +3,8 @@
 // recorder subscribes to these at start, before their writers appear).
 #pragma once
 
+#include <stdexcept>
+#include <string>
 #include <vector>
 
 #include "direx/idl/controller.pb.h"
@@ -33,6 +35,14 @@ inline std::vector<TopicSpec> core_topics() {
           topic_of<PoseFrame>("poses", Qos::kStream),
           topic_of<Health>("health", Qos::kStream),
           topic_of<SchemaAnnouncement>("schema", Qos::kLatched)};
+}
+
+// The core topic of that name; throws std::logic_error if there is none.
+inline TopicSpec core_topic(const std::string& name) {
+  for (TopicSpec& t : core_topics()) {
+    if (t.name == name) return t;
+  }
+  throw std::logic_error("no core topic '" + name + "'");
 }
 
 }  // namespace direx

@@ -13,10 +13,14 @@
 
 namespace direx {
 
-// `topics`: an array of {topic, type, direction, qos, keyed, exclusive_ownership, rate_hz, description}.
+// `topics`: an array of {topic, type, direction, qos, keyed, exclusive_ownership, rate_hz,
+// optional, description}; `extra`: more top-level fields (component, drives_time).
 inline std::string describe_json(const std::string& service,
-                                 const nlohmann::json& topics = nlohmann::json::array()) {
-  return nlohmann::json{{"service", service}, {"version", DIREX_VERSION}, {"topics", topics}}.dump(2);
+                                 const nlohmann::json& topics = nlohmann::json::array(),
+                                 const nlohmann::json& extra = nlohmann::json::object()) {
+  nlohmann::json out{{"service", service}, {"version", DIREX_VERSION}, {"topics", topics}};
+  out.update(extra);
+  return out.dump(2);
 }
 
 }  // namespace direx

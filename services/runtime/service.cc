@@ -206,12 +206,7 @@ void ServiceContext::heartbeat_loop() {
       endpoints = std::move(now);
       Health h = health_snapshot();
       h.set_sequence(++sequence);
-      for (const LocalEndpoint& e : endpoints) {
-        EndpointMatch* m = h.add_endpoints();
-        m->set_topic(e.topic);
-        m->set_writer(e.is_writer);
-        m->set_matched(static_cast<uint32_t>(e.matched));
-      }
+      add_endpoints(endpoints, h);
       health.publish(h);
       last = std::chrono::steady_clock::now();
     }
@@ -220,6 +215,15 @@ void ServiceContext::heartbeat_loop() {
   h.set_state(Health::STOPPING);
   h.set_sequence(++sequence);
   health.publish(h);
+}
+
+void add_endpoints(const std::vector<LocalEndpoint>& endpoints, Health& health) {
+  for (const LocalEndpoint& e : endpoints) {
+    EndpointMatch* m = health.add_endpoints();
+    m->set_topic(e.topic);
+    m->set_writer(e.is_writer);
+    m->set_matched(static_cast<uint32_t>(e.matched));
+  }
 }
 
 Service::Service(std::string name, std::string description)
@@ -252,12 +256,9 @@ std::string Service::describe_json() const {
                       {"optional", decl.optional},
                       {"description", decl.description}});
   }
-  nlohmann::json out = nlohmann::json::parse(direx::describe_json(name_, topics));
-  if (!component_.empty()) {
-    out["component"] = component_;
-    out["drives_time"] = drives_time_;
-  }
-  return out.dump(2);
+  nlohmann::json extra = nlohmann::json::object();
+  if (!component_.empty()) extra = {{"component", component_}, {"drives_time", drives_time_}};
+  return direx::describe_json(name_, topics, extra);
 }
 
 int Service::run(int argc, char** argv, const Body& body) {

@@ -192,6 +192,9 @@ class Service {
   int domain_ = -1;
 };
 
+// Appends `endpoints` to `health` (what the launcher's start barrier reads).
+void add_endpoints(const std::vector<LocalEndpoint>& endpoints, Health& health);
+
 // Every message descriptor file that `types` need, dependencies first.
 google::protobuf::FileDescriptorSet descriptor_set_of(const std::vector<std::string>& types);
 
