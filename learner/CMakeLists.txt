@@ -1,8 +1,8 @@
 # See the top-level CMakeLists.txt for direx_library().
 direx_library(direx_learner
-  SOURCES esn.cc conceptor.cc kernels.cc kernels_avx2.cc kernels_avx512.cc metrics.cc signals.cc model_io.cc series_io.cc
+  SOURCES esn.cc conceptor.cc kernels.cc kernels_avx2.cc kernels_avx512.cc metrics.cc signals.cc model_io.cc series_io.cc primitives.cc
   DEPS Eigen3::Eigen direx_idl
-  TESTS esn_test.cc conceptor_test.cc learner_metrics_test.cc model_io_test.cc series_io_test.cc)
+  TESTS esn_test.cc conceptor_test.cc learner_metrics_test.cc model_io_test.cc series_io_test.cc primitives_test.cc)
 
 # Only these files are built for AVX2 + FMA (and AVX-512); they are called
 # after a CPU check and keep their Eigen instantiations private (see them).

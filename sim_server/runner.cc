@@ -91,8 +91,12 @@ struct SimRunner::Impl {
     bool fresh = false;
     uint64_t command_tick = 0;
     std::vector<double> incoming;
-    // Command applied this iteration.
+    bool incoming_reset = false;  // MotorCommand.reset_after
+    uint64_t incoming_reset_seed = 0;
+    // Command applied this iteration, and whether a new episode follows it.
     std::vector<double> command;
+    bool reset_after = false;
+    uint64_t reset_seed = 0;
     SensorSample sample;
     PoseFrame frame;
   };
@@ -150,6 +154,8 @@ struct SimRunner::Impl {
       std::lock_guard<std::mutex> lock(mutex);
       Robot& r = *robots[it->second];
       r.incoming.assign(m.values().begin(), m.values().end());
+      r.incoming_reset = m.reset_after();
+      r.incoming_reset_seed = m.reset_seed();
       r.command_tick = m.tick();
       r.fresh = true;
     }
@@ -301,6 +307,8 @@ struct SimRunner::Impl {
                                      [&] { return (r.fresh && r.command_tick == tick) || stop(); });
       if (got && r.fresh && r.command_tick == tick) {
         r.command.assign(r.incoming.begin(), r.incoming.end());
+        r.reset_after = r.incoming_reset;
+        r.reset_seed = r.incoming_reset_seed;
         r.fresh = false;
       } else {
         ++counters["lockstep_miss"];
@@ -316,6 +324,8 @@ struct SimRunner::Impl {
       Robot& r = *rp;
       if (r.fresh) {
         r.command.assign(r.incoming.begin(), r.incoming.end());
+        r.reset_after = r.incoming_reset;
+        r.reset_seed = r.incoming_reset_seed;
         r.fresh = false;
       } else {
         ++counters["stale_ticks"];
@@ -336,7 +346,11 @@ struct SimRunner::Impl {
       if (r.world->diverged()) {
         ++counters["divergences"];
         endAndRestart(r, Episode::DIVERGED, nextSeed(r), 0);
+      } else if (r.reset_after) {
+        ++counters["command_resets"];
+        endAndRestart(r, Episode::RESET, r.reset_seed != 0 ? r.reset_seed : nextSeed(r), 0);
       }
+      r.reset_after = false;
     }
     ++counters["steps"];
     ++iterations;
