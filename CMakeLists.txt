@@ -81,7 +81,7 @@ include(GoogleTest)
 # Development builds may configure a subset of the areas (the list below, in
 # dependency order), e.g. -DDIREX_AREAS="services/runtime;services/demo".
 set(DIREX_ALL_AREAS services/runtime sim_server services/controller services/controller/service
-    learner monitor services/node services/demo deploy tests)
+    learner monitor services/trainer services/player services/node services/demo deploy tests)
 set(DIREX_AREAS "${DIREX_ALL_AREAS}" CACHE STRING "Areas to configure (development)")
 add_subdirectory(idl)
 foreach(area ${DIREX_AREAS})

@@ -198,7 +198,12 @@ ConceptorNetwork NetworkFromProto(const direx::Model& in) {
   Require(net.W.size() == 0 || net.D.size() == 0, "esn: w_loaded and d_incremental are exclusive");
   if (e.has_w_out_conceptor() && e.w_out_conceptor().rows() > 0) {
     net.W_out = MatrixFromProto(e.w_out_conceptor(), "esn.w_out_conceptor");
-    RequireShape(net.W_out, net.reservoir.params.input_size, n, "esn.w_out_conceptor");
+    // A pattern generator reads out its input; a sensor-driven network
+    // (learner/primitives.h) reads out its outputs.
+    const int out_size = net.reservoir.params.output_size;
+    const int rows = out_size > 0 && net.W_out.rows() == out_size ? out_size
+                                                                   : net.reservoir.params.input_size;
+    RequireShape(net.W_out, rows, n, "esn.w_out_conceptor");
   }
   for (int i = 0; i < in.primitives_size(); ++i) {
     const auto& pp = in.primitives(i);

@@ -298,4 +298,16 @@ void PrimitivePlayer::Step(const Eigen::Ref<const Eigen::VectorXd>& sensors,
   u_.tail(motors_) = motors;
 }
 
+void PrimitivePlayer::Follow(const Eigen::Ref<const Eigen::VectorXd>& sensors,
+                             const Eigen::Ref<const Eigen::VectorXd>& applied) {
+  if (morph_left_ > 0) {
+    --morph_left_;
+    const double lambda = 1.0 - static_cast<double>(morph_left_) / morph_steps_;
+    state_.C = from_ + lambda * (target_ - from_);
+  }
+  u_.head(sensors_) = sensors;
+  ConceptorStep(network_, state_, u_);
+  u_.tail(motors_) = applied;
+}
+
 }  // namespace direx::learner

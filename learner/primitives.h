@@ -112,6 +112,10 @@ class PrimitivePlayer {
 
   /// x_t in, y_t (clamped to [−1, 1]) out.
   void Step(const Eigen::Ref<const Eigen::VectorXd>& sensors, Eigen::Ref<Eigen::VectorXd> motors);
+  /// The same step while someone else drives the robot: the reservoir follows the sensors,
+  /// and `applied` (the command the robot got) is the next step's y_(t−1).
+  void Follow(const Eigen::Ref<const Eigen::VectorXd>& sensors,
+              const Eigen::Ref<const Eigen::VectorXd>& applied);
 
   int primitives() const { return static_cast<int>(network_.primitives.size()); }
   const ConceptorNetwork& network() const { return network_; }

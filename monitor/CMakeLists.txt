@@ -33,13 +33,13 @@ direx_library(direx_monitor_metrics
 
 # Behaviour of a run from its per-step record (onset, speed, travel, switches).
 direx_library(direx_monitor_behaviour
-  SOURCES behaviour.cc
+  SOURCES behaviour.cc descriptors.cc
   DEPS Eigen3::Eigen
   TESTS behaviour_test.cc)
 
 # report.md with gnuplot plots from a run folder, and its behaviour summary.
 direx_library(direx_monitor_report
-  SOURCES report.cc run_summary.cc
+  SOURCES report.cc run_summary.cc primitives_report.cc
   DEPS direx_monitor_metrics direx_monitor_behaviour direx_mcap direx_idl direx_runtime
   TESTS report_test.cc run_summary_test.cc
   TEST_DEPS direx_proto_schema)

@@ -31,6 +31,7 @@
 #include "monitor/recorder.h"
 #include "monitor/run_summary.h"
 #include "monitor/replay.h"
+#include "monitor/primitives_report.h"
 #include "monitor/report.h"
 #include "services/runtime/core_topics.h"
 #include "services/runtime/describe.h"
@@ -469,6 +470,10 @@ int Report(int argc, char** argv) {
     if (fs::exists(fs::path(run_dir) / "recording.mcap") &&
         fs::exists(fs::path(run_dir) / "spec.pbtxt")) {
       out["behaviour"] = direx::monitor::summarize_run_dir(run_dir)["robots"];
+      direx::monitor::PrimitivesReportOptions po;
+      po.gnuplot = o.gnuplot;
+      const json primitives = direx::monitor::summarize_primitives(run_dir, po);
+      if (!primitives.empty()) out["primitives"] = primitives;
     }
     std::cout << out.dump() << std::endl;
     return 0;

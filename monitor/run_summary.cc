@@ -33,7 +33,9 @@ nlohmann::json number(double v) { return std::isfinite(v) ? nlohmann::json(v) : 
 
 void RunObserver::on_sensors(const SensorSample& s) {
   std::lock_guard<std::mutex> lock(mutex_);
-  Row& row = rows_[s.robot_id()][s.tick()];
+  uint64_t& episode = episode_[s.robot_id()];
+  episode = std::max(episode, s.episode());
+  Row& row = rows_[s.robot_id()][Key(s.episode(), s.tick())];
   row.t = s.sim_time();
   row.sensors.assign(s.values().begin(), s.values().end());
   row.px = s.task().position().x();
@@ -48,7 +50,7 @@ void RunObserver::on_sensors(const SensorSample& s) {
 
 void RunObserver::on_state(const ControllerState& s) {
   std::lock_guard<std::mutex> lock(mutex_);
-  Row& row = rows_[s.robot_id()][s.tick()];
+  Row& row = rows_[s.robot_id()][Key(episode_[s.robot_id()], s.tick())];
   row.tle = s.tle();
   row.xi_sq = s.xi_norm2();
   row.tle_mean = s.tle_mean();
@@ -58,7 +60,7 @@ void RunObserver::on_state(const ControllerState& s) {
 
 void RunObserver::on_motors(const MotorCommand& m) {
   std::lock_guard<std::mutex> lock(mutex_);
-  Row& row = rows_[m.robot_id()][m.tick()];
+  Row& row = rows_[m.robot_id()][Key(episode_[m.robot_id()], m.tick())];
   row.motors.assign(m.values().begin(), m.values().end());
   row.has_motors = true;
 }
@@ -83,13 +85,29 @@ std::map<uint32_t, std::pair<double, double>> RunObserver::latest() const {
   return out;
 }
 
-std::map<uint32_t, Trajectory> RunObserver::trajectories(double control_dt) const {
+std::vector<uint64_t> RunObserver::episodes(uint32_t robot) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  std::vector<uint64_t> out;
+  const auto it = rows_.find(robot);
+  if (it == rows_.end()) return out;
+  for (const auto& [key, row] : it->second) {
+    const uint64_t e = key >> 32;
+    if (out.empty() || out.back() != e) out.push_back(e);
+  }
+  return out;
+}
+
+std::map<uint32_t, Trajectory> RunObserver::trajectories(double control_dt, uint64_t episode) const {
   std::lock_guard<std::mutex> lock(mutex_);
   std::map<uint32_t, Trajectory> out;
   for (const auto& [robot, rows] : rows_) {
     Trajectory& tr = out[robot];
     tr.control_dt = control_dt;
-    for (const auto& [tick, row] : rows) {
+    if (rows.empty()) continue;
+    const uint64_t wanted = episode != 0 ? episode : rows.begin()->first >> 32;
+    for (auto it = rows.lower_bound(Key(wanted, 0)); it != rows.end() && (it->first >> 32) == wanted;
+         ++it) {
+      const Row& row = it->second;
       if (!row.has_sensors || !row.has_state || !row.has_motors) continue;
       tr.num_sensors = static_cast<int>(row.sensors.size());
       tr.num_motors = static_cast<int>(row.motors.size());

@@ -31,8 +31,12 @@ class RunObserver {
   // Latest TLE running mean and speed per robot, for the progress line.
   std::map<uint32_t, std::pair<double, double>> latest() const;
 
-  // Ticks for which sensors, controller state and motors all arrived, in order.
-  std::map<uint32_t, Trajectory> trajectories(double control_dt) const;
+  // Ticks of one episode (0 = each robot's first) for which sensors, controller state and
+  // motors all arrived, in order. Commands and controller state carry no episode: they
+  // belong to the robot's latest episode seen on sensors (they answer its samples).
+  std::map<uint32_t, Trajectory> trajectories(double control_dt, uint64_t episode = 0) const;
+  // The episodes recorded for `robot`, ascending.
+  std::vector<uint64_t> episodes(uint32_t robot) const;
 
  private:
   struct Row {
@@ -43,8 +47,10 @@ class RunObserver {
     double tle = 0, xi_sq = 0, tle_mean = 0, xi_sq_mean = 0;
     std::vector<double> motors;
   };
+  static uint64_t Key(uint64_t episode, uint64_t tick) { return episode << 32 | tick; }
   mutable std::mutex mutex_;
-  std::map<uint32_t, std::map<uint64_t, Row>> rows_;
+  std::map<uint32_t, std::map<uint64_t, Row>> rows_;  // key: episode << 32 | tick
+  std::map<uint32_t, uint64_t> episode_;               // latest episode on sensors
   double sim_time_ = 0;
 };
 

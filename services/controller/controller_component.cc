@@ -189,6 +189,7 @@ void ControllerComponent::OnSensors(const SensorSample& sample) {
   ++loop->steps;
 
   loop->command.set_tick(sample.tick());
+  loop->command.set_episode(sample.episode());
   for (int i = 0; i < loop->y.size(); ++i) loop->command.set_values(i, loop->y[i]);
   loop->command.set_publish_time_ns(static_cast<uint64_t>(wall_time_ns()));
   if (motors_) motors_->publish(loop->command);

@@ -17,6 +17,8 @@
 
 #include "monitor/recorder.h"
 #include "services/controller/controller_component.h"
+#include "services/player/player_component.h"
+#include "services/trainer/trainer_component.h"
 #include "services/runtime/component.h"
 #include "services/runtime/memory_bus.h"
 #include "services/runtime/service.h"
@@ -27,7 +29,8 @@ namespace {
 
 const std::vector<const ComponentKind*>& Kinds() {
   static const std::vector<const ComponentKind*> kinds = {
-      &monitor::RecorderKind(), &controller::ControllerKind(), &sim::SimKind()};
+      &monitor::RecorderKind(), &controller::ControllerKind(), &trainer::TrainerKind(),
+      &player::PlayerKind(),     &sim::SimKind()};
   return kinds;
 }
 

@@ -1,0 +1,361 @@
+#include "services/player/player_component.h"
+
+#include <Eigen/Dense>
+#include <chrono>
+#include <cmath>
+#include <thread>
+
+#include "learner/model_io.h"
+#include "learner/primitives.h"
+#include "services/runtime/seed.h"
+
+namespace direx::player {
+namespace {
+
+constexpr const char* kSource = "direx-player";
+
+TopicDecl Optional(TopicDecl d) {
+  d.optional = true;
+  return d;
+}
+
+std::vector<TopicDecl> TopicsFor(const ExperimentSpec&) {
+  return {
+      subscribes<SensorSample>("sensors", Qos::kStream, 100, "x_t of every robot"),
+      Optional(subscribes<Model>("models", Qos::kBulk, 0, "the trainer's network and primitives")),
+      Optional(subscribes<OptionChoice>("options", Qos::kCommand, 0, "primitive k or a blend")),
+      Optional(subscribes<MotorCommand>("exploration", Qos::kCommand, 100,
+                                        "the controller's proposal, relayed until playing")),
+      publishes<MotorCommand>("motors", Qos::kCommand, 100,
+                              "y_t with player.ownership_strength", /*exclusive_ownership=*/true),
+  };
+}
+
+double ControlDt(const ExperimentSpec& spec) {
+  return spec.sim().control_dt() > 0 ? spec.sim().control_dt() : 0.01;
+}
+
+int Strength(const ExperimentSpec& spec) {
+  return spec.player().ownership_strength() != 0 ? spec.player().ownership_strength() : 20;
+}
+
+}  // namespace
+
+const ComponentKind& PlayerKind() {
+  static const ComponentKind kind{
+      "player",
+      "direx-player",
+      "Primitive player: drives the robot closed loop with the trainer's conceptor network, "
+      "primitive or blend chosen on `options` (docs/primitives.md).",
+      TopicsFor,
+      [](const ExperimentSpec& spec) {
+        const PlayerConfig& p = spec.player();
+        auto finite_nonneg = [](double v, const char* name) {
+          if (!std::isfinite(v) || v < 0)
+            throw std::invalid_argument(std::string("player.") + name + " must be finite and >= 0");
+        };
+        finite_nonneg(p.tour_play_s(), "tour_play_s");
+        finite_nonneg(p.morph_time_s(), "morph_time_s");
+        finite_nonneg(p.tour_washout_s(), "tour_washout_s");
+        const double play = p.tour_play_s() > 0 ? p.tour_play_s() : 60.0;
+        if (p.tour_washout_s() >= play)
+          throw std::invalid_argument("player.tour_washout_s must be below player.tour_play_s");
+        if (Strength(spec) <= spec.controller().ownership_strength())
+          throw std::invalid_argument("player.ownership_strength (" + std::to_string(Strength(spec)) +
+                                      ") must be above controller.ownership_strength (" +
+                                      std::to_string(spec.controller().ownership_strength()) + ")");
+        if (p.tour() && !p.relay_exploration())
+          throw std::invalid_argument("player.tour needs player.relay_exploration (the tour "
+                                      "takes over at a tick)");
+      },
+      [](ComponentContext& c) -> std::unique_ptr<Component> {
+        return std::make_unique<PlayerComponent>(c);
+      },
+      /*drives_time=*/false};
+  return kind;
+}
+
+struct PlayerComponent::RobotPlayer {
+  uint32_t id = 0;
+  int n = 0, m = 0;
+  bool has_pending_model = false;
+  Model pending_model;
+  std::unique_ptr<learner::PrimitivePlayer> player;
+  uint64_t model_version = 0;
+  bool playing = false;  // an option chose what to play
+  uint64_t first_episode = 0, episode = 0;
+  bool waiting = false;  // `sample` not answered yet
+  SensorSample sample;
+  std::map<std::pair<uint64_t, uint64_t>, std::vector<double>> exploration;  // (episode, tick)
+  std::vector<OptionChoice> queued;  // for a later tick of this episode
+  int tour_k = -1;                   // primitive the tour plays (−1: not started)
+  uint64_t tour_episode = 0;         // the episode it plays in
+  bool tour_done = false;
+  Eigen::VectorXd x, y;
+  MotorCommand command;
+};
+
+PlayerComponent::PlayerComponent(ComponentContext& c)
+    : spec_(c.spec),
+      log_(c.log),
+      served_(c.robots.begin(), c.robots.end()),
+      played_(c.counters["played_steps"]),
+      relayed_(c.counters["relayed_steps"]),
+      bad_models_(c.counters["bad_models"]),
+      bad_options_(c.counters["bad_options"]),
+      bad_samples_(c.counters["bad_sample_size"]) {
+  if (served_.empty()) {
+    for (const auto& r : spec_.robots()) served_.insert(r.id());
+  }
+  control_dt_ = ControlDt(spec_);
+  const double train_at = spec_.trainer().train_at_s() > 0 ? spec_.trainer().train_at_s() : 600.0;
+  tour_tick_ = static_cast<uint64_t>(std::llround(train_at / control_dt_));
+  const double play = spec_.player().tour_play_s() > 0 ? spec_.player().tour_play_s() : 60.0;
+  play_ticks_ = static_cast<uint64_t>(std::llround(play / control_dt_));
+  washout_ticks_ = static_cast<uint64_t>(std::llround(spec_.player().tour_washout_s() / control_dt_));
+  morph_default_ = static_cast<int>(std::lround(spec_.player().morph_time_s() / control_dt_));
+  const std::vector<TopicDecl> table = TopicsFor(spec_);
+  motors_ = std::make_unique<Publisher<MotorCommand>>(c.bus, topic_in(table, "motors"),
+                                                      WriterOptions{Strength(spec_)});
+  models_ = std::make_unique<Subscriber<Model>>(
+      c.bus, topic_in(table, "models"), [this](const Model& m, const SampleInfo&) { OnModel(m); },
+      &c.counters);
+  options_ = std::make_unique<Subscriber<OptionChoice>>(
+      c.bus, topic_in(table, "options"),
+      [this](const OptionChoice& o, const SampleInfo&) { OnOption(o); }, &c.counters);
+  exploration_ = std::make_unique<Subscriber<MotorCommand>>(
+      c.bus, topic_in(table, "exploration"),
+      [this](const MotorCommand& m, const SampleInfo&) { OnExploration(m); }, &c.counters);
+  sensors_ = std::make_unique<Subscriber<SensorSample>>(
+      c.bus, topic_in(table, "sensors"),
+      [this](const SensorSample& s, const SampleInfo&) { OnSensors(s); }, &c.counters);
+  log_.info("driving motors with strength {}{}", Strength(spec_),
+            spec_.player().tour() ? ", touring the primitives from " + std::to_string(train_at) + " s"
+                                  : "");
+}
+
+PlayerComponent::~PlayerComponent() {
+  sensors_.reset();
+  exploration_.reset();
+  options_.reset();
+  models_.reset();
+}
+
+void PlayerComponent::run(const std::function<bool()>& stop) {
+  while (!stop()) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+}
+
+PlayerComponent::RobotPlayer& PlayerComponent::PlayerFor(uint32_t robot) {
+  auto it = robots_.find(robot);
+  if (it != robots_.end()) return *it->second;
+  auto r = std::make_unique<RobotPlayer>();
+  r->id = robot;
+  r->command.set_robot_id(robot);
+  r->command.set_source(kSource);
+  return *robots_.emplace(robot, std::move(r)).first->second;
+}
+
+bool PlayerComponent::Install(RobotPlayer& r) {
+  r.has_pending_model = false;
+  try {
+    auto player = std::make_unique<learner::PrimitivePlayer>(
+        learner::NetworkFromProto(r.pending_model), r.n, r.m);
+    r.player = std::move(player);
+    r.model_version = r.pending_model.version();
+    r.player->Select(0, 0);
+    log_.info("robot {}: model version {} with {} primitives", r.id, r.model_version,
+              r.player->primitives());
+    return true;
+  } catch (const std::exception& e) {
+    ++bad_models_;
+    log_.error("robot {}: model version {} refused: {}", r.id, r.pending_model.version(), e.what());
+    return false;
+  }
+}
+
+void PlayerComponent::OnModel(const Model& model) {
+  if (served_.count(model.robot_id()) == 0) return;
+  std::lock_guard<std::mutex> lock(mutex_);
+  RobotPlayer& r = PlayerFor(model.robot_id());
+  r.pending_model = model;
+  r.has_pending_model = true;
+  if (r.n > 0) {
+    Install(r);
+    TryAnswer(r);
+  }
+}
+
+void PlayerComponent::OnOption(const OptionChoice& o) {
+  if (served_.count(o.robot_id()) == 0) return;
+  std::lock_guard<std::mutex> lock(mutex_);
+  RobotPlayer& r = PlayerFor(o.robot_id());
+  if (o.tick() > 0 && r.waiting && o.tick() > r.sample.tick()) {
+    r.queued.push_back(o);
+    return;
+  }
+  Apply(r, o);
+}
+
+void PlayerComponent::Apply(RobotPlayer& r, const OptionChoice& o) {
+  if (!r.player) {
+    ++bad_options_;
+    log_.warn("robot {}: option {} before any model: ignored", r.id, o.option());
+    return;
+  }
+  if (o.model_version() != 0 && o.model_version() != r.model_version) {
+    ++bad_options_;
+    log_.warn("robot {}: option for model version {}, playing version {}: ignored", r.id,
+              o.model_version(), r.model_version);
+    return;
+  }
+  if (!std::isfinite(o.morph_time_s()) || o.morph_time_s() < 0) {
+    ++bad_options_;
+    log_.warn("robot {}: morph_time_s {} is not finite and >= 0: ignored", r.id, o.morph_time_s());
+    return;
+  }
+  const int morph = o.morph_time_s() > 0 ? static_cast<int>(std::lround(o.morph_time_s() / control_dt_))
+                                         : morph_default_;
+  try {
+    if (o.option() >= 0) {
+      r.player->Select(o.option(), morph);
+    } else {
+      const Eigen::VectorXd w =
+          Eigen::Map<const Eigen::VectorXd>(o.weights().data(), o.weights_size());
+      r.player->Blend(w, morph);
+    }
+    r.playing = true;
+  } catch (const std::exception& e) {
+    ++bad_options_;
+    log_.warn("robot {}: option refused, behaviour unchanged: {}", r.id, e.what());
+  }
+}
+
+void PlayerComponent::OnExploration(const MotorCommand& m) {
+  if (served_.count(m.robot_id()) == 0) return;
+  std::lock_guard<std::mutex> lock(mutex_);
+  RobotPlayer& r = PlayerFor(m.robot_id());
+  if (r.m > 0 && m.values_size() != r.m) {
+    ++bad_samples_;
+    return;
+  }
+  r.exploration[{m.episode(), m.tick()}].assign(m.values().begin(), m.values().end());
+  TryAnswer(r);
+}
+
+void PlayerComponent::OnSensors(const SensorSample& s) {
+  if (served_.count(s.robot_id()) == 0) return;
+  std::lock_guard<std::mutex> lock(mutex_);
+  RobotPlayer& r = PlayerFor(s.robot_id());
+  if (r.n == 0) {
+    if (s.values_size() == 0 || s.num_motors() == 0) {
+      ++bad_samples_;
+      return;
+    }
+    r.n = s.values_size();
+    r.m = static_cast<int>(s.num_motors());
+    r.x.resize(r.n);
+    r.y = Eigen::VectorXd::Zero(r.m);
+    r.command.mutable_values()->Resize(r.m, 0.0);
+    if (r.has_pending_model) Install(r);
+  }
+  if (s.values_size() != r.n) {
+    ++bad_samples_;
+    return;
+  }
+  if (s.episode() != r.episode) {
+    if (r.first_episode == 0) r.first_episode = s.episode();
+    // Commands of episodes before this one will never be used.
+    r.exploration.erase(r.exploration.begin(), r.exploration.lower_bound({s.episode(), 0}));
+    r.episode = s.episode();
+    r.queued.clear();
+    if (r.tour_k >= 0 && !r.tour_done && r.tour_episode == 0 && r.player) {
+      r.tour_episode = s.episode();
+      r.player->ResetState();
+      r.player->Select(r.tour_k, 0);
+      log_.info("robot {}: tour plays primitive {} in episode {}", r.id, r.tour_k, s.episode());
+    }
+  }
+  r.sample = s;
+  r.waiting = true;
+  TryAnswer(r);
+}
+
+void PlayerComponent::Publish(RobotPlayer& r, uint64_t tick, bool reset, uint64_t reset_seed) {
+  MotorCommand& c = r.command;
+  for (int i = 0; i < r.m; ++i) c.set_values(i, r.y[i]);
+  c.set_tick(tick);
+  c.set_episode(r.episode);
+  c.set_reset_after(reset);
+  c.set_reset_seed(reset ? reset_seed : 0);
+  c.set_publish_time_ns(static_cast<uint64_t>(wall_time_ns()));
+  motors_->publish(c);
+  r.waiting = false;
+}
+
+void PlayerComponent::TryAnswer(RobotPlayer& r) {
+  if (!r.waiting) return;
+  const uint64_t tick = r.sample.tick();
+  for (auto it = r.queued.begin(); it != r.queued.end();) {
+    if (it->tick() <= tick) {
+      Apply(r, *it);
+      it = r.queued.erase(it);
+    } else {
+      ++it;
+    }
+  }
+  for (int i = 0; i < r.n; ++i) r.x[i] = r.sample.values(i);
+  if (!r.x.allFinite()) r.x = r.x.unaryExpr([](double v) { return std::isfinite(v) ? v : 0.0; });
+  const PlayerConfig& config = spec_.player();
+  auto tour_seed = [&](int k) {
+    return derive_seed(spec_.seed(), "player_tour", static_cast<uint64_t>(r.id) * 1000 + k);
+  };
+  // The tour starts: reset the robot for primitive 0.
+  if (config.tour() && r.tour_k < 0 && r.episode == r.first_episode && tick >= tour_tick_) {
+    if (!r.player) return;  // the trainer's model is on its way; lock-step waits for us
+    r.tour_k = 0;
+    r.tour_episode = 0;
+    r.y.setZero();
+    Publish(r, tick, true, tour_seed(0));
+    return;
+  }
+  const bool touring = r.tour_k >= 0 && !r.tour_done && r.episode == r.tour_episode;
+  const bool washout = touring && tick < washout_ticks_;
+  if (touring && !washout) {
+    r.player->Step(r.x, r.y);
+    ++played_;
+    if (tick + 1 >= play_ticks_) {
+      const int next = r.tour_k + 1;
+      if (next < r.player->primitives()) {
+        r.tour_k = next;
+        r.tour_episode = 0;
+        Publish(r, tick, true, tour_seed(next));
+      } else {
+        r.tour_done = true;
+        log_.info("robot {}: tour done, relaying", r.id);
+        Publish(r, tick, true, tour_seed(next));
+      }
+      return;
+    }
+    Publish(r, tick, false, 0);
+    return;
+  }
+  if (r.playing && r.player && !washout) {
+    r.player->Step(r.x, r.y);
+    ++played_;
+    Publish(r, tick, false, 0);
+    return;
+  }
+  if (!config.relay_exploration()) {
+    r.waiting = false;  // nothing to say: the controller drives
+    return;
+  }
+  auto e = r.exploration.find({r.episode, tick});
+  if (e == r.exploration.end()) return;  // the controller's answer is on its way
+  for (int i = 0; i < r.m; ++i) r.y[i] = e->second[static_cast<std::size_t>(i)];
+  if (washout) r.player->Follow(r.x, r.y);
+  r.exploration.erase(r.exploration.begin(), std::next(e));
+  ++relayed_;
+  Publish(r, tick, false, 0);
+}
+
+}  // namespace direx::player

@@ -1,0 +1,87 @@
+// The primitive player as a component (services/runtime/component.h; the algorithm is
+// learner/primitives.h PrimitivePlayer, the method docs/primitives.md).
+//
+// Topics (PlayerKind().topics(spec) is the table):
+//   subscribes  sensors      SensorSample  stream   x_t of every served robot
+//               models       Model         bulk     the trainer's network (latched)
+//               options      OptionChoice  command  primitive k, or a blend (option −1)
+//               exploration  MotorCommand  command  the controller's proposal (relay)
+//   publishes   motors       MotorCommand  command  exclusive, strength player.ownership_strength
+//                                                   (above the controller's)
+//
+// Per robot, one of three modes:
+//   relay  forwards the controller's exploration y_t as its own command for tick t (so
+//          the hand-over to playing happens at a tick, not at a race), until it plays;
+//   play   y_t = PrimitivePlayer::Step(x_t): closed loop through the body;
+//   tour   (player.tour) at tick train_at_s / control_dt of the first episode, once the
+//          model is there, it answers with a reset (MotorCommand.reset_after, seed
+//          derive_seed(spec.seed, "player_tour", k)) and plays primitive k = 0, 1, ... for
+//          tour_play_s each on a fresh episode (the first tour_washout_s relayed while the
+//          reservoir follows), then relays again.
+// A model that does not fit the robot, an option naming a primitive that does not exist,
+// or bad blend weights are logged and counted (bad_models, bad_options) and change
+// nothing: the robot keeps its current behaviour.
+#ifndef DIREX_SERVICES_PLAYER_PLAYER_COMPONENT_H_
+#define DIREX_SERVICES_PLAYER_PLAYER_COMPONENT_H_
+
+#include <atomic>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <set>
+
+#include "direx/idl/model.pb.h"
+#include "direx/idl/motor.pb.h"
+#include "direx/idl/options.pb.h"
+#include "direx/idl/sensor.pb.h"
+#include "services/runtime/component.h"
+#include "services/runtime/topic.h"
+
+namespace direx::player {
+
+const ComponentKind& PlayerKind();
+
+class PlayerComponent final : public Component {
+ public:
+  explicit PlayerComponent(ComponentContext& context);
+  ~PlayerComponent() override;
+  void run(const std::function<bool()>& stop) override;
+
+ private:
+  struct RobotPlayer;
+  RobotPlayer& PlayerFor(uint32_t robot);
+  void OnSensors(const SensorSample& s);
+  void OnExploration(const MotorCommand& m);
+  void OnModel(const Model& m);
+  void OnOption(const OptionChoice& o);
+  void Apply(RobotPlayer& r, const OptionChoice& o);
+  void TryAnswer(RobotPlayer& r);
+  bool Install(RobotPlayer& r);
+  void Publish(RobotPlayer& r, uint64_t tick, bool reset, uint64_t reset_seed);
+
+  const ExperimentSpec& spec_;
+  spdlog::logger& log_;
+  std::set<uint32_t> served_;
+  double control_dt_ = 0.01;
+  uint64_t tour_tick_ = 0;
+  uint64_t play_ticks_ = 0, washout_ticks_ = 0;
+  int morph_default_ = 0;
+  std::atomic<uint64_t>& played_;
+  std::atomic<uint64_t>& relayed_;
+  std::atomic<uint64_t>& bad_models_;
+  std::atomic<uint64_t>& bad_options_;
+  std::atomic<uint64_t>& bad_samples_;
+
+  std::unique_ptr<Publisher<MotorCommand>> motors_;
+  std::mutex mutex_;
+  std::map<uint32_t, std::unique_ptr<RobotPlayer>> robots_;
+  // Last: their callbacks may run as soon as they exist.
+  std::unique_ptr<Subscriber<Model>> models_;
+  std::unique_ptr<Subscriber<OptionChoice>> options_;
+  std::unique_ptr<Subscriber<MotorCommand>> exploration_;
+  std::unique_ptr<Subscriber<SensorSample>> sensors_;
+};
+
+}  // namespace direx::player
+
+#endif  // DIREX_SERVICES_PLAYER_PLAYER_COMPONENT_H_

@@ -1,0 +1,453 @@
+#include "services/trainer/trainer_component.h"
+
+#include <google/protobuf/io/coded_stream.h>
+#include <google/protobuf/io/zero_copy_stream_impl_lite.h>
+
+#include <Eigen/Dense>
+#include <chrono>
+#include <cmath>
+#include <fstream>
+#include <thread>
+
+#include "learner/model_io.h"
+#include "learner/primitives.h"
+#include "monitor/behaviour.h"
+#include "monitor/descriptors.h"
+#include "services/runtime/seed.h"
+
+namespace direx::trainer {
+namespace {
+
+constexpr const char* kSource = "direx-trainer";
+
+std::string MotorTopic(const ExperimentSpec& spec) {
+  return spec.trainer().motor_topic().empty() ? "motors" : spec.trainer().motor_topic();
+}
+
+std::vector<TopicDecl> TopicsFor(const ExperimentSpec& spec) {
+  const std::string motors = MotorTopic(spec);
+  return {
+      subscribes<SensorSample>("sensors", Qos::kStream, 100, "x_t of every robot"),
+      subscribes<MotorCommand>(motors, Qos::kCommand, 100, "y_t that answered x_t",
+                               /*exclusive_ownership=*/motors == "motors"),
+      publishes<Model>("models", Qos::kBulk, 0, "the trained network and its primitives"),
+      publishes<Metric>("metrics", Qos::kStream, 0, "nrmse per primitive, counts, agreement"),
+  };
+}
+
+double TrainAt(const ExperimentSpec& spec) {
+  return spec.trainer().train_at_s() > 0 ? spec.trainer().train_at_s() : 600.0;
+}
+
+learner::EsnParams EsnFor(const ExperimentSpec& spec, int sensors, int motors, uint64_t seed) {
+  const direx::EsnParams& c = spec.trainer().esn();
+  learner::EsnParams p;
+  p.reservoir_size = c.reservoir_size() > 0 ? static_cast<int>(c.reservoir_size()) : 100;
+  p.spectral_radius = c.spectral_radius() > 0 ? c.spectral_radius() : 0.8;
+  p.leak_rate = c.leak_rate() > 0 ? c.leak_rate() : 0.8;
+  p.input_scaling = c.input_scaling() > 0 ? c.input_scaling() : 0.5;
+  p.bias_scaling = c.bias_scaling() > 0 ? c.bias_scaling() : 0.2;
+  p.density = c.density() > 0 ? c.density() : 1.0;
+  p.input_size = sensors + motors;
+  p.output_size = motors;
+  p.seed = seed;
+  return p;
+}
+
+learner::SegmenterParams SegmenterFor(const ExperimentSpec& spec, double control_dt) {
+  const TrainerConfig& c = spec.trainer();
+  learner::SegmenterParams p;
+  if (c.evidence_threshold() > 0) p.evidence_threshold = c.evidence_threshold();
+  p.evidence_tau_steps = std::max(1.0, (c.evidence_tau_s() > 0 ? c.evidence_tau_s() : 0.5) / control_dt);
+  p.window = std::max(10, static_cast<int>(std::lround((c.window_s() > 0 ? c.window_s() : 3.0) / control_dt)));
+  p.max_behaviours = c.max_primitives() > 0 ? static_cast<int>(c.max_primitives()) : 8;
+  if (c.aperture() > 0) p.aperture = c.aperture();
+  if (c.min_share() > 0) p.min_share = c.min_share();
+  if (c.loading().ridge_out() > 0) p.ridge = c.loading().ridge_out();
+  return p;
+}
+
+double ControlDt(const ExperimentSpec& spec) {
+  return spec.sim().control_dt() > 0 ? spec.sim().control_dt() : 0.01;
+}
+
+const RobotSpec* RobotOf(const ExperimentSpec& spec, uint32_t id) {
+  for (const RobotSpec& r : spec.robots()) {
+    if (r.id() == id) return &r;
+  }
+  return nullptr;
+}
+
+double BodyLength(const ExperimentSpec& spec, uint32_t robot) {
+  const RobotSpec* r = RobotOf(spec, robot);
+  if (r != nullptr && r->kind() == HEXAPOD) return 1.0;  // as monitor/run_summary.cc
+  return spec.sim().sphere().diameter() > 0 ? spec.sim().sphere().diameter() : 1.0;
+}
+
+}  // namespace
+
+std::string SerializeModel(const Model& model) {
+  std::string bytes;
+  google::protobuf::io::StringOutputStream stream(&bytes);
+  google::protobuf::io::CodedOutputStream coded(&stream);
+  coded.SetSerializationDeterministic(true);
+  model.SerializeToCodedStream(&coded);
+  coded.Trim();
+  return bytes;
+}
+
+const ComponentKind& TrainerKind() {
+  static const ComponentKind kind{
+      "trainer",
+      "direx-trainer",
+      "Conceptor trainer: cuts a robot's sensorimotor stream into behaviours by conceptor "
+      "evidence and trains one reservoir that regenerates each (docs/primitives.md). Offline, on a "
+      "recording: direx-trainer --from-recording RUN/recording.mcap [--out DIR].",
+      TopicsFor,
+      [](const ExperimentSpec& spec) {
+        const double dt = ControlDt(spec);
+        learner::Validate(SegmenterFor(spec, dt));
+        learner::Validate(EsnFor(spec, 1, 1, 0));
+        const std::string topic = MotorTopic(spec);
+        if (topic != "motors" && topic != "exploration") {
+          throw std::invalid_argument("trainer.motor_topic: '" + topic +
+                                      "' (allowed: motors, exploration)");
+        }
+        if (!std::isfinite(spec.trainer().train_at_s()) || spec.trainer().train_at_s() < 0) {
+          throw std::invalid_argument("trainer.train_at_s must be finite and >= 0");
+        }
+      },
+      [](ComponentContext& c) -> std::unique_ptr<Component> {
+        return std::make_unique<TrainerComponent>(c);
+      },
+      /*drives_time=*/false};
+  return kind;
+}
+
+struct TrainerComponent::RobotTrainer {
+  uint32_t id = 0;
+  std::unique_ptr<learner::PrimitiveTrainer> trainer;
+  monitor::Trajectory traj;  // the paired stream, for descriptors
+  uint64_t episode = 0;      // the first episode seen; the only one used
+  uint64_t next_tick = 0;    // next tick to pair
+  std::map<uint64_t, SensorSample> sensors;
+  std::map<uint64_t, std::vector<double>> motors;
+  Eigen::VectorXd x, y;
+  bool trained = false;
+  Model model;
+  nlohmann::json report;
+};
+
+TrainerComponent::TrainerComponent(ComponentContext& c, std::string out_dir)
+    : spec_(c.spec),
+      log_(c.log),
+      out_dir_(out_dir.empty() ? c.spec.run_dir() : std::move(out_dir)),
+      served_(c.robots.begin(), c.robots.end()),
+      paired_(c.counters["paired_steps"]),
+      nonfinite_(c.counters["nonfinite_samples"]),
+      other_episode_(c.counters["other_episode_samples"]),
+      bad_size_(c.counters["bad_sample_size"]),
+      models_(c.counters["models_published"]) {
+  if (served_.empty()) {
+    for (const auto& r : spec_.robots()) served_.insert(r.id());
+  }
+  control_dt_ = ControlDt(spec_);
+  train_tick_ = static_cast<uint64_t>(std::llround(TrainAt(spec_) / control_dt_));
+  const std::vector<TopicDecl> table = TopicsFor(spec_);
+  models_pub_ = std::make_unique<Publisher<Model>>(c.bus, topic_in(table, "models"));
+  metrics_ = std::make_unique<Publisher<Metric>>(c.bus, topic_in(table, "metrics"));
+  motors_ = std::make_unique<Subscriber<MotorCommand>>(
+      c.bus, topic_in(table, MotorTopic(spec_)),
+      [this](const MotorCommand& m, const SampleInfo&) { OnMotors(m); }, &c.counters);
+  sensors_ = std::make_unique<Subscriber<SensorSample>>(
+      c.bus, topic_in(table, "sensors"),
+      [this](const SensorSample& s, const SampleInfo&) { OnSensors(s); }, &c.counters);
+  log_.info("training at {} s simulated (tick {}) on {}", TrainAt(spec_), train_tick_,
+            MotorTopic(spec_));
+}
+
+TrainerComponent::~TrainerComponent() {
+  sensors_.reset();
+  motors_.reset();
+}
+
+void TrainerComponent::run(const std::function<bool()>& stop) {
+  while (!stop()) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  Finish();
+}
+
+void TrainerComponent::Finish() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  for (auto& [id, r] : robots_) {
+    if (!r->trained && r->trainer && r->trainer->steps() > 0) Train(*r);
+  }
+}
+
+TrainerComponent::RobotTrainer* TrainerComponent::TrainerFor(uint32_t robot, int sensors,
+                                                             int motors) {
+  auto it = robots_.find(robot);
+  if (it != robots_.end()) return it->second.get();
+  auto r = std::make_unique<RobotTrainer>();
+  r->id = robot;
+  r->trainer = std::make_unique<learner::PrimitiveTrainer>(
+      EsnFor(spec_, sensors, motors, derive_seed(spec_.seed(), "trainer", robot)), sensors, motors,
+      SegmenterFor(spec_, control_dt_));
+  r->trainer->reserve(static_cast<int>(std::min<uint64_t>(train_tick_, 1u << 22)));
+  r->traj.num_sensors = sensors;
+  r->traj.num_motors = motors;
+  r->traj.control_dt = control_dt_;
+  r->x.resize(sensors);
+  r->y.resize(motors);
+  return robots_.emplace(robot, std::move(r)).first->second.get();
+}
+
+void TrainerComponent::OnSensors(const SensorSample& s) {
+  if (served_.count(s.robot_id()) == 0) return;
+  std::lock_guard<std::mutex> lock(mutex_);
+  const int n = s.values_size(), m = static_cast<int>(s.num_motors());
+  if (n == 0 || m == 0) {
+    ++bad_size_;
+    return;
+  }
+  RobotTrainer* r = TrainerFor(s.robot_id(), n, m);
+  if (r->episode == 0) r->episode = s.episode();
+  if (s.episode() != r->episode || r->trained) {
+    ++other_episode_;
+    return;
+  }
+  if (n != r->x.size()) {
+    ++bad_size_;
+    return;
+  }
+  if (s.tick() < r->next_tick) return;  // a repeat (late joiner's history)
+  r->sensors[s.tick()] = s;
+  Advance(*r);
+}
+
+void TrainerComponent::OnMotors(const MotorCommand& m) {
+  if (served_.count(m.robot_id()) == 0) return;
+  std::lock_guard<std::mutex> lock(mutex_);
+  auto it = robots_.find(m.robot_id());
+  if (it == robots_.end()) return;  // before its first sample: cannot be paired
+  RobotTrainer& r = *it->second;
+  if (r.trained || m.tick() < r.next_tick) return;
+  if (m.values_size() != r.y.size()) {
+    ++bad_size_;
+    return;
+  }
+  r.motors[m.tick()].assign(m.values().begin(), m.values().end());
+  Advance(r);
+}
+
+void TrainerComponent::Advance(RobotTrainer& r) {
+  while (!r.trained) {
+    if (r.next_tick >= train_tick_) {
+      // x_(train_tick) has arrived: every step before it is in.
+      if (r.sensors.count(train_tick_) > 0 || r.next_tick > train_tick_) Train(r);
+      return;
+    }
+    auto s = r.sensors.find(r.next_tick);
+    auto m = r.motors.find(r.next_tick);
+    if (s == r.sensors.end() || m == r.motors.end()) return;
+    bool finite = true;
+    for (int i = 0; i < r.x.size(); ++i) {
+      r.x[i] = s->second.values(i);
+      finite = finite && std::isfinite(r.x[i]);
+    }
+    for (int i = 0; i < r.y.size(); ++i) {
+      r.y[i] = m->second[static_cast<std::size_t>(i)];
+      finite = finite && std::isfinite(r.y[i]);
+    }
+    if (finite) {
+      r.trainer->Add(r.x, r.y);
+      const SensorSample& ss = s->second;
+      monitor::Trajectory& t = r.traj;
+      t.t.push_back(ss.sim_time());
+      t.sensors.insert(t.sensors.end(), ss.values().begin(), ss.values().end());
+      t.motors.insert(t.motors.end(), m->second.begin(), m->second.end());
+      t.px.push_back(ss.task().position().x());
+      t.py.push_back(ss.task().position().y());
+      t.vx.push_back(ss.task().velocity().x());
+      t.vy.push_back(ss.task().velocity().y());
+      t.speed.push_back(std::hypot(ss.task().velocity().x(), ss.task().velocity().y()));
+      ++paired_;
+    } else {
+      ++nonfinite_;
+    }
+    r.sensors.erase(s);
+    r.motors.erase(m);
+    ++r.next_tick;
+  }
+}
+
+void TrainerComponent::Train(RobotTrainer& r) {
+  r.trained = true;
+  r.sensors.clear();
+  r.motors.clear();
+  const auto t0 = std::chrono::steady_clock::now();
+  learner::TrainedPrimitives p;
+  try {
+    p = r.trainer->Train();
+  } catch (const std::exception& e) {
+    log_.error("robot {}: training on {} steps failed: {}", r.id, r.trainer->steps(), e.what());
+    return;
+  }
+  const double train_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const RobotSpec* spec_robot = RobotOf(spec_, r.id);
+  const bool sphere = spec_robot == nullptr || spec_robot->kind() == SPHERE;
+  const bool has_omega = sphere && r.traj.num_sensors >= 6;
+  const double L = BodyLength(spec_, r.id);
+  const int K = static_cast<int>(p.network.primitives.size());
+  const int steps = static_cast<int>(p.labels.size());
+
+  // Descriptors of each primitive over its steps.
+  std::vector<monitor::Descriptor> descriptors;
+  std::vector<std::vector<int>> members(static_cast<std::size_t>(K));
+  for (int s = 0; s < steps; ++s) {
+    const int k = p.labels[static_cast<std::size_t>(s)];
+    if (k >= 0) members[static_cast<std::size_t>(k)].push_back(s);
+  }
+  Model& model = r.model;
+  learner::ToProto(p.network, &model);
+  model.set_robot_id(r.id);
+  model.set_version(1);
+  model.set_created_by(kSource);
+  nlohmann::json report;
+  report["robot"] = r.id;
+  report["steps"] = steps;
+  report["train_s_simulated"] = steps * control_dt_;
+  report["primitives"] = nlohmann::json::array();
+  for (int k = 0; k < K; ++k) {
+    monitor::Descriptor d;
+    if (has_omega) {
+      d = monitor::DescribeSphere(r.traj, members[static_cast<std::size_t>(k)], L);
+    } else {
+      double sp = 0;
+      for (int s : members[static_cast<std::size_t>(k)]) sp += r.traj.speed[static_cast<std::size_t>(s)];
+      d.steps = static_cast<int>(members[static_cast<std::size_t>(k)].size());
+      d.speed = d.steps > 0 ? sp / d.steps / L : 0;
+    }
+    descriptors.push_back(d);
+    Primitive* prim = model.mutable_primitives(k);
+    auto& b = *prim->mutable_behaviour();
+    b["speed"] = d.speed;
+    b["axis_x"] = d.axis[0];
+    b["axis_y"] = d.axis[1];
+    b["axis_z"] = d.axis[2];
+    b["coherence"] = d.coherence;
+    b["motor_freq_hz"] = d.motor_freq_hz;
+    b["share"] = static_cast<double>(p.steps[static_cast<std::size_t>(k)]) / std::max(1, steps);
+    b["found_at_s"] = p.found_at_step[static_cast<std::size_t>(k)] * control_dt_;
+    report["primitives"].push_back({{"index", k},
+                                    {"steps", p.steps[static_cast<std::size_t>(k)]},
+                                    {"found_at_s", b["found_at_s"]},
+                                    {"share", b["share"]},
+                                    {"nrmse", p.nrmse[static_cast<std::size_t>(k)]},
+                                    {"speed", d.speed},
+                                    {"axis", {d.axis[0], d.axis[1], d.axis[2]}},
+                                    {"coherence", d.coherence},
+                                    {"motor_freq_hz", d.motor_freq_hz}});
+  }
+  // Distinct behaviours, counted in order of share.
+  std::vector<int> order(static_cast<std::size_t>(K));
+  for (int k = 0; k < K; ++k) order[static_cast<std::size_t>(k)] = k;
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
+    return p.steps[static_cast<std::size_t>(a)] > p.steps[static_cast<std::size_t>(b)];
+  });
+  std::vector<monitor::Descriptor> by_share;
+  for (int k : order) by_share.push_back(descriptors[static_cast<std::size_t>(k)]);
+  const int distinct = has_omega ? monitor::CountDistinct(by_share) : K;
+  report["distinct_behaviours"] = distinct;
+  // Baseline: windowed descriptors clustered (5 s windows), agreement with the
+  // evidence labels (each window's majority label).
+  double ari = std::nan("");
+  int baseline_k = 0;
+  if (has_omega) {
+    const int window = std::max(2, static_cast<int>(std::lround(5.0 / control_dt_)));
+    const int begin = 100;
+    const monitor::Clustering cl = monitor::ClusterWindows(
+        r.traj, begin, steps, window, L, 8, derive_seed(spec_.seed(), "trainer_baseline", r.id));
+    baseline_k = cl.k;
+    std::vector<int> majority;
+    for (std::size_t w = 0; w < cl.window_labels.size(); ++w) {
+      std::map<int, int> votes;
+      for (int s = begin + static_cast<int>(w) * window; s < begin + static_cast<int>(w + 1) * window; ++s) {
+        ++votes[p.labels[static_cast<std::size_t>(s)]];
+      }
+      int best = -1, best_n = -1;
+      for (const auto& [l, n] : votes) {
+        if (n > best_n) best = l, best_n = n;
+      }
+      majority.push_back(best);
+    }
+    ari = monitor::AdjustedRandIndex(majority, cl.window_labels);
+    report["baseline"] = {{"method", "k-means on 5 s window descriptors, k by BIC"},
+                          {"k", cl.k},
+                          {"bic", cl.bic},
+                          {"adjusted_rand_index", ari}};
+  }
+  report["train_wall_s"] = train_s;
+  r.report = report;
+
+  models_pub_->publish(model);
+  ++models_;
+  auto metric = [&](const std::string& name, double value, const std::string& primitive) {
+    Metric mm;
+    mm.set_robot_id(r.id);
+    mm.set_name(name);
+    mm.set_value(value);
+    mm.set_tick(static_cast<uint64_t>(steps));
+    mm.set_source(kSource);
+    if (!primitive.empty()) (*mm.mutable_labels())["primitive"] = primitive;
+    metrics_->publish(mm);
+  };
+  for (int k = 0; k < K; ++k) metric("nrmse", p.nrmse[static_cast<std::size_t>(k)], std::to_string(k));
+  metric("primitives", K, "");
+  metric("distinct_behaviours", distinct, "");
+  if (has_omega) {
+    metric("baseline_k", baseline_k, "");
+    metric("agreement_ari", ari, "");
+  }
+  log_.info("robot {}: {} primitives ({} distinct) from {} steps in {:.2f} s; nrmse {}", r.id, K,
+            distinct, steps, train_s, [&] {
+              std::string s;
+              for (double e : p.nrmse) s += (s.empty() ? "" : ", ") + std::to_string(e).substr(0, 5);
+              return s;
+            }());
+  if (!out_dir_.empty()) {
+    try {
+      const std::string bytes = SerializeModel(model);
+      for (const std::string& name :
+           {std::string("model_") + std::to_string(r.id) + ".pb",
+            spec_.robots_size() <= 1 ? std::string("model.pb") : std::string()}) {
+        if (name.empty()) continue;
+        std::ofstream out(out_dir_ + "/" + name, std::ios::binary | std::ios::trunc);
+        out << bytes;
+        if (!out) throw std::runtime_error("cannot write " + out_dir_ + "/" + name);
+      }
+      std::ofstream js(out_dir_ + "/trainer_" + std::to_string(r.id) + ".json");
+      js << report.dump(2) << "\n";
+    } catch (const std::exception& e) {
+      log_.error("robot {}: {}", r.id, e.what());
+    }
+  }
+}
+
+bool TrainerComponent::model(uint32_t robot, Model* out) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  auto it = robots_.find(robot);
+  if (it == robots_.end() || !it->second->trained || it->second->model.primitives_size() == 0) {
+    return false;
+  }
+  *out = it->second->model;
+  return true;
+}
+
+nlohmann::json TrainerComponent::report(uint32_t robot) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  auto it = robots_.find(robot);
+  return it == robots_.end() ? nlohmann::json() : it->second->report;
+}
+
+}  // namespace direx::trainer
