@@ -185,10 +185,13 @@ void TrainerComponent::Finish() {
 
 TrainerComponent::RobotTrainer* TrainerComponent::TrainerFor(uint32_t robot, int sensors,
                                                              int motors) {
-  auto it = robots_.find(robot);
-  if (it != robots_.end()) return it->second.get();
-  auto r = std::make_unique<RobotTrainer>();
-  r->id = robot;
+  std::unique_ptr<RobotTrainer>& slot = robots_[robot];
+  if (!slot) {
+    slot = std::make_unique<RobotTrainer>();
+    slot->id = robot;
+  }
+  RobotTrainer* r = slot.get();
+  if (r->trainer || sensors == 0) return r;  // built, or only a slot for early commands
   r->trainer = std::make_unique<learner::PrimitiveTrainer>(
       EsnFor(spec_, sensors, motors, derive_seed(spec_.seed(), "trainer", robot)), sensors, motors,
       SegmenterFor(spec_, control_dt_));
@@ -198,7 +201,16 @@ TrainerComponent::RobotTrainer* TrainerComponent::TrainerFor(uint32_t robot, int
   r->traj.control_dt = control_dt_;
   r->x.resize(sensors);
   r->y.resize(motors);
-  return robots_.emplace(robot, std::move(r)).first->second.get();
+  // Commands that came before the first sample and cannot be this robot's.
+  for (auto it = r->motors.begin(); it != r->motors.end();) {
+    if (static_cast<int>(it->second.size()) != motors) {
+      ++bad_size_;
+      it = r->motors.erase(it);
+    } else {
+      ++it;
+    }
+  }
+  return r;
 }
 
 void TrainerComponent::OnSensors(const SensorSample& s) {
@@ -227,11 +239,10 @@ void TrainerComponent::OnSensors(const SensorSample& s) {
 void TrainerComponent::OnMotors(const MotorCommand& m) {
   if (served_.count(m.robot_id()) == 0) return;
   std::lock_guard<std::mutex> lock(mutex_);
-  auto it = robots_.find(m.robot_id());
-  if (it == robots_.end()) return;  // before its first sample: cannot be paired
-  RobotTrainer& r = *it->second;
+  // A command may come before the robot's first sample (a recording's interleaving).
+  RobotTrainer& r = *TrainerFor(m.robot_id(), 0, 0);
   if (r.trained || m.tick() < r.next_tick) return;
-  if (m.values_size() != r.y.size()) {
+  if (r.trainer && m.values_size() != r.y.size()) {
     ++bad_size_;
     return;
   }
@@ -240,7 +251,7 @@ void TrainerComponent::OnMotors(const MotorCommand& m) {
 }
 
 void TrainerComponent::Advance(RobotTrainer& r) {
-  while (!r.trained) {
+  while (!r.trained && r.trainer) {
     if (r.next_tick >= train_tick_) {
       // x_(train_tick) has arrived: every step before it is in.
       if (r.sensors.count(train_tick_) > 0 || r.next_tick > train_tick_) Train(r);
