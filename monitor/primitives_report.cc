@@ -1,5 +1,6 @@
 #include "monitor/primitives_report.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -59,6 +60,8 @@ nlohmann::json summarize_primitives(const std::string& run_dir_arg,
   const ExperimentSpec spec = load_spec((run_dir / "spec.pbtxt").string(), {});
   const double dt = spec.sim().control_dt() > 0 ? spec.sim().control_dt() : 0.01;
   const double L = spec.sim().sphere().diameter() > 0 ? spec.sim().sphere().diameter() : 1.0;
+  const double play_s = spec.player().tour_play_s() > 0 ? spec.player().tour_play_s() : 60.0;
+  const double settle_s = std::min(options.settle_s, play_s / 6);
   nlohmann::json out = nlohmann::json::object();
   RunObserver observer;
   bool observed = false;
@@ -92,7 +95,7 @@ nlohmann::json summarize_primitives(const std::string& run_dir_arg,
     md << "\n## Primitives, robot " << robot.id() << "\n\n"
        << K << " primitives from the exploration episode (model_" << robot.id() << ".pb). Each was played closed loop "
        << "in its own episode from rest; its descriptor is over the episode after "
-       << Fmt(options.settle_s, 0) << " s. Reproduces = speed within 15 % and rolling axis "
+       << Fmt(settle_s, 1) << " s. Reproduces = speed within 15 % and rolling axis "
        << "within 20° of the behaviour's.\n\n"
        << "| primitive | share | found at (s) | NRMSE | behaviour: speed (L/s) | axis | coherence "
           "| replay: speed (L/s) | axis | coherence | axis error (°) | reproduces |\n"
@@ -112,7 +115,7 @@ nlohmann::json summarize_primitives(const std::string& run_dir_arg,
       bool have_replay = false;
       if (static_cast<std::size_t>(k + 1) < episodes.size() && sphere) {
         const Trajectory tr = observer.trajectories(dt, episodes[static_cast<std::size_t>(k + 1)])[robot.id()];
-        const int begin = static_cast<int>(std::lround(options.settle_s / dt));
+        const int begin = static_cast<int>(std::lround(settle_s / dt));
         if (static_cast<int>(tr.steps()) > begin + 1) {
           replay = DescribeSphereRange(tr, begin, static_cast<int>(tr.steps()), L);
           have_replay = true;

@@ -14,7 +14,8 @@
 namespace direx::monitor {
 
 struct PrimitivesReportOptions {
-  double settle_s = 10.0;  // the start of each tour episode left out of its descriptor
+  // The start of each tour episode left out of its descriptor (at most a sixth of it).
+  double settle_s = 10.0;
   std::string gnuplot = "gnuplot";
 };
 

@@ -50,7 +50,7 @@ void RunObserver::on_sensors(const SensorSample& s) {
 
 void RunObserver::on_state(const ControllerState& s) {
   std::lock_guard<std::mutex> lock(mutex_);
-  Row& row = rows_[s.robot_id()][Key(episode_[s.robot_id()], s.tick())];
+  Row& row = rows_[s.robot_id()][Key(s.episode() != 0 ? s.episode() : episode_[s.robot_id()], s.tick())];
   row.tle = s.tle();
   row.xi_sq = s.xi_norm2();
   row.tle_mean = s.tle_mean();
@@ -60,7 +60,7 @@ void RunObserver::on_state(const ControllerState& s) {
 
 void RunObserver::on_motors(const MotorCommand& m) {
   std::lock_guard<std::mutex> lock(mutex_);
-  Row& row = rows_[m.robot_id()][Key(episode_[m.robot_id()], m.tick())];
+  Row& row = rows_[m.robot_id()][Key(m.episode() != 0 ? m.episode() : episode_[m.robot_id()], m.tick())];
   row.motors.assign(m.values().begin(), m.values().end());
   row.has_motors = true;
 }

@@ -32,8 +32,9 @@ class RunObserver {
   std::map<uint32_t, std::pair<double, double>> latest() const;
 
   // Ticks of one episode (0 = each robot's first) for which sensors, controller state and
-  // motors all arrived, in order. Commands and controller state carry no episode: they
-  // belong to the robot's latest episode seen on sensors (they answer its samples).
+  // motors all arrived, in order. Commands and controller state name the episode they
+  // answer; from writers that do not (episode 0) they belong to the robot's latest
+  // episode seen on sensors.
   std::map<uint32_t, Trajectory> trajectories(double control_dt, uint64_t episode = 0) const;
   // The episodes recorded for `robot`, ascending.
   std::vector<uint64_t> episodes(uint32_t robot) const;

@@ -198,6 +198,7 @@ void ControllerComponent::OnSensors(const SensorSample& sample) {
   const auto& st = loop->controller->state();
   ControllerState& s = loop->state;
   s.set_tick(sample.tick());
+  s.set_episode(sample.episode());
   s.set_tle(info.tle);
   s.set_xi_norm2(info.xi_sq);
   s.set_tle_mean(st.tle_mean.mean());

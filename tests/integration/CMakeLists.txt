@@ -22,3 +22,9 @@ target_link_libraries(direx-test-slow-reader PRIVATE direx_runtime)
 target_link_libraries(launcher_test PRIVATE direx_mcap direx_idl)
 add_dependencies(launcher_test direx direx-node direx-sim direx-controller direx-monitor
                  direx-test-slow-reader)
+
+# Explore, train, tour (docs/primitives.md), in one process and over DDS.
+direx_test(primitives_run_test primitives_run_test.cc DEPS direx_test_support nlohmann_json::nlohmann_json
+           LABELS integration)
+add_dependencies(primitives_run_test direx direx-node direx-sim direx-controller direx-monitor
+                 direx-trainer direx-player)
