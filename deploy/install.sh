@@ -17,12 +17,16 @@ packages=(
   python3 python3-protobuf                 # independent decoder check of recordings
   pybind11-dev python3-dev python3-numpy   # learner Python bindings (learner/python)
   iproute2 procps                          # network namespaces and process tools in tests
+  libwebsocketpp-dev libasio-dev           # live view bridge (standalone asio)
 )
+# npm brings the live view page's libraries at build time (monitor/web); a
+# machine may already have a non-Debian Node.js with npm, which must not be
+# replaced.
+command -v npm >/dev/null 2>&1 || packages+=(nodejs npm)
 if [[ "${1:-}" == "--with-test-tools" ]]; then
   packages+=(tcpdump)
-  # Node.js runs the independent MCAP reader in tests; a machine may already
-  # have a non-Debian Node.js with npm, which must not be replaced.
-  command -v npm >/dev/null 2>&1 || packages+=(nodejs npm)
+  # The live view test drives Debian's Chromium headless (playwright-core).
+  packages+=(chromium)
 fi
 
 missing=()

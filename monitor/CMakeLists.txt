@@ -50,10 +50,62 @@ direx_library(direx_monitor_bus
   DEPS direx_mcap direx_proto_schema direx_monitor_metrics direx_runtime
   TESTS recorder_test.cc)
 
-# The binary: record, topic list/echo/hz, replay, report.
+# The live view bridge: Foxglove WebSocket protocol and the page, on
+# websocketpp with standalone asio (header-only Debian packages).
+find_path(WEBSOCKETPP_INCLUDE_DIR websocketpp/server.hpp)
+find_path(ASIO_INCLUDE_DIR asio.hpp)
+if(NOT WEBSOCKETPP_INCLUDE_DIR OR NOT ASIO_INCLUDE_DIR)
+  message(FATAL_ERROR "direx-monitor bridge needs libwebsocketpp-dev and libasio-dev (deploy/install.sh)")
+endif()
+direx_library(direx_monitor_bridge
+  SOURCES bridge_server.cc bridge.cc
+  DEPS direx_monitor_bus direx_mcap direx_proto_schema direx_runtime nlohmann_json::nlohmann_json
+       Threads::Threads)
+target_include_directories(direx_monitor_bridge SYSTEM PRIVATE ${WEBSOCKETPP_INCLUDE_DIR} ${ASIO_INCLUDE_DIR})
+target_compile_definitions(direx_monitor_bridge PRIVATE ASIO_STANDALONE)
+# GCC 12 sees possible null pointers in asio's and nlohmann's inlined code.
+set_source_files_properties(bridge_server.cc PROPERTIES COMPILE_OPTIONS -Wno-null-dereference)
+
+# The live view page: its own files and the dist files of its npm packages
+# (monitor/web/install.sh puts them in monitor/web/node_modules), copied into
+# build/share/direx/liveview; nothing is fetched when the page runs.
+set(DIREX_LIVEVIEW_DIR ${CMAKE_BINARY_DIR}/share/direx/liveview)
+set(web ${CMAKE_CURRENT_SOURCE_DIR}/web)
+set(web_modules ${web}/node_modules)
+set(liveview_sources ${web}/index.html ${web}/live.js ${web}/live.css)
+set(liveview_vendor
+  ${web_modules}/three/build/three.module.js
+  ${web_modules}/three/build/three.core.js
+  ${web_modules}/uplot/dist/uPlot.iife.min.js
+  ${web_modules}/uplot/dist/uPlot.min.css
+  ${web_modules}/protobufjs/dist/protobuf.min.js
+  ${web_modules}/protobufjs/ext/descriptor/index.js
+  ${web_modules}/protobufjs/google/protobuf/descriptor.json)
+set(have_modules TRUE)
+foreach(f ${liveview_vendor})
+  if(NOT EXISTS ${f})
+    set(have_modules FALSE)
+  endif()
+endforeach()
+if(have_modules)
+  add_custom_command(
+    OUTPUT ${DIREX_LIVEVIEW_DIR}/index.html
+    COMMAND ${CMAKE_COMMAND} -DOUT=${DIREX_LIVEVIEW_DIR} -DWEB=${web}
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/web/bundle.cmake
+    DEPENDS ${liveview_sources} ${liveview_vendor} ${web}/bundle.cmake
+    COMMENT "Bundling the live view page")
+  add_custom_target(direx_liveview_page ALL DEPENDS ${DIREX_LIVEVIEW_DIR}/index.html)
+else()
+  message(WARNING "live view page not bundled: run monitor/web/install.sh (npm), then configure again")
+  add_custom_target(direx_liveview_page)
+endif()
+
+# The binary: record, topic list/echo/hz, replay, report, bridge.
 add_executable(direx-monitor main.cc)
 target_compile_options(direx-monitor PRIVATE ${DIREX_WARNINGS})
-target_link_libraries(direx-monitor PRIVATE direx_monitor_bus direx_monitor_report direx_runtime)
+target_link_libraries(direx-monitor PRIVATE direx_monitor_bus direx_monitor_report direx_monitor_bridge
+                      direx_runtime)
+add_dependencies(direx-monitor direx_liveview_page)
 
 # A publisher of known streams for the multi-process tests and the benchmark.
 add_executable(direx-monitor-test-publisher ${PROJECT_SOURCE_DIR}/tests/monitor/test_publisher.cc)

@@ -7,6 +7,7 @@
 //   direx-monitor topic hz TOPIC [--window S] [--count N] [--json]
 //   direx-monitor replay FILE [--rate R | --fast] [--topics T ...]
 //   direx-monitor report RUN_DIR
+//   direx-monitor bridge [--port P] [--address A] [--replay FILE [--rate R]]
 //
 // Every subcommand but `report` is a direx service (--spec, --set, --domain,
 // --describe, SIGINT/SIGTERM; services/runtime/service.h).
@@ -24,9 +25,12 @@
 #include <optional>
 #include <set>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "direx/idl/schema.pb.h"
+#include "monitor/bridge.h"
+#include "monitor/bridge_server.h"
 #include "monitor/proto_schema.h"
 #include "monitor/recorder.h"
 #include "monitor/run_summary.h"
@@ -58,6 +62,8 @@ constexpr const char* kUsage =
     "      republish a recording at its original timing (or as fast as possible)\n"
     "  direx-monitor report RUN_DIR\n"
     "      write RUN_DIR/report.md with PNG plots (gnuplot)\n"
+    "  direx-monitor bridge [--port P] [--address A] [--replay FILE [--rate R]]\n"
+    "      live view: Foxglove WebSocket server and web page for a run or a recording\n"
     "\n"
     "Run 'direx-monitor SUBCOMMAND --help' for the options of each.\n";
 
@@ -478,6 +484,129 @@ int Report(int argc, char** argv) {
   }
 }
 
+
+// ---------------------------------------------------------------- bridge
+
+// The live view page bundled by the build beside this binary
+// (<bin>/../share/direx/liveview), or empty.
+std::string BundledPage() {
+  std::error_code ec;
+  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+  if (ec) return "";
+  const fs::path dir = exe.parent_path().parent_path() / "share" / "direx" / "liveview";
+  return fs::is_directory(dir) ? dir.string() : "";
+}
+
+int BridgeCommand(int argc, char** argv) {
+  direx::Service service(
+      "direx-monitor bridge",
+      "Live view: serves the Foxglove WebSocket protocol (foxglove.websocket.v1) and the live "
+      "view page on one port, for the run on this domain and partition, or for a recording.");
+  direx::monitor::BridgeServerOptions server_options;
+  direx::monitor::BridgeOptions bridge_options;
+  direx::monitor::BridgeReplayOptions replay_options;
+  std::string replay, static_dir;
+  double duration_s = 0;
+  auto& cli = service.cli();
+  cli.add_option("--address", server_options.address,
+                 "Address to bind (default 127.0.0.1: this machine only)");
+  cli.add_option("--port", server_options.port, "TCP port (0: any free port, printed on stdout)");
+  cli.add_option("--static-dir", static_dir,
+                 "Folder of the page (default: the page bundled with this build)");
+  cli.add_option("--queue", server_options.client_queue_messages,
+                 "Messages a client may have waiting before the oldest is dropped");
+  cli.add_option("--topics", bridge_options.topics, "Only these topics (default: every topic)");
+  cli.add_option("--replay", replay, "Serve this recording (.mcap) instead of the live run")
+      ->check(CLI::ExistingFile);
+  cli.add_option("--rate", replay_options.rate, "Replay speed factor: 2 = twice as fast");
+  cli.add_flag("--wait-subscriber", replay_options.wait_for_subscriber,
+               "Replay: start when a client subscribes");
+  cli.add_option("--duration", duration_s, "Stop after this many seconds (0: until stopped)");
+  return service.run(argc, argv, [&](ServiceContext& ctx) {
+    server_options.static_dir = static_dir.empty() ? BundledPage() : static_dir;
+    server_options.metadata["partition"] = ctx.spec().partition();
+    server_options.metadata["domain_id"] = std::to_string(ctx.spec().domain_id());
+    server_options.metadata["source"] = replay.empty() ? "live" : "replay";
+    std::unique_ptr<direx::monitor::BridgeServer> server;
+    try {
+      server = std::make_unique<direx::monitor::BridgeServer>(server_options);
+    } catch (const std::runtime_error& e) {
+      ctx.log().error("{}", e.what());
+      return 1;
+    }
+    if (server_options.static_dir.empty()) {
+      ctx.log().warn("no live view page: it is not built (monitor/web/install.sh, then build)");
+    }
+    std::unique_ptr<direx::monitor::Bridge> bridge;
+    if (replay.empty()) {
+      bridge = std::make_unique<direx::monitor::Bridge>(ctx.bus(), *server, bridge_options);
+    }
+    const std::string host = server_options.address.find(':') != std::string::npos
+                                 ? "[" + server_options.address + "]"
+                                 : server_options.address;
+    const std::string where = host + ":" + std::to_string(server->port());
+    std::cout << json{{"page", "http://" + where + "/"},
+                      {"websocket", "ws://" + where},
+                      {"port", server->port()}}
+                     .dump()
+              << std::endl;
+    ctx.log().info("live view on http://{}/ (Foxglove: ws://{})", where, where);
+    ctx.set_state(direx::Health::READY);
+    const auto start = std::chrono::steady_clock::now();
+    const auto expired = [&] {
+      return duration_s > 0 &&
+             std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() >=
+                 duration_s;
+    };
+    const auto count = [&] {
+      const auto s = server->stats();
+      ctx.counters()["clients"] = s.clients;
+      ctx.counters()["sent"] = s.sent;
+      ctx.counters()["dropped"] = s.dropped;
+      if (bridge) {
+        const auto b = bridge->stats();
+        ctx.counters()["received"] = b.received;
+        ctx.counters()["forwarded"] = b.forwarded;
+        ctx.counters()["refused"] = b.refused;
+      }
+    };
+    if (!replay.empty()) {
+      std::thread counting([&] {
+        while (!ctx.wait_for_stop(milliseconds(200))) count();
+      });
+      direx::monitor::BridgeReplayStats r;
+      try {
+        r = direx::monitor::ReplayToBridge(*server, replay, replay_options,
+                                           [&] { return ctx.stop_requested() || expired(); });
+      } catch (const std::exception& e) {
+        ctx.log().error("{}", e.what());
+        ctx.request_stop();
+        counting.join();
+        return 1;
+      }
+      std::cout << json{{"replayed", r.published}, {"channels", r.channels},
+                        {"wall_s", r.wall_s},      {"recorded_s", r.recorded_s},
+                        {"truncated", r.truncated}}
+                       .dump()
+                << std::endl;
+      // The viewer keeps the last state on screen until stopped.
+      while (!expired() && !ctx.wait_for_stop(milliseconds(50))) {
+      }
+      ctx.request_stop();
+      counting.join();
+    } else {
+      while (!expired() && !ctx.wait_for_stop(milliseconds(200))) count();
+    }
+    count();
+    bridge.reset();
+    const auto s = server->stats();
+    server.reset();
+    std::cout << json{{"sent", s.sent}, {"dropped", s.dropped}, {"published", s.published}}.dump()
+              << std::endl;
+    return 0;
+  });
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -485,6 +614,7 @@ int main(int argc, char** argv) {
   if (command == "record") return Record(argc - 1, argv + 1);
   if (command == "replay") return ReplayCommand(argc - 1, argv + 1);
   if (command == "report") return Report(argc - 1, argv + 1);
+  if (command == "bridge") return BridgeCommand(argc - 1, argv + 1);
   if (command == "topic") {
     const std::string sub = argc > 2 ? argv[2] : "";
     if (sub == "list") return TopicList(argc - 2, argv + 2);

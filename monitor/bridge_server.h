@@ -1,0 +1,143 @@
+// A server of the Foxglove WebSocket protocol (`foxglove.websocket.v1`, the
+// open specification that Foxglove Studio and Lichtblick speak) and of the
+// static files of the live view page, on one port.
+//
+// What it speaks (spec: docs/liveview.md):
+//   server -> client  JSON  serverInfo, advertise, status, parameterValues
+//                     binary 0x01 message data: u32 subscription id, u64 log
+//                     time (ns), payload, little endian
+//   client -> server  JSON  subscribe, unsubscribe, advertise, unadvertise,
+//                     getParameters, setParameters
+//                     binary 0x01 client message data: u32 channel id, payload
+// Plain HTTP GETs on the same port serve the files of `static_dir`.
+//
+// Back-pressure: Publish() never waits for a client. Each client has a bounded
+// queue; when it is full the oldest message is dropped and counted for that
+// client, and the queue is written only while the socket's own buffer stays
+// below a high-water mark. A slow browser so loses messages, never slows the
+// run.
+//
+// Threads: one server thread runs the sockets; Publish(), AddChannel() and
+// SendStatus() may be called from any thread.
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <memory>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace direx::monitor {
+
+struct BridgeServerOptions {
+  std::string address = "127.0.0.1";  // bind address; localhost unless told otherwise
+  std::uint16_t port = 8765;           // 0 = any free port (see BridgeServer::port())
+  std::string name = "direx-monitor bridge";
+  std::string static_dir;  // files served over HTTP; empty = none
+  // Per client: at most this many messages wait to be written.
+  std::size_t client_queue_messages = 8192;
+  // Per client: no more is handed to the socket while it buffers this much.
+  std::size_t client_high_water_bytes = 4 << 20;
+  // Metadata sent in serverInfo (e.g. the run's partition).
+  std::map<std::string, std::string> metadata;
+};
+
+// A channel as the server advertises it.
+struct ChannelAdvertisement {
+  std::string topic;
+  std::string encoding = "protobuf";
+  std::string schema_name;  // protobuf full name
+  std::string schema;       // raw serialized FileDescriptorSet (sent base64)
+  std::string schema_encoding = "protobuf";
+};
+
+// A message a client published on one of its advertised channels.
+struct ClientPublication {
+  std::uint64_t client = 0;  // the server's id of the client
+  std::string topic;
+  std::string encoding;
+  std::string schema_name;
+  std::string_view payload;
+};
+
+// A parameter of the protocol's `parameters` capability (numbers only).
+struct Parameter {
+  std::string name;
+  double value = 0;
+};
+
+// Answers a setParameters: returns an empty string when the value was taken,
+// else the reason (sent to the client as an error status).
+using ParameterSetter = std::function<std::string(const Parameter&)>;
+
+struct ClientStats {
+  std::uint64_t id = 0;
+  std::string remote;
+  std::size_t subscriptions = 0;
+  std::uint64_t sent = 0;     // messages handed to the socket
+  std::uint64_t dropped = 0;  // messages dropped because the client was slow
+  std::size_t queued = 0;
+};
+
+struct BridgeServerStats {
+  std::size_t clients = 0;
+  std::uint64_t published = 0;  // Publish() calls
+  std::uint64_t sent = 0;       // all clients
+  std::uint64_t dropped = 0;    // all clients
+  std::uint64_t http_requests = 0;
+  std::uint64_t client_messages = 0;  // client publications delivered
+  std::uint64_t bad_client_messages = 0;
+  std::vector<ClientStats> per_client;
+};
+
+class BridgeServer {
+ public:
+  // Binds and starts the server thread. Throws std::runtime_error naming the
+  // address and port when it cannot listen.
+  explicit BridgeServer(BridgeServerOptions options);
+  ~BridgeServer();
+  BridgeServer(const BridgeServer&) = delete;
+  BridgeServer& operator=(const BridgeServer&) = delete;
+
+  // The bound port (the chosen one when the options asked for 0).
+  std::uint16_t port() const { return port_; }
+
+  // Adds a channel and advertises it to every connected client; returns its id.
+  std::uint32_t AddChannel(const ChannelAdvertisement& channel);
+  // The channel ids so far, by topic.
+  std::map<std::string, std::uint32_t> channels() const;
+  // True when some client subscribes to the channel (callers may skip work).
+  bool HasSubscribers(std::uint32_t channel) const;
+  std::size_t subscriptions() const;
+
+  // Queues the message for every client subscribed to `channel`; never blocks
+  // on a client.
+  void Publish(std::uint32_t channel, std::uint64_t log_time_ns, std::string_view payload);
+
+  // An info (0), warning (1) or error (2) status to every client, or to one.
+  void SendStatus(int level, const std::string& message, std::uint64_t client = 0);
+
+  // Handlers; set before clients connect (called on the server thread).
+  void OnClientPublication(std::function<void(const ClientPublication&)> handler);
+  // Announces the `parameters` capability with these parameters; `setter`
+  // checks and applies a change. The values are sent back to the client
+  // after every setParameters, as the protocol asks.
+  void SetParameters(std::vector<Parameter> parameters, ParameterSetter setter);
+  // Changes the value shown for a parameter (e.g. after the setter applied it).
+  void UpdateParameter(const Parameter& parameter);
+
+  BridgeServerStats stats() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  std::uint16_t port_ = 0;
+};
+
+// Standard base64 (RFC 4648, with padding), as the protocol's schemas need.
+std::string Base64Encode(std::string_view bytes);
+
+}  // namespace direx::monitor

@@ -1,0 +1,310 @@
+// The direx live view page: a Foxglove WebSocket protocol client
+// (foxglove.websocket.v1, see docs/liveview.md) that decodes every message
+// with protobufjs from the schema the server advertises, plots the TLE with
+// its running mean and the motor commands (uPlot), shows each robot from
+// `poses` (three.js), lists the services' health, and pauses, steps and
+// resumes the simulation by publishing on `sim_control`.
+//
+// Everything the page shows is also in `window.liveview` (tests read it).
+import * as THREE from "three";
+
+const WANTED = ["sensors", "controller_state", "motors", "poses", "health"];
+const MAX_POINTS = 3000;  // per plot; older points scroll out
+
+const state = {
+  connected: false,
+  server: null,
+  channels: {},      // topic -> {id, schemaName}
+  counts: {},        // topic -> messages decoded
+  decodeErrors: 0,
+  robot: null,       // the robot plotted (the first seen)
+  sensors: { tick: null, simTime: null, robot: null },
+  tle: { points: 0, tick: null, tle: null, tleMean: null },
+  motors: { points: 0, tick: null, values: null },
+  pose: { tick: null, robots: {} },  // robot -> [{name, p, q}] as last received
+  view: { error: null, robots: {} }, // robot -> [{name, position, quaternion}] as drawn
+  health: {},        // service -> {state, detail, counters, sequence}
+  statuses: [],      // server status messages
+  sent: [],          // sim_control commands sent
+};
+window.liveview = state;
+
+// ---------------------------------------------------------------- protocol
+
+const types = {};  // channel id -> protobufjs Type
+const subscriptions = {};  // subscription id -> topic
+let nextSubscription = 1;
+const CLIENT_SIM_CONTROL = 1;
+let simControlType = null;
+
+function base64Bytes(text) {
+  const raw = atob(text);
+  const out = new Uint8Array(raw.length);
+  for (let i = 0; i < raw.length; i++) out[i] = raw.charCodeAt(i);
+  return out;
+}
+
+const ws = new WebSocket(`ws://${location.host}/`, ["foxglove.websocket.v1"]);
+ws.binaryType = "arraybuffer";
+ws.onopen = () => setConnection("open", "connected");
+ws.onclose = () => setConnection("closed", "disconnected");
+ws.onmessage = (event) => {
+  if (typeof event.data === "string") onJson(JSON.parse(event.data));
+  else onBinary(new DataView(event.data), new Uint8Array(event.data));
+};
+
+function setConnection(kind, text) {
+  state.connected = kind === "open";
+  const el = document.getElementById("connection");
+  el.className = "state " + kind;
+  el.textContent = text;
+}
+
+function onJson(m) {
+  if (m.op === "serverInfo") {
+    state.server = m;
+    const md = m.metadata || {};
+    document.getElementById("source").textContent =
+      `${md.source || ""} · domain ${md.domain_id ?? "?"} · partition ${md.partition || "-"}`;
+  } else if (m.op === "advertise") {
+    const subscribe = [];
+    for (const c of m.channels) {
+      let type = null;
+      try {
+        type = protobuf.Root.fromDescriptor(base64Bytes(c.schema)).lookupType(c.schemaName);
+      } catch (e) {
+        addStatus(2, `schema of '${c.topic}' unusable: ${e.message}`);
+        continue;
+      }
+      types[c.id] = type;
+      state.channels[c.topic] = { id: c.id, schemaName: c.schemaName };
+      if (c.topic === "sim_control") enableControls(type);
+      if (WANTED.includes(c.topic)) {
+        const id = nextSubscription++;
+        subscriptions[id] = { topic: c.topic, channel: c.id };
+        subscribe.push({ id, channelId: c.id });
+      }
+    }
+    if (subscribe.length) ws.send(JSON.stringify({ op: "subscribe", subscriptions: subscribe }));
+  } else if (m.op === "status") {
+    addStatus(m.level, m.message);
+  }
+}
+
+function onBinary(view, bytes) {
+  if (view.getUint8(0) !== 1) return;  // message data only
+  const sub = subscriptions[view.getUint32(1, true)];
+  if (!sub) return;
+  let msg;
+  try {
+    const type = types[sub.channel];
+    msg = type.toObject(type.decode(bytes.subarray(13)),
+                        { longs: Number, enums: String, defaults: true });
+  } catch (e) {
+    state.decodeErrors++;
+    return;
+  }
+  state.counts[sub.topic] = (state.counts[sub.topic] || 0) + 1;
+  handlers[sub.topic](msg);
+}
+
+function addStatus(level, message) {
+  state.statuses.push({ level, message });
+  const li = document.createElement("li");
+  li.className = ["info", "warning", "error"][level] || "info";
+  li.textContent = message;
+  document.getElementById("status").prepend(li);
+}
+
+// ---------------------------------------------------------------- controls
+
+function enableControls(type) {
+  simControlType = type;
+  ws.send(JSON.stringify({ op: "advertise", channels: [
+    { id: CLIENT_SIM_CONTROL, topic: "sim_control", encoding: "protobuf",
+      schemaName: "direx.SimControl" }] }));
+  for (const id of ["pause", "step", "resume"]) document.getElementById(id).disabled = false;
+}
+
+function sendSimControl(fields) {
+  const payload = simControlType.encode(simControlType.fromObject(fields)).finish();
+  const frame = new Uint8Array(5 + payload.length);
+  const view = new DataView(frame.buffer);
+  view.setUint8(0, 1);
+  view.setUint32(1, CLIENT_SIM_CONTROL, true);
+  frame.set(payload, 5);
+  ws.send(frame);
+  state.sent.push(fields);
+}
+
+document.getElementById("pause").onclick = () => sendSimControl({ command: "PAUSE" });
+document.getElementById("resume").onclick = () => sendSimControl({ command: "RESUME" });
+document.getElementById("step").onclick = () =>
+  sendSimControl({ command: "STEP", steps: Number(document.getElementById("steps").value) || 1 });
+
+// ---------------------------------------------------------------- plots
+
+function makePlot(el, title, names) {
+  const series = [{ label: "tick" }];
+  const palette = ["#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b",
+                   "#e377c2", "#7f7f7f", "#bcbd22", "#17becf", "#393b79", "#637939"];
+  names.forEach((n, i) => series.push({ label: n, stroke: palette[i % palette.length], width: 1.5 }));
+  const data = [[], ...names.map(() => [])];
+  const width = el.clientWidth || 600;
+  const plot = new uPlot({ title, width, height: 240, series, scales: { x: { time: false } } },
+                         data, el);
+  return { plot, data, dirty: false };
+}
+
+const tlePlot = makePlot(document.getElementById("tle"), "", ["TLE", "running mean"]);
+let motorPlot = null;
+
+function push(p, x, ys) {
+  p.data[0].push(x);
+  ys.forEach((y, i) => p.data[i + 1].push(y));
+  if (p.data[0].length > MAX_POINTS) p.data.forEach((a) => a.shift());
+  p.dirty = true;
+}
+
+function redraw() {
+  if (tlePlot.dirty) {
+    tlePlot.plot.setData(tlePlot.data);
+    tlePlot.dirty = false;
+    // What the plot holds now (tests compare it with the recording).
+    const d = tlePlot.plot.data, n = d[0].length;
+    Object.assign(state.tle, { points: n, tick: d[0][n - 1], tle: d[1][n - 1], tleMean: d[2][n - 1] });
+  }
+  if (motorPlot && motorPlot.dirty) {
+    motorPlot.plot.setData(motorPlot.data);
+    motorPlot.dirty = false;
+    const d = motorPlot.plot.data, n = d[0].length;
+    Object.assign(state.motors, { points: n, tick: d[0][n - 1], values: d.slice(1).map((s) => s[n - 1]) });
+  }
+  drawScene();
+  requestAnimationFrame(redraw);
+}
+
+// ---------------------------------------------------------------- 3D view
+
+let scene = null, camera = null, renderer = null;
+const bodies = {};  // robot -> name -> Object3D
+try {
+  const el = document.getElementById("scene");
+  renderer = new THREE.WebGLRenderer({ antialias: true, preserveDrawingBuffer: true });
+  renderer.setSize(el.clientWidth || 600, el.clientHeight || 300);
+  el.appendChild(renderer.domElement);
+  scene = new THREE.Scene();
+  scene.background = new THREE.Color(0xeef2f5);
+  camera = new THREE.PerspectiveCamera(45, (el.clientWidth || 600) / (el.clientHeight || 300), 0.01, 100);
+  camera.up.set(0, 0, 1);  // direx worlds are z-up
+  camera.position.set(1.2, -1.6, 1.0);
+  camera.lookAt(0, 0, 0);
+  const grid = new THREE.GridHelper(10, 40, 0x888888, 0xcccccc);
+  grid.rotation.x = Math.PI / 2;
+  scene.add(grid);
+  scene.add(new THREE.AmbientLight(0xffffff, 0.6));
+  const sun = new THREE.DirectionalLight(0xffffff, 1.2);
+  sun.position.set(2, -3, 5);
+  scene.add(sun);
+} catch (e) {
+  state.view.error = String(e.message || e);
+  document.getElementById("scene").textContent = "3D view unavailable: " + state.view.error;
+  renderer = null;
+}
+
+function bodyMesh(name) {
+  let geometry, color = 0x3a6ea5, wire = false;
+  if (name === "shell") { geometry = new THREE.SphereGeometry(0.15, 24, 16); wire = true; }
+  else if (name === "trunk") { geometry = new THREE.BoxGeometry(0.3, 0.15, 0.05); }
+  else if (name.startsWith("mass")) { geometry = new THREE.SphereGeometry(0.03, 12, 8); color = 0xd62728; }
+  else { geometry = new THREE.CapsuleGeometry(0.015, 0.08, 4, 8); color = 0x555555; }
+  const material = new THREE.MeshStandardMaterial({ color, wireframe: wire });
+  return new THREE.Mesh(geometry, material);
+}
+
+let poseDirty = false;
+function drawScene() {
+  if (!renderer || !poseDirty) return;
+  poseDirty = false;
+  for (const [robot, list] of Object.entries(state.pose.robots)) {
+    bodies[robot] ??= {};
+    const drawn = [];
+    for (const b of list) {
+      let mesh = bodies[robot][b.name];
+      if (!mesh) {
+        mesh = bodies[robot][b.name] = bodyMesh(b.name);
+        scene.add(mesh);
+      }
+      mesh.position.set(b.p.x, b.p.y, b.p.z);
+      mesh.quaternion.set(b.q.x, b.q.y, b.q.z, b.q.w);
+      drawn.push({ name: b.name, position: mesh.position.toArray(), quaternion: mesh.quaternion.toArray() });
+    }
+    state.view.robots[robot] = drawn;
+  }
+  const first = state.view.robots[state.robot ?? 0];
+  if (first && first.length) {
+    const [x, y, z] = first[0].position;
+    camera.position.set(x + 1.2, y - 1.6, z + 1.0);
+    camera.lookAt(x, y, z);
+  }
+  renderer.render(scene, camera);
+  state.view.frames = (state.view.frames || 0) + 1;
+}
+
+// ---------------------------------------------------------------- topics
+
+function vec(v) { return { x: v?.x ?? 0, y: v?.y ?? 0, z: v?.z ?? 0 }; }
+
+const handlers = {
+  sensors(m) {
+    if (state.robot === null) state.robot = m.robot_id;
+    if (m.robot_id !== state.robot) return;
+    state.sensors = { tick: m.tick, simTime: m.sim_time, robot: m.robot_id };
+    document.getElementById("simtime").textContent = `t = ${m.sim_time.toFixed(2)} s (tick ${m.tick})`;
+  },
+  controller_state(m) {
+    if (state.robot === null) state.robot = m.robot_id;
+    if (m.robot_id !== state.robot) return;
+    push(tlePlot, m.tick, [m.tle, m.tle_mean]);
+  },
+  motors(m) {
+    if (state.robot === null) state.robot = m.robot_id;
+    if (m.robot_id !== state.robot) return;
+    if (!motorPlot) {
+      motorPlot = makePlot(document.getElementById("motors"), "",
+                           m.values.map((_, i) => `y${i}`));
+    }
+    push(motorPlot, m.tick, m.values);
+  },
+  poses(m) {
+    state.pose.tick = m.tick;
+    state.pose.robots[m.robot_id] = m.bodies.map((b) => ({
+      name: b.name, p: vec(b.p), q: { w: b.q?.w ?? 1, ...vec(b.q) } }));
+    document.getElementById("posetick").textContent = `pose of tick ${m.tick}`;
+    poseDirty = true;
+  },
+  health(m) {
+    const counters = Array.isArray(m.counters)
+      ? Object.fromEntries(m.counters.map((e) => [e.key, e.value])) : (m.counters || {});
+    state.health[m.service] = { state: m.state, detail: m.detail, counters, sequence: m.sequence };
+    renderHealth();
+  },
+};
+
+function renderHealth() {
+  const body = document.querySelector("#health tbody");
+  body.replaceChildren();
+  for (const [service, h] of Object.entries(state.health).sort()) {
+    const tr = document.createElement("tr");
+    const counters = Object.entries(h.counters).map(([k, v]) => `${k} ${v}`).join(", ");
+    for (const [text, cls] of [[service], [h.state, h.state], [h.detail], [counters]]) {
+      const td = document.createElement("td");
+      td.textContent = text ?? "";
+      if (cls) td.className = cls;
+      tr.appendChild(td);
+    }
+    body.appendChild(tr);
+  }
+}
+
+requestAnimationFrame(redraw);
