@@ -60,7 +60,8 @@ endif()
 direx_library(direx_monitor_bridge
   SOURCES bridge_server.cc bridge.cc
   DEPS direx_monitor_bus direx_mcap direx_proto_schema direx_runtime nlohmann_json::nlohmann_json
-       Threads::Threads)
+       Threads::Threads
+  TESTS bridge_server_test.cc)
 target_include_directories(direx_monitor_bridge SYSTEM PRIVATE ${WEBSOCKETPP_INCLUDE_DIR} ${ASIO_INCLUDE_DIR})
 target_compile_definitions(direx_monitor_bridge PRIVATE ASIO_STANDALONE)
 # GCC 12 sees possible null pointers in asio's and nlohmann's inlined code.
@@ -78,7 +79,7 @@ set(liveview_vendor
   ${web_modules}/three/build/three.core.js
   ${web_modules}/uplot/dist/uPlot.iife.min.js
   ${web_modules}/uplot/dist/uPlot.min.css
-  ${web_modules}/protobufjs/dist/protobuf.min.js
+  ${web_modules}/protobufjs/dist/protobuf.js
   ${web_modules}/protobufjs/ext/descriptor/index.js
   ${web_modules}/protobufjs/google/protobuf/descriptor.json)
 set(have_modules TRUE)
@@ -119,6 +120,12 @@ add_dependencies(monitor_cli_test direx-monitor direx-monitor-test-publisher)
 target_compile_definitions(monitor_cli_test PRIVATE
   DIREX_MONITOR_BIN_DIR="${CMAKE_BINARY_DIR}/bin"
   DIREX_MONITOR_TEST_DIR="${PROJECT_SOURCE_DIR}/tests/monitor")
+
+# The bridge against real runs, with npm @foxglove/ws-protocol as the client
+# and the live view page in Debian's headless Chromium (playwright-core).
+direx_test(bridge_test ${PROJECT_SOURCE_DIR}/tests/monitor/bridge_test.cc
+  DEPS direx_mcap direx_idl nlohmann_json::nlohmann_json direx_test_support LABELS integration)
+add_dependencies(bridge_test direx direx-sim direx-controller direx-monitor)
 
 # Throughput benchmark of the recorder beside a raw DDS receiver (timed CLI).
 add_executable(monitor_throughput_bench ${PROJECT_SOURCE_DIR}/tests/bench/monitor_throughput_bench.cc)

@@ -428,9 +428,10 @@ struct BridgeServer::Impl {
 BridgeServer::BridgeServer(BridgeServerOptions options)
     : impl_(std::make_unique<Impl>(std::move(options))) {
   Impl& i = *impl_;
+  // websocketpp would log to stdout and stderr; a lost client is no error
+  // of the bridge (its counters tell).
   i.server.clear_access_channels(websocketpp::log::alevel::all);
   i.server.clear_error_channels(websocketpp::log::elevel::all);
-  i.server.set_error_channels(websocketpp::log::elevel::fatal);
   i.server.init_asio();
   i.server.set_reuse_addr(true);
   i.server.set_open_handler([&i](Hdl h) { i.OnOpen(h); });

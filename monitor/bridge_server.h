@@ -37,8 +37,9 @@ struct BridgeServerOptions {
   std::uint16_t port = 8765;           // 0 = any free port (see BridgeServer::port())
   std::string name = "direx-monitor bridge";
   std::string static_dir;  // files served over HTTP; empty = none
-  // Per client: at most this many messages wait to be written.
-  std::size_t client_queue_messages = 8192;
+  // Per client: at most this many messages wait to be written (about 2 s
+  // of a 100 Hz run's streams; a viewer wants fresh data more than old).
+  std::size_t client_queue_messages = 1024;
   // Per client: no more is handed to the socket while it buffers this much.
   std::size_t client_high_water_bytes = 4 << 20;
   // Metadata sent in serverInfo (e.g. the run's partition).

@@ -18,6 +18,7 @@
 #include <cmath>
 #include <ctime>
 #include <filesystem>
+#include <fstream>
 #include <iostream>
 #include <map>
 #include <mutex>
@@ -520,7 +521,12 @@ int BridgeCommand(int argc, char** argv) {
       ->check(CLI::ExistingFile);
   cli.add_option("--rate", replay_options.rate, "Replay speed factor: 2 = twice as fast");
   cli.add_flag("--wait-subscriber", replay_options.wait_for_subscriber,
-               "Replay: start when a client subscribes");
+               "Report READY (a run starts its services in order) or start the replay only "
+               "once a client subscribes");
+  std::string port_file;
+  cli.add_option("--port-file", port_file, "Write the bound port to this file");
+  // In a run's services: the start barrier waits until its readers matched.
+  service.declare_for_spec(direx::monitor::RecorderTopics);
   cli.add_option("--duration", duration_s, "Stop after this many seconds (0: until stopped)");
   return service.run(argc, argv, [&](ServiceContext& ctx) {
     server_options.static_dir = static_dir.empty() ? BundledPage() : static_dir;
@@ -551,6 +557,16 @@ int BridgeCommand(int argc, char** argv) {
                      .dump()
               << std::endl;
     ctx.log().info("live view on http://{}/ (Foxglove: ws://{})", where, where);
+    if (!port_file.empty()) {
+      const std::string tmp = port_file + ".tmp";
+      std::ofstream(tmp) << server->port() << "\n";
+      fs::rename(tmp, port_file);  // whole or not at all
+    }
+    if (replay.empty() && replay_options.wait_for_subscriber) {
+      ctx.log().info("waiting for a client to subscribe");
+      while (server->subscriptions() == 0 && !ctx.wait_for_stop(milliseconds(10))) {
+      }
+    }
     ctx.set_state(direx::Health::READY);
     const auto start = std::chrono::steady_clock::now();
     const auto expired = [&] {

@@ -7,11 +7,12 @@ foreach(f index.html live.js live.css)
 endforeach()
 file(COPY ${m}/three/build/three.module.js ${m}/three/build/three.core.js
           ${m}/uplot/dist/uPlot.iife.min.js ${m}/uplot/dist/uPlot.min.css
-          ${m}/protobufjs/dist/protobuf.min.js
+          ${m}/protobufjs/dist/protobuf.js
      DESTINATION ${OUT}/vendor)
-# protobufjs' descriptor extension (Root.fromDescriptor) is a CommonJS module:
+# protobufjs' descriptor extension (Root.fromDescriptor; it needs the
+# unminified build, whose private field names it reads) is a CommonJS module:
 # wrapped here with the two modules it requires, the loaded library and
-# descriptor.json, so that a plain <script> runs it after protobuf.min.js.
+# descriptor.json, so that a plain <script> runs it after protobuf.js.
 file(READ ${m}/protobufjs/ext/descriptor/index.js extension)
 file(READ ${m}/protobufjs/google/protobuf/descriptor.json descriptor_json)
 file(WRITE ${OUT}/vendor/protobuf-descriptor.js

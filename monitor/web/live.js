@@ -32,6 +32,7 @@ window.liveview = state;
 // ---------------------------------------------------------------- protocol
 
 const types = {};  // channel id -> protobufjs Type
+let healthStates = null;  // Health.State number -> name
 const subscriptions = {};  // subscription id -> topic
 let nextSubscription = 1;
 const CLIENT_SIM_CONTROL = 1;
@@ -77,6 +78,7 @@ function onJson(m) {
         continue;
       }
       types[c.id] = type;
+      if (c.topic === "health") healthStates = type.lookupEnum("State").valuesById;
       state.channels[c.topic] = { id: c.id, schemaName: c.schemaName };
       if (c.topic === "sim_control") enableControls(type);
       if (WANTED.includes(c.topic)) {
@@ -97,9 +99,9 @@ function onBinary(view, bytes) {
   if (!sub) return;
   let msg;
   try {
-    const type = types[sub.channel];
-    msg = type.toObject(type.decode(bytes.subarray(13)),
-                        { longs: Number, enums: String, defaults: true });
+    // Decoded messages hold every field (defaults on the prototype); 64-bit
+    // integers come as numbers (no Long library is loaded).
+    msg = types[sub.channel].decode(bytes.subarray(13));
   } catch (e) {
     state.decodeErrors++;
     return;
@@ -186,7 +188,7 @@ function redraw() {
 
 // ---------------------------------------------------------------- 3D view
 
-let scene = null, camera = null, renderer = null;
+let scene = null, camera = null, renderer = null, grid = null;
 const bodies = {};  // robot -> name -> Object3D
 try {
   const el = document.getElementById("scene");
@@ -199,7 +201,7 @@ try {
   camera.up.set(0, 0, 1);  // direx worlds are z-up
   camera.position.set(1.2, -1.6, 1.0);
   camera.lookAt(0, 0, 0);
-  const grid = new THREE.GridHelper(10, 40, 0x888888, 0xcccccc);
+  grid = new THREE.GridHelper(4, 16, 0x888888, 0xcccccc);
   grid.rotation.x = Math.PI / 2;
   scene.add(grid);
   scene.add(new THREE.AmbientLight(0xffffff, 0.6));
@@ -246,6 +248,8 @@ function drawScene() {
     const [x, y, z] = first[0].position;
     camera.position.set(x + 1.2, y - 1.6, z + 1.0);
     camera.lookAt(x, y, z);
+    // The floor moves along in whole cells (0.25 m), so it looks fixed.
+    grid.position.set(Math.round(x * 4) / 4, Math.round(y * 4) / 4, 0);
   }
   renderer.render(scene, camera);
   state.view.frames = (state.view.frames || 0) + 1;
@@ -286,7 +290,8 @@ const handlers = {
   health(m) {
     const counters = Array.isArray(m.counters)
       ? Object.fromEntries(m.counters.map((e) => [e.key, e.value])) : (m.counters || {});
-    state.health[m.service] = { state: m.state, detail: m.detail, counters, sequence: m.sequence };
+    const stateName = healthStates?.[m.state] ?? String(m.state);
+    state.health[m.service] = { state: stateName, detail: m.detail, counters, sequence: Number(m.sequence) };
     renderHealth();
   },
 };

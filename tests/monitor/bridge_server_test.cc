@@ -1,0 +1,146 @@
+// BridgeServer in-process, with a hand-made WebSocket client on a raw
+// socket: the subprotocol handshake, and the back-pressure rule (a client
+// that never reads costs the publisher nothing but dropped messages).
+#include "monitor/bridge_server.h"
+
+#include <arpa/inet.h>
+#include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "tests/support/wait.h"
+
+namespace direx::monitor {
+namespace {
+
+using namespace std::chrono_literals;
+using direx::testing::wait_until;
+
+TEST(Base64, EncodesAsRfc4648) {
+  EXPECT_EQ(Base64Encode(""), "");
+  EXPECT_EQ(Base64Encode("f"), "Zg==");
+  EXPECT_EQ(Base64Encode("fo"), "Zm8=");
+  EXPECT_EQ(Base64Encode("foo"), "Zm9v");
+  EXPECT_EQ(Base64Encode("foobar"), "Zm9vYmFy");
+  EXPECT_EQ(Base64Encode(std::string("\xff\x00\x10", 3)), "/wAQ");
+}
+
+// A WebSocket client that reads only the handshake answer, then nothing.
+class RawClient {
+ public:
+  RawClient(int port, const std::string& subprotocol, int receive_buffer = 4096) {
+    fd_ = socket(AF_INET, SOCK_STREAM, 0);
+    // A small receive window: the server's socket fills up at once.
+    setsockopt(fd_, SOL_SOCKET, SO_RCVBUF, &receive_buffer, sizeof(receive_buffer));
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_port = htons(static_cast<std::uint16_t>(port));
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    connected_ = connect(fd_, reinterpret_cast<sockaddr*>(&a), sizeof(a)) == 0;
+    const std::string request =
+        "GET / HTTP/1.1\r\nHost: 127.0.0.1\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
+        "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n"
+        "Sec-WebSocket-Protocol: " + subprotocol + "\r\n\r\n";
+    Send(request);
+    // The status line and headers, byte by byte up to the blank line.
+    char c;
+    while (response_.find("\r\n\r\n") == std::string::npos && read(fd_, &c, 1) == 1) response_ += c;
+  }
+  ~RawClient() { close(fd_); }
+  bool connected() const { return connected_; }
+  const std::string& response() const { return response_; }
+
+  // A masked text frame, as a client must send.
+  void SendText(const std::string& text) {
+    std::string frame;
+    frame += static_cast<char>(0x81);
+    if (text.size() < 126) {
+      frame += static_cast<char>(0x80 | text.size());
+    } else {
+      frame += static_cast<char>(0x80 | 126);
+      frame += static_cast<char>((text.size() >> 8) & 0xFF);
+      frame += static_cast<char>(text.size() & 0xFF);
+    }
+    const char mask[4] = {0x12, 0x34, 0x56, 0x78};
+    frame.append(mask, 4);
+    for (std::size_t i = 0; i < text.size(); ++i) frame += static_cast<char>(text[i] ^ mask[i % 4]);
+    Send(frame);
+  }
+
+ private:
+  void Send(const std::string& bytes) {
+    std::size_t done = 0;
+    while (done < bytes.size()) {
+      const ssize_t n = write(fd_, bytes.data() + done, bytes.size() - done);
+      if (n <= 0) return;
+      done += static_cast<std::size_t>(n);
+    }
+  }
+  int fd_ = -1;
+  bool connected_ = false;
+  std::string response_;
+};
+
+BridgeServerOptions LocalAnyPort() {
+  BridgeServerOptions o;
+  o.port = 0;
+  o.client_queue_messages = 64;
+  o.client_high_water_bytes = 256 << 10;
+  return o;
+}
+
+TEST(BridgeServer, RefusesAClientWithoutTheFoxgloveSubprotocol) {
+  BridgeServer server(LocalAnyPort());
+  RawClient client(server.port(), "something.else");
+  ASSERT_TRUE(client.connected());
+  EXPECT_NE(client.response().find("400"), std::string::npos) << client.response();
+  EXPECT_EQ(server.stats().clients, 0u);
+}
+
+TEST(BridgeServer, ASlowClientLosesMessagesButNeverSlowsThePublisher) {
+  BridgeServer server(LocalAnyPort());
+  ChannelAdvertisement ad;
+  ad.topic = "sensors";
+  ad.schema_name = "direx.SensorSample";
+  const std::uint32_t channel = server.AddChannel(ad);
+  RawClient client(server.port(), "foxglove.websocket.v1");
+  ASSERT_NE(client.response().find("101"), std::string::npos) << client.response();
+  EXPECT_NE(client.response().find("foxglove.websocket.v1"), std::string::npos);
+  client.SendText(nlohmann::json{{"op", "subscribe"},
+                                 {"subscriptions", {{{"id", 7}, {"channelId", channel}}}}}
+                      .dump());
+  ASSERT_TRUE(wait_until([&] { return server.HasSubscribers(channel); }, 10s));
+
+  // 64 MiB at a client that reads nothing: Publish returns at once every time.
+  const std::string payload(16 << 10, 'x');
+  constexpr int kMessages = 4096;
+  const auto t0 = std::chrono::steady_clock::now();
+  double slowest_s = 0;
+  for (int i = 0; i < kMessages; ++i) {
+    const auto a = std::chrono::steady_clock::now();
+    server.Publish(channel, static_cast<std::uint64_t>(i), payload);
+    slowest_s = std::max(slowest_s, std::chrono::duration<double>(std::chrono::steady_clock::now() - a).count());
+  }
+  const double total_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  // Copying 64 MiB once takes well under this, even on a busy machine.
+  EXPECT_LT(total_s, 5.0);
+  EXPECT_LT(slowest_s, 0.5);
+  const auto stats = server.stats();
+  ASSERT_EQ(stats.per_client.size(), 1u);
+  const ClientStats& c = stats.per_client[0];
+  EXPECT_EQ(stats.published, static_cast<std::uint64_t>(kMessages));
+  EXPECT_LE(c.queued, 64u);
+  EXPECT_GT(c.dropped, 0u);
+  // Every message is accounted for: handed to the socket, waiting, or dropped.
+  EXPECT_EQ(c.sent + c.queued + c.dropped, static_cast<std::uint64_t>(kMessages));
+  // The socket holds only about the high-water mark plus what is in flight.
+  EXPECT_LT(c.sent * payload.size(), std::size_t{32} << 20);
+}
+
+}  // namespace
+}  // namespace direx::monitor

@@ -1,0 +1,282 @@
+// `direx-monitor bridge` against real runs, with real clients: npm
+// @foxglove/ws-protocol counts and decodes what a lock-step run published
+// (and what a replay of its recording serves), and the live view page in
+// Debian's headless Chromium (playwright-core) plots, draws, pauses, steps
+// and resumes a run. Each test takes its DDS domain from
+// tests/support/domain.h; the bridge listens on 127.0.0.1 only.
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "direx/idl/controller.pb.h"
+#include "direx/idl/pose.pb.h"
+#include "direx/idl/sensor.pb.h"
+#include "monitor/mcap_reader.h"
+#include "tests/support/domain.h"
+#include "tests/support/process.h"
+#include "tests/support/wait.h"
+
+namespace direx::monitor {
+namespace {
+
+namespace fs = std::filesystem;
+using namespace std::chrono_literals;
+using direx::testing::binary;
+using direx::testing::Process;
+using nlohmann::json;
+
+const std::string kJs = std::string(DIREX_SOURCE_DIR) + "/tests/monitor/js";
+const std::string kSpec = std::string(DIREX_SOURCE_DIR) + "/deploy/experiments/sphere_homeokinesis.pbtxt";
+
+std::vector<std::string> Lines(const std::string& text) {
+  std::vector<std::string> out;
+  std::istringstream in(text);
+  for (std::string line; std::getline(in, line);) out.push_back(line);
+  return out;
+}
+
+std::string LastLine(const std::string& text) {
+  const auto lines = Lines(text);
+  return lines.empty() ? "" : lines.back();
+}
+
+// The DDS settings that put a bridge and a run together.
+std::vector<std::string> Where(const std::string& partition) {
+  return {"--set", "domain_id=" + std::to_string(direx::testing::unique_domain_id()), "--set",
+          "partition=" + partition};
+}
+
+std::string Partition(const std::string& test) {
+  return "bridge-" + test + "-" + std::to_string(getpid());
+}
+
+// Starts a bridge and returns its port (from its first stdout line).
+int StartedPort(Process& bridge) {
+  EXPECT_TRUE(bridge.wait_for_stdout("\"port\":", 60s)) << bridge.describe();
+  const auto lines = Lines(bridge.stdout_text());
+  return lines.empty() ? 0 : json::parse(lines.front()).at("port").get<int>();
+}
+
+std::unique_ptr<Process> Node(const std::vector<std::string>& args) {
+  std::vector<std::string> all{"node"};
+  all.insert(all.end(), args.begin(), args.end());
+  return std::make_unique<Process>("/usr/bin/env", all);
+}
+
+// Messages per topic in a recording.
+std::map<std::string, std::uint64_t> Counts(const fs::path& recording) {
+  std::map<std::string, std::uint64_t> out;
+  mcap::Reader reader(recording.string());
+  reader.Scan([&](const mcap::Channel& c, const mcap::Schema*, const mcap::MessageView&) {
+    ++out[c.topic];
+  });
+  return out;
+}
+
+std::string CountsLine(const std::map<std::string, std::uint64_t>& counts) {
+  return "\"counts\":{\"sensors\":" + std::to_string(counts.at("sensors")) +
+         ",\"controller_state\":" + std::to_string(counts.at("controller_state")) + "}";
+}
+
+// Stops a Foxglove client and returns its last counts line.
+json Stopped(Process& client) {
+  client.signal(SIGTERM);
+  EXPECT_EQ(client.wait_exit(30s).value_or(-1), 0) << client.describe();
+  return json::parse(LastLine(client.stdout_text()));
+}
+
+TEST(Bridge, FoxgloveClientDecodesEveryMessageOfALockStepRunAndOfItsReplay) {
+  // The bridge is a service of the run, started first: it reports READY once
+  // the client subscribed, and the start barrier waits for its readers, so
+  // the client sees the whole run.
+  const std::string dir = ::testing::TempDir() + "bridge_foxglove";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const std::string port_file = dir + "/port";
+  const std::string spec = dir + "/spec.pbtxt";
+  {
+    std::ifstream in(kSpec);
+    std::stringstream text;
+    text << in.rdbuf();
+    std::ofstream(spec) << text.str() << "\n"
+                        << "services { name: \"bridge\" binary: \"direx-monitor\" args: \"bridge\" "
+                           "args: \"--port\" args: \"0\" args: \"--wait-subscriber\" "
+                           "args: \"--port-file\" args: \"" << port_file << "\" }\n"
+                        << "services { name: \"monitor\" binary: \"direx-monitor\" args: \"record\" }\n"
+                        << "services { name: \"controller\" binary: \"direx-controller\" }\n"
+                        << "services { name: \"sim\" binary: \"direx-sim\" }\n";
+  }
+  const std::string runs = dir + "/runs";
+  Process run(binary("direx"), {"run", spec, "--runs-dir", runs, "--duration", "3", "--quiet", "--set",
+                                "domain_id=" + std::to_string(direx::testing::unique_domain_id())});
+  ASSERT_TRUE(direx::testing::wait_until([&] { return fs::exists(port_file) || !run.running(); }, 60s));
+  ASSERT_TRUE(fs::exists(port_file)) << run.describe();
+  int port = 0;
+  std::ifstream(port_file) >> port;
+  ASSERT_GT(port, 0);
+  const std::string url = "ws://127.0.0.1:" + std::to_string(port);
+
+  auto client = Node({kJs + "/foxglove_client.mjs", url, "sensors", "controller_state"});
+  ASSERT_TRUE(client->wait_for_stdout("\"event\":\"subscribed\"", 60s)) << client->describe();
+  const json subscribed = json::parse(Lines(client->stdout_text()).front());
+  EXPECT_FALSE(subscribed["server"]["metadata"]["partition"].get<std::string>().empty());
+  for (const char* topic : {"sensors", "controller_state", "motors", "poses", "health", "sim_control"}) {
+    EXPECT_NE(std::find(subscribed["advertised"].begin(), subscribed["advertised"].end(), topic),
+              subscribed["advertised"].end())
+        << topic << " not advertised: " << subscribed.dump();
+  }
+
+  ASSERT_EQ(run.wait_exit(180s).value_or(-1), 0) << run.describe();
+  const fs::path run_dir = LastLine(run.stdout_text());
+  const fs::path recording = run_dir / "recording.mcap";
+  const auto recorded = Counts(recording);
+  ASSERT_GE(recorded.at("sensors"), 250u);
+  ASSERT_EQ(recorded.at("controller_state"), recorded.at("sensors"));
+
+  // Exactly what the sim and the controller published (the recording has it all).
+  EXPECT_TRUE(client->wait_for_stdout(CountsLine(recorded), 60s))
+      << "expected " << CountsLine(recorded) << "\n" << LastLine(client->stdout_text()) << "\n"
+      << client->stderr_text();
+  const json live = Stopped(*client);
+  EXPECT_EQ(live["errors"], 0) << live.dump();
+  EXPECT_EQ(live["ticks_out_of_order"], 0) << live.dump();
+  EXPECT_EQ(live["log_time_zero"], 0) << live.dump();
+  EXPECT_EQ(live["last_tick"]["sensors"], recorded.at("sensors") - 1) << live.dump();
+  // The launcher stopped the bridge; its last line has its counters.
+  std::ifstream log(run_dir / "logs" / "bridge.log");
+  std::string line, last_json;
+  while (std::getline(log, line)) {
+    if (line.rfind("{\"dropped\"", 0) == 0) last_json = line;
+  }
+  ASSERT_FALSE(last_json.empty()) << "no counters in " << (run_dir / "logs" / "bridge.log");
+  EXPECT_EQ(json::parse(last_json)["dropped"], 0) << last_json;
+
+  // The recording replayed with its timing, at twice the speed.
+  std::vector<std::string> replay_args{"bridge", "--port", "0", "--replay", recording.string(),
+                                       "--rate", "2", "--wait-subscriber", "--set",
+                                       "domain_id=" + std::to_string(direx::testing::unique_domain_id())};
+  Process replay(binary("direx-monitor"), replay_args);
+  const int replay_port = StartedPort(replay);
+  ASSERT_GT(replay_port, 0);
+  auto replay_client = Node({kJs + "/foxglove_client.mjs",
+                             "ws://127.0.0.1:" + std::to_string(replay_port), "sensors",
+                             "controller_state"});
+  ASSERT_TRUE(replay_client->wait_for_stdout("\"event\":\"subscribed\"", 60s))
+      << replay_client->describe();
+  ASSERT_TRUE(replay.wait_for_stdout("\"replayed\":", 60s)) << replay.describe();
+  EXPECT_TRUE(replay_client->wait_for_stdout(CountsLine(recorded), 60s))
+      << "expected " << CountsLine(recorded) << "\n" << LastLine(replay_client->stdout_text());
+  const json replayed = Stopped(*replay_client);
+  EXPECT_EQ(replayed["errors"], 0) << replayed.dump();
+  EXPECT_EQ(replayed["ticks_out_of_order"], 0) << replayed.dump();
+  const json timing = json::parse(Lines(replay.stdout_text()).at(1));
+  // Never faster than the recorded timing allows at rate 2.
+  EXPECT_GE(timing["wall_s"].get<double>(), 0.95 * timing["recorded_s"].get<double>() / 2)
+      << timing.dump();
+  EXPECT_GT(timing["recorded_s"].get<double>(), 1.0) << timing.dump();
+  replay.signal(SIGTERM);
+  EXPECT_EQ(replay.wait_exit(30s).value_or(-1), 0) << replay.describe();
+}
+
+// A message of `topic` in the recording for which `match` holds, parsed.
+template <class Msg, class Match>
+std::optional<Msg> Find(const fs::path& recording, const std::string& topic, Match match) {
+  std::optional<Msg> found;
+  mcap::Reader reader(recording.string());
+  reader.Scan([&](const mcap::Channel& c, const mcap::Schema*, const mcap::MessageView& m) {
+    if (c.topic != topic || found) return;
+    Msg msg;
+    if (msg.ParseFromArray(m.data.data(), static_cast<int>(m.data.size())) && match(msg)) found = msg;
+  });
+  return found;
+}
+
+TEST(Bridge, LivePageInChromiumPlotsDrawsPausesStepsAndResumesARun) {
+  const std::string partition = Partition("page");
+  const auto where = Where(partition);
+  std::vector<std::string> args{"bridge", "--port", "0"};
+  args.insert(args.end(), where.begin(), where.end());
+  Process bridge(binary("direx-monitor"), args);
+  const int port = StartedPort(bridge);
+  ASSERT_GT(port, 0);
+
+  // A run paced at real time, long enough for the whole session with the
+  // page; it is stopped when the page is done.
+  const std::string runs = ::testing::TempDir() + "bridge_page_runs";
+  fs::remove_all(runs);
+  std::vector<std::string> run_args{"run",    kSpec,   "--runs-dir", runs,
+                                    "--duration", "600", "--quiet", "--set",
+                                    "time_mode=FREE_RUNNING", "--set", "sim.real_time_factor=1"};
+  run_args.insert(run_args.end(), where.begin(), where.end());
+  Process run(binary("direx"), run_args);
+
+  const fs::path shots = fs::path(DIREX_BUILD_DIR) / "test-output";
+  fs::create_directories(shots);
+  const fs::path screenshot = shots / "live_view.png";
+  fs::remove(screenshot);
+  auto page = Node({kJs + "/live_page.mjs", "http://127.0.0.1:" + std::to_string(port) + "/",
+                    screenshot.string()});
+  const auto page_code = page->wait_exit(240s);
+  run.signal(SIGINT);
+  EXPECT_TRUE(run.wait_exit(60s).has_value()) << run.describe();
+  ASSERT_EQ(page_code.value_or(-1), 0) << page->describe();
+  const json r = json::parse(LastLine(page->stdout_text()));
+  EXPECT_TRUE(fs::exists(screenshot)) << screenshot;
+  std::cout << "screenshot: " << screenshot.string() << "\ntimings: " << r["timing_ms"].dump()
+            << std::endl;
+  EXPECT_TRUE(r["view_error"].is_null()) << "no 3D view: " << r["view_error"];
+  EXPECT_EQ(r["decode_errors"], 0);
+
+  // Paused: simulated time stood across two heartbeats; STEP 10 gave exactly
+  // 10 more samples; RESUME restarted it.
+  const auto paused = r["paused"]["tick"].get<std::uint64_t>();
+  EXPECT_EQ(r["paused"]["tick_later"], paused) << r["paused"].dump();
+  EXPECT_EQ(r["paused"]["steps"], r["paused"]["steps_later"]) << r["paused"].dump();
+  EXPECT_EQ(r["stepped"]["tick"], paused + 10);
+  EXPECT_GT(r["resumed"]["tick"].get<std::uint64_t>(), paused + 10);
+
+  // What the page plotted and drew is what the run published.
+  std::vector<fs::path> folders;
+  for (const auto& e : fs::directory_iterator(runs)) folders.push_back(e.path());
+  ASSERT_EQ(folders.size(), 1u);
+  const fs::path recording = folders[0] / "recording.mcap";
+  const auto tick = r["plotted"]["tick"].get<std::uint64_t>();
+  EXPECT_EQ(tick, paused);
+  const auto state = Find<ControllerState>(recording, "controller_state", [&](const ControllerState& s) {
+    return s.robot_id() == 0 && s.tick() == tick;
+  });
+  ASSERT_TRUE(state.has_value()) << "no controller_state of tick " << tick;
+  EXPECT_EQ(r["plotted"]["tle"].get<double>(), state->tle());
+  EXPECT_EQ(r["plotted"]["tleMean"].get<double>(), state->tle_mean());
+
+  const auto pose_tick = r["pose"]["tick"].get<std::uint64_t>();
+  EXPECT_LE(pose_tick, paused);
+  EXPECT_GT(pose_tick + 5, paused);  // poses come every 4 steps
+  const auto pose = Find<PoseFrame>(recording, "poses", [&](const PoseFrame& f) {
+    return f.robot_id() == 0 && f.tick() == pose_tick;
+  });
+  ASSERT_TRUE(pose.has_value()) << "no pose of tick " << pose_tick;
+  const json& drawn = r["pose"]["drawn"]["0"];
+  ASSERT_EQ(drawn.size(), static_cast<std::size_t>(pose->bodies_size()));
+  for (int i = 0; i < pose->bodies_size(); ++i) {
+    const BodyPose& b = pose->bodies(i);
+    EXPECT_EQ(drawn[i]["name"], b.name());
+    EXPECT_EQ(drawn[i]["position"][0].get<double>(), b.p().x());
+    EXPECT_EQ(drawn[i]["position"][1].get<double>(), b.p().y());
+    EXPECT_EQ(drawn[i]["position"][2].get<double>(), b.p().z());
+    EXPECT_NEAR(drawn[i]["quaternion"][3].get<double>(), b.q().w(), 1e-12);
+  }
+  bridge.signal(SIGTERM);
+  EXPECT_EQ(bridge.wait_exit(30s).value_or(-1), 0) << bridge.describe();
+}
+
+}  // namespace
+}  // namespace direx::monitor
