@@ -66,6 +66,7 @@ target_include_directories(direx_monitor_bridge SYSTEM PRIVATE ${WEBSOCKETPP_INC
 target_compile_definitions(direx_monitor_bridge PRIVATE ASIO_STANDALONE)
 # GCC 12 sees possible null pointers in asio's and nlohmann's inlined code.
 set_source_files_properties(bridge_server.cc PROPERTIES COMPILE_OPTIONS -Wno-null-dereference)
+target_compile_options(bridge_server_test PRIVATE -Wno-null-dereference)
 
 # The live view page: its own files and the dist files of its npm packages
 # (monitor/web/install.sh puts them in monitor/web/node_modules), copied into

@@ -9,6 +9,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -55,6 +56,33 @@ class RawClient {
   bool connected() const { return connected_; }
   const std::string& response() const { return response_; }
 
+  // The payload of the next frame from the server (unmasked); empty at EOF.
+  std::string ReadFrame() {
+    unsigned char h[2];
+    if (!ReadExactly(h, 2)) return "";
+    std::uint64_t n = h[1] & 0x7F;
+    if (n >= 126) {
+      unsigned char ext[8];
+      const int k = n == 126 ? 2 : 8;
+      if (!ReadExactly(ext, static_cast<std::size_t>(k))) return "";
+      n = 0;
+      for (int i = 0; i < k; ++i) n = n << 8 | ext[i];
+    }
+    std::string payload(n, '\0');
+    if (n > 0 && !ReadExactly(payload.data(), n)) return "";
+    return payload;
+  }
+  // The next text frame whose JSON has this "op".
+  nlohmann::json ReadOp(const std::string& op) {
+    for (int i = 0; i < 100; ++i) {
+      const std::string f = ReadFrame();
+      if (f.empty()) break;
+      const auto j = nlohmann::json::parse(f, nullptr, false);
+      if (!j.is_discarded() && j.value("op", "") == op) return j;
+    }
+    return {};
+  }
+
   // A masked text frame, as a client must send.
   void SendText(const std::string& text) {
     std::string frame;
@@ -80,6 +108,16 @@ class RawClient {
       if (n <= 0) return;
       done += static_cast<std::size_t>(n);
     }
+  }
+  bool ReadExactly(void* out, std::size_t n) {
+    auto* p = static_cast<char*>(out);
+    while (n > 0) {
+      const ssize_t r = read(fd_, p, n);
+      if (r <= 0) return false;
+      p += r;
+      n -= static_cast<std::size_t>(r);
+    }
+    return true;
   }
   int fd_ = -1;
   bool connected_ = false;
@@ -140,6 +178,32 @@ TEST(BridgeServer, ASlowClientLosesMessagesButNeverSlowsThePublisher) {
   EXPECT_EQ(c.sent + c.queued + c.dropped, static_cast<std::uint64_t>(kMessages));
   // The socket holds only about the high-water mark plus what is in flight.
   EXPECT_LT(c.sent * payload.size(), std::size_t{32} << 20);
+}
+
+TEST(BridgeServer, SetsParametersThroughItsSetterAndReportsARefusal) {
+  BridgeServer server(LocalAnyPort());
+  server.SetParameters({{"learning_rate", 0.1}}, [](const Parameter& p) -> std::string {
+    if (p.value < 0 || p.value > 1) return "learning_rate must be in [0, 1], got " + std::to_string(p.value);
+    return "";
+  });
+  RawClient client(server.port(), "foxglove.websocket.v1", 1 << 16);
+  const auto info = client.ReadOp("serverInfo");
+  ASSERT_FALSE(info.is_null());
+  const auto& caps = info["capabilities"];
+  EXPECT_NE(std::find(caps.begin(), caps.end(), "parameters"), caps.end()) << info.dump();
+
+  client.SendText(R"({"op":"setParameters","id":"a","parameters":[{"name":"learning_rate","value":5}]})");
+  const auto status = client.ReadOp("status");
+  EXPECT_EQ(status["level"], 2) << status.dump();
+  EXPECT_NE(status["message"].get<std::string>().find("must be in [0, 1]"), std::string::npos);
+  auto values = client.ReadOp("parameterValues");
+  EXPECT_EQ(values["id"], "a");
+  EXPECT_EQ(values["parameters"][0]["value"], 0.1) << values.dump();
+
+  client.SendText(R"({"op":"setParameters","id":"b","parameters":[{"name":"learning_rate","value":0.25}]})");
+  values = client.ReadOp("parameterValues");
+  EXPECT_EQ(values["id"], "b");
+  EXPECT_EQ(values["parameters"][0]["value"], 0.25) << values.dump();
 }
 
 }  // namespace

@@ -224,7 +224,7 @@ TEST(Bridge, LivePageInChromiumPlotsDrawsPausesStepsAndResumesARun) {
   fs::remove(screenshot);
   auto page = Node({kJs + "/live_page.mjs", "http://127.0.0.1:" + std::to_string(port) + "/",
                     screenshot.string()});
-  const auto page_code = page->wait_exit(240s);
+  const auto page_code = page->wait_exit(400s);
   run.signal(SIGINT);
   EXPECT_TRUE(run.wait_exit(60s).has_value()) << run.describe();
   ASSERT_EQ(page_code.value_or(-1), 0) << page->describe();

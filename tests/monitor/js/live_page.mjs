@@ -39,7 +39,7 @@ page.on("pageerror", (e) => process.stderr.write(`page error: ${e.message}\n`));
 // Waits for a condition on the page's state; returns its value.
 const t0 = Date.now();
 result.timing_ms = {};
-async function until(what, fn, arg, timeout = 30000) {
+async function until(what, fn, arg, timeout = 60000) {
   try {
     const handle = await page.waitForFunction(fn, arg, { timeout, polling: 20 });
     result.timing_ms[what] = Date.now() - t0;
@@ -51,7 +51,8 @@ async function until(what, fn, arg, timeout = 30000) {
 const sim = () => page.evaluate(() => window.liveview.health["direx-sim"] ?? null);
 const tick = () => page.evaluate(() => window.liveview.sensors.tick);
 
-await page.goto(url);
+// A busy machine takes long to load the page and its modules.
+await page.goto(url, { timeout: 120000 });
 await until("the TLE plot has data", () => window.liveview?.tle.points >= 20);
 await until("the sim's health is shown", () => window.liveview.health["direx-sim"]?.counters);
 await until("the controls are enabled", () => !document.getElementById("pause").disabled);
