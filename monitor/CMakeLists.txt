@@ -127,6 +127,7 @@ target_compile_definitions(monitor_cli_test PRIVATE
 direx_test(bridge_test ${PROJECT_SOURCE_DIR}/tests/monitor/bridge_test.cc
   DEPS direx_mcap direx_idl nlohmann_json::nlohmann_json direx_test_support LABELS integration)
 add_dependencies(bridge_test direx direx-sim direx-controller direx-monitor)
+target_compile_options(bridge_test PRIVATE -Wno-null-dereference)  # nlohmann, inlined
 
 # Throughput benchmark of the recorder beside a raw DDS receiver (timed CLI).
 add_executable(monitor_throughput_bench ${PROJECT_SOURCE_DIR}/tests/bench/monitor_throughput_bench.cc)

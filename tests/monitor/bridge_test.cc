@@ -58,11 +58,22 @@ std::string Partition(const std::string& test) {
   return "bridge-" + test + "-" + std::to_string(getpid());
 }
 
+// The last complete line of `text` that starts with `prefix`, parsed.
+json LastLineStarting(const std::string& text, const std::string& prefix) {
+  const auto lines = Lines(text);
+  for (auto it = lines.rbegin(); it != lines.rend(); ++it) {
+    if (it->rfind(prefix, 0) != 0) continue;
+    const json j = json::parse(*it, nullptr, false);
+    if (j.is_object()) return j;
+  }
+  ADD_FAILURE() << "no line starting with " << prefix << " in:\n" << text;
+  return json::object();
+}
+
 // Starts a bridge and returns its port (from its first stdout line).
 int StartedPort(Process& bridge) {
   EXPECT_TRUE(bridge.wait_for_stdout("\"port\":", 60s)) << bridge.describe();
-  const auto lines = Lines(bridge.stdout_text());
-  return lines.empty() ? 0 : json::parse(lines.front()).at("port").get<int>();
+  return LastLineStarting(bridge.stdout_text(), "{\"page\"").value("port", 0);
 }
 
 std::unique_ptr<Process> Node(const std::vector<std::string>& args) {
@@ -90,7 +101,7 @@ std::string CountsLine(const std::map<std::string, std::uint64_t>& counts) {
 json Stopped(Process& client) {
   client.signal(SIGTERM);
   EXPECT_EQ(client.wait_exit(30s).value_or(-1), 0) << client.describe();
-  return json::parse(LastLine(client.stdout_text()));
+  return LastLineStarting(client.stdout_text(), "{\"event\":\"counts\"");
 }
 
 TEST(Bridge, FoxgloveClientDecodesEveryMessageOfALockStepRunAndOfItsReplay) {
@@ -126,7 +137,7 @@ TEST(Bridge, FoxgloveClientDecodesEveryMessageOfALockStepRunAndOfItsReplay) {
 
   auto client = Node({kJs + "/foxglove_client.mjs", url, "sensors", "controller_state"});
   ASSERT_TRUE(client->wait_for_stdout("\"event\":\"subscribed\"", 60s)) << client->describe();
-  const json subscribed = json::parse(Lines(client->stdout_text()).front());
+  const json subscribed = LastLineStarting(client->stdout_text(), "{\"event\":\"subscribed\"");
   EXPECT_FALSE(subscribed["server"]["metadata"]["partition"].get<std::string>().empty());
   for (const char* topic : {"sensors", "controller_state", "motors", "poses", "health", "sim_control"}) {
     EXPECT_NE(std::find(subscribed["advertised"].begin(), subscribed["advertised"].end(), topic),
@@ -177,7 +188,7 @@ TEST(Bridge, FoxgloveClientDecodesEveryMessageOfALockStepRunAndOfItsReplay) {
   const json replayed = Stopped(*replay_client);
   EXPECT_EQ(replayed["errors"], 0) << replayed.dump();
   EXPECT_EQ(replayed["ticks_out_of_order"], 0) << replayed.dump();
-  const json timing = json::parse(Lines(replay.stdout_text()).at(1));
+  const json timing = LastLineStarting(replay.stdout_text(), "{\"channels\"");
   // Never faster than the recorded timing allows at rate 2.
   EXPECT_GE(timing["wall_s"].get<double>(), 0.95 * timing["recorded_s"].get<double>() / 2)
       << timing.dump();
@@ -228,7 +239,7 @@ TEST(Bridge, LivePageInChromiumPlotsDrawsPausesStepsAndResumesARun) {
   run.signal(SIGINT);
   EXPECT_TRUE(run.wait_exit(60s).has_value()) << run.describe();
   ASSERT_EQ(page_code.value_or(-1), 0) << page->describe();
-  const json r = json::parse(LastLine(page->stdout_text()));
+  const json r = LastLineStarting(page->stdout_text(), "{\"timing_ms\"");
   EXPECT_TRUE(fs::exists(screenshot)) << screenshot;
   std::cout << "screenshot: " << screenshot.string() << "\ntimings: " << r["timing_ms"].dump()
             << std::endl;

@@ -87,7 +87,7 @@ const timer = setInterval(() => {
 
 process.on("SIGTERM", () => {
   clearInterval(timer);
-  print(out);
   client.close();
-  process.exit(0);
+  // Writes to a pipe are asynchronous: exit once the last line is out.
+  process.stdout.write(JSON.stringify(out) + "\n", () => process.exit(0));
 });
