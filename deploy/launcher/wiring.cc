@@ -63,8 +63,14 @@ std::vector<std::string> CheckWiring(const std::vector<Placement>& placements) {
       const auto w = writers.find(e.topic);
       if (w == writers.end()) {
         if (!e.optional) {
+          // The one a bare `direx run` meets: say what drives the robot.
+          const std::string hint =
+              e.topic == "motors"
+                  ? " (nothing drives the robots: set controller.drive_motors: true, or run a "
+                    "spec from deploy/experiments/, e.g. sphere_homeokinesis.pbtxt)"
+                  : "";
           errors.push_back(p.name + " subscribes to " + Describe(e) +
-                           ", which no service of this run publishes");
+                           ", which no service of this run publishes" + hint);
         }
         continue;
       }

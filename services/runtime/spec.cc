@@ -7,7 +7,10 @@
 #include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <memory>
 #include <sstream>
+
+#include "services/runtime/spec_check.h"
 
 namespace direx {
 
@@ -128,15 +131,121 @@ ExperimentSpec default_spec() {
   return spec;
 }
 
-void merge_spec_text(std::string_view text, const std::string& source, ExperimentSpec& spec) {
+namespace {
+
+// Parses like merge_spec_text and records where each field was written.
+void merge_spec_text(std::string_view text, const std::string& source, ExperimentSpec& spec,
+                     TextFormat::ParseInfoTree* locations) {
   TextFormat::Parser parser;
   CollectErrors errors(source, text);
   parser.RecordErrorsTo(&errors);
+  parser.WriteLocationsTo(locations);
   ExperimentSpec merged = spec;
   if (!parser.MergeFromString(std::string(text), &merged)) {
     throw SpecError(errors.first().empty() ? source + ": cannot parse" : errors.first());
   }
   spec = std::move(merged);
+}
+
+// One layer of the spec (defaults, the file) with its text and field locations.
+struct Layer {
+  std::string source;
+  std::string text;
+  std::unique_ptr<TextFormat::ParseInfoTree> locations =
+      std::make_unique<TextFormat::ParseInfoTree>();
+};
+
+// "file:line:column" and the line with a caret, if `layer` wrote the field at `path`.
+std::string located_in(const Layer& layer, const FieldPath& path) {
+  const TextFormat::ParseInfoTree* tree = layer.locations.get();
+  for (size_t i = 0; i + 1 < path.size() && tree != nullptr; ++i) {
+    tree = tree->GetTreeForNested(path[i].field, path[i].index);
+  }
+  if (tree == nullptr || path.empty()) return {};
+  const auto at = tree->GetLocation(path.back().field, path.back().index);
+  if (at.line < 0) return {};
+  std::string where =
+      layer.source + ":" + std::to_string(at.line + 1) + ":" + std::to_string(at.column + 1);
+  size_t start = 0;
+  for (int i = 0; i < at.line && start != std::string::npos; ++i) {
+    start = layer.text.find('\n', start);
+    if (start != std::string::npos) ++start;
+  }
+  if (start != std::string::npos && start < layer.text.size()) {
+    const std::string line = layer.text.substr(start, layer.text.find('\n', start) - start);
+    where += "\n    " + line + "\n    " + std::string(static_cast<size_t>(at.column), ' ') + "^";
+  }
+  return where;
+}
+
+// Where the value at `path` came from: the last --set that wrote it or a
+// message holding it, else the file's line, else the defaults' line.
+std::string origin_of(const FieldPath& path, const std::vector<const Layer*>& layers,
+                      const std::vector<std::string>& overrides) {
+  for (auto it = overrides.rbegin(); it != overrides.rend(); ++it) {
+    const size_t eq = it->find('=');
+    if (eq == std::string::npos) continue;
+    const auto segments = parse_path(trim(std::string_view(*it).substr(0, eq)), *it);
+    bool prefix = segments.size() <= path.size();
+    for (size_t i = 0; prefix && i < segments.size(); ++i) {
+      prefix = segments[i].name == path[i].field->name() &&
+               (!segments[i].indexed || static_cast<int>(segments[i].index) == path[i].index);
+    }
+    if (prefix) return "--set " + *it;
+  }
+  for (auto it = layers.rbegin(); it != layers.rend(); ++it) {
+    std::string where = located_in(**it, path);
+    if (!where.empty()) return where;
+  }
+  return {};
+}
+
+// Ranges from the protos (spec_check.h), then what crosses fields.
+std::vector<RangeViolation> violations_of(const ExperimentSpec& spec) {
+  std::vector<RangeViolation> out = check_ranges(spec);
+  const auto* descriptor = ExperimentSpec::descriptor();
+  const auto* services = descriptor->FindFieldByName("services");
+  const auto* robots = descriptor->FindFieldByName("robots");
+  for (int i = 0; i < spec.services_size(); ++i) {
+    const uint32_t instances = spec.services(i).instances();
+    if (instances > static_cast<uint32_t>(std::max(1, spec.robots_size()))) {
+      out.push_back(
+          {{{services, i}, {ServiceLaunch::descriptor()->FindFieldByName("instances"), -1}},
+           "= " + std::to_string(instances) + ": more instances than robots (" +
+               std::to_string(spec.robots_size()) + ")"});
+    }
+  }
+  for (int i = 0; i < spec.robots_size(); ++i) {
+    for (int j = 0; j < i; ++j) {
+      if (spec.robots(j).id() == spec.robots(i).id()) {
+        out.push_back({{{robots, i}, {RobotSpec::descriptor()->FindFieldByName("id"), -1}},
+                       "= " + std::to_string(spec.robots(i).id()) +
+                           ": robot id appears twice (also robots[" + std::to_string(j) + "])"});
+      }
+    }
+  }
+  return out;
+}
+
+void throw_first(const std::vector<RangeViolation>& violations,
+                 const std::vector<const Layer*>& layers,
+                 const std::vector<std::string>& overrides) {
+  if (violations.empty()) return;
+  const RangeViolation& v = violations.front();
+  const std::string origin = origin_of(v.path, layers, overrides);
+  // The caret line goes after the message, as compilers print it.
+  const size_t newline = origin.find('\n');
+  const std::string head = origin.substr(0, newline);
+  std::string text = (head.empty() ? "" : head + ": ") + path_text(v.path) + " " + v.message;
+  if (newline != std::string::npos) text += origin.substr(newline);
+  if (violations.size() > 1) text += "\n(" + std::to_string(violations.size() - 1) + " more)";
+  throw SpecError(text);
+}
+
+}  // namespace
+
+void merge_spec_text(std::string_view text, const std::string& source, ExperimentSpec& spec) {
+  merge_spec_text(text, source, spec, nullptr);
 }
 
 void apply_override(std::string_view assignment, ExperimentSpec& spec) {
@@ -217,47 +326,24 @@ void apply_override(std::string_view assignment, ExperimentSpec& spec) {
   }
 }
 
-void validate_spec(const ExperimentSpec& spec) {
-  if (spec.domain_id() > 232) {
-    throw SpecError("domain_id " + std::to_string(spec.domain_id()) +
-                    " is out of range: Fast DDS ports allow 0..232 (use 0..101 for parallel runs)");
-  }
-  // NaN compares false: `!(x >= 0)` catches it with the negatives.
-  if (!(spec.duration_s() >= 0) || std::isinf(spec.duration_s()))
-    throw SpecError("duration_s must be a finite number of simulated seconds >= 0");
-  // Keyed DDS topics hold at most 256 instances (services/runtime/dds_bus.cc).
-  if (spec.robots_size() > 256) {
-    throw SpecError("robots: " + std::to_string(spec.robots_size()) +
-                    " robots; a run serves at most 256");
-  }
-  for (int i = 0; i < spec.services_size(); ++i) {
-    const uint32_t instances = spec.services(i).instances();
-    if (instances > static_cast<uint32_t>(std::max(1, spec.robots_size()))) {
-      throw SpecError("services[" + std::to_string(i) + "].instances " + std::to_string(instances) +
-                      ": more instances than robots (" + std::to_string(spec.robots_size()) + ")");
-    }
-  }
-  std::vector<uint32_t> ids;
-  for (const auto& robot : spec.robots()) {
-    for (uint32_t id : ids) {
-      if (id == robot.id()) throw SpecError("robots: robot id " + std::to_string(id) + " appears twice");
-    }
-    ids.push_back(robot.id());
-  }
-}
+void validate_spec(const ExperimentSpec& spec) { throw_first(violations_of(spec), {}, {}); }
 
 ExperimentSpec load_spec(const std::string& path, const std::vector<std::string>& overrides) {
-  ExperimentSpec spec = default_spec();
+  ExperimentSpec spec;
+  Layer defaults{"defaults.pbtxt", kDefaultSpecText};
+  merge_spec_text(defaults.text, defaults.source, spec, defaults.locations.get());
+  Layer file{path, {}};
   if (!path.empty()) {
     std::ifstream in(path);
     if (!in) throw SpecError(path + ": cannot open the spec file");
     std::stringstream text;
     text << in.rdbuf();
-    merge_spec_text(text.str(), path, spec);
+    file.text = text.str();
+    merge_spec_text(file.text, path, spec, file.locations.get());
   }
   for (const auto& assignment : overrides) apply_override(assignment, spec);
   if (spec.robots().empty()) spec.add_robots()->set_kind(SPHERE);
-  validate_spec(spec);
+  throw_first(violations_of(spec), {&defaults, &file}, overrides);
   return spec;
 }
 

@@ -218,7 +218,7 @@ TEST(Launcher, RefusesNamesThatWouldEscapeTheRunsAndBinaryFolders) {
   fs::remove_all(dir);
   fs::create_directories(dir);
   const std::vector<std::pair<std::string, std::string>> cases = {
-      {"name: \"../escape\"\n", "name \"../escape\""},
+      {"name: \"../escape\"\n", "name = \"../escape\": must be one path component"},
       {"services { name: \"sh\" binary: \"../../../../bin/sh\" args: \"-c\" args: \"touch /tmp/x\" }\n",
        "services[0].binary"},
       {"services { name: \"../log\" binary: \"direx-sim\" }\n", "services[0].name"}};
