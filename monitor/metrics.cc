@@ -47,27 +47,51 @@ double MetricsCollector::duration_s() const {
   return messages_ ? static_cast<double>(last_ns_ - t0_ns_) * 1e-9 : 0.0;
 }
 
-void MetricsCollector::TrackTick(TopicStats& topic, std::uint32_t robot, std::uint64_t tick) {
-  auto [it, first] = topic.last_tick.try_emplace(robot, tick);
+void MetricsCollector::TrackTick(TopicStats& topic, std::uint32_t robot, std::uint64_t writer,
+                                 std::uint64_t tick) {
+  using Stream = TopicStats::TickStream;
+  auto& streams = topic.tick_streams[robot];
+  auto [it, first] = streams.try_emplace(writer);
+  Stream& s = it->second;
+  const Stream before = s;
   if (first) {
     // Episodes count ticks from 0: a stream that starts later lost its start.
-    topic.dropped += tick;
-    return;
-  }
-  std::uint64_t& last = it->second;
-  if (tick == last + 1) {
-    last = tick;
-  } else if (tick > last + 1) {
-    topic.dropped += tick - last - 1;
-    last = tick;
-  } else if (tick + 1 < last) {
+    s.dropped += tick;
+    s.last = tick;
+  } else if (tick == s.last + 1) {
+    s.last = tick;
+  } else if (tick > s.last + 1) {
+    s.dropped += tick - s.last - 1;
+    s.last = tick;
+  } else if (tick + 1 < s.last) {
     // A jump back: a new episode restarted the tick count (from 0).
-    ++topic.restarts;
-    topic.dropped += tick;
-    last = tick;
+    ++s.restarts;
+    s.dropped += tick;
+    s.last = tick;
   } else {
-    ++topic.duplicate_or_old;
+    ++s.duplicate_or_old;
   }
+  ++s.samples;
+  ++topic.tracked;
+  auto apply = [&](const Stream& plus, const Stream& minus) {
+    topic.dropped += plus.dropped - minus.dropped;
+    topic.duplicate_or_old += plus.duplicate_or_old - minus.duplicate_or_old;
+    topic.restarts += plus.restarts - minus.restarts;
+    topic.main_samples += plus.samples - minus.samples;
+  };
+  const auto main = topic.main_writer.find(robot);
+  if (main == topic.main_writer.end()) {
+    topic.main_writer[robot] = writer;
+    apply(s, Stream{});
+  } else if (main->second == writer) {
+    apply(s, before);
+  } else if (const Stream& current = streams.at(main->second); s.samples > current.samples) {
+    // This writer has become the robot's main stream.
+    apply(Stream{}, current);
+    apply(s, Stream{});
+    main->second = writer;
+  }
+  topic.other_writer_samples = topic.tracked - topic.main_samples;
 }
 
 void MetricsCollector::AddTle(std::uint32_t robot, double tle, double controller_mean,
@@ -153,19 +177,25 @@ void MetricsCollector::Add(const ReceivedMessage& m) {
       ++topic.bad_payload;
       return;
     }
-    TrackTick(topic, d.sensor.robot_id(), d.sensor.tick());
+    for (const double v : d.sensor.values()) {
+      if (!std::isfinite(v)) {
+        ++topic.nonfinite;
+        return;
+      }
+    }
+    TrackTick(topic, d.sensor.robot_id(), m.writer_id, d.sensor.tick());
   } else if (m.type == "direx.MotorCommand") {
     if (!ParseInto(&d.motor, m.payload)) {
       ++topic.bad_payload;
       return;
     }
-    TrackTick(topic, d.motor.robot_id(), d.motor.tick());
+    TrackTick(topic, d.motor.robot_id(), m.writer_id, d.motor.tick());
   } else if (m.type == "direx.ControllerState") {
     if (!ParseInto(&d.state, m.payload)) {
       ++topic.bad_payload;
       return;
     }
-    TrackTick(topic, d.state.robot_id(), d.state.tick());
+    TrackTick(topic, d.state.robot_id(), m.writer_id, d.state.tick());
     AddTle(d.state.robot_id(), d.state.tle(), d.state.tle_mean(), d.state.xi_norm2());
   } else if (m.type == "direx.Metric") {
     if (!ParseInto(&d.metric, m.payload)) {
@@ -252,6 +282,8 @@ nlohmann::json MetricsCollector::Summary() const {
         {"sequence_gaps", t.sequence_gaps},
         {"duplicate_or_old", t.duplicate_or_old},
         {"restarts", t.restarts},
+        {"other_writer_samples", t.other_writer_samples},
+        {"nonfinite", t.nonfinite},
         {"latency_mean_ms",
          t.latency_samples ? 1e3 * t.latency_sum_s / static_cast<double>(t.latency_samples) : 0.0},
         {"latency_max_ms", 1e3 * t.latency_max_s},

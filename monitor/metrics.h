@@ -70,8 +70,24 @@ struct TopicStats {
   double latency_sum_s = 0;
   double latency_max_s = 0;
   std::uint64_t latency_samples = 0;
-  std::map<std::uint32_t, std::uint64_t> last_tick;  // per robot
-  std::uint64_t bin_count = 0;                       // messages in the open bin
+  // Ticks are followed per robot and writer; dropped, duplicate_or_old and
+  // restarts are those of each robot's main writer (the one with the most
+  // samples: the sim's own stream), so that a foreign writer's bogus ticks
+  // cannot make the counts (issue 15: 189,519,956 "dropped").
+  struct TickStream {
+    std::uint64_t last = 0;
+    std::uint64_t samples = 0;
+    std::uint64_t dropped = 0;
+    std::uint64_t duplicate_or_old = 0;
+    std::uint64_t restarts = 0;
+  };
+  std::map<std::uint32_t, std::map<std::uint64_t, TickStream>> tick_streams;  // robot -> writer
+  std::map<std::uint32_t, std::uint64_t> main_writer;                         // robot -> writer
+  std::uint64_t tracked = 0;               // per-step samples followed
+  std::uint64_t main_samples = 0;          // of those, from the robots' main writers
+  std::uint64_t other_writer_samples = 0;  // tracked - main_samples
+  std::uint64_t nonfinite = 0;  // sensor samples with a NaN or infinite value: not followed
+  std::uint64_t bin_count = 0;  // messages in the open bin
 };
 
 // Per-robot TLE statistics.
@@ -129,7 +145,7 @@ class MetricsCollector {
  private:
   struct Decoders;
   void CloseBin();
-  void TrackTick(TopicStats& topic, std::uint32_t robot, std::uint64_t tick);
+  void TrackTick(TopicStats& topic, std::uint32_t robot, std::uint64_t writer, std::uint64_t tick);
   void AddTle(std::uint32_t robot, double tle, double controller_mean, double xi_norm2);
 
   MetricsParams params_;

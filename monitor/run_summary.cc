@@ -32,6 +32,14 @@ nlohmann::json number(double v) { return std::isfinite(v) ? nlohmann::json(v) : 
 }  // namespace
 
 void RunObserver::on_sensors(const SensorSample& s) {
+  // A sample with a NaN or infinite value is no sim's (its divergence resets
+  // the episode): one would poison the robot's travel and speed (issue 15).
+  const auto& p = s.task().position();
+  if (!std::isfinite(s.sim_time()) || !std::isfinite(p.x()) || !std::isfinite(p.y()) ||
+      !std::isfinite(p.z()))
+    return;
+  for (const double v : s.values())
+    if (!std::isfinite(v)) return;
   std::lock_guard<std::mutex> lock(mutex_);
   Row& row = rows_[s.robot_id()][s.tick()];
   row.t = s.sim_time();

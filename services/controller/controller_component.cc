@@ -1,8 +1,8 @@
 #include "services/controller/controller_component.h"
 
 #include <Eigen/Dense>
-
 #include <chrono>
+#include <cmath>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -62,7 +62,10 @@ const ComponentKind& ControllerKind() {
       "(docs/design.md, services/controller/homeokinesis.h).",
       TopicsFor,
       [](const ExperimentSpec& spec) {
-        ParamsFromConfig(spec.controller(), 1, 1, 0.01, 0);
+        // With the run's control step: its limits cross fields (running_mean_s /
+        // control_dt, learn_for_s / control_dt).
+        const double dt = spec.sim().control_dt() > 0 ? spec.sim().control_dt() : 0.01;
+        ParamsFromConfig(spec.controller(), 1, 1, dt, 0);
         NoiseFromConfig(spec.controller(), 0);
       },
       [](ComponentContext& c) -> std::unique_ptr<Component> {
@@ -83,6 +86,11 @@ struct ControllerComponent::RobotLoop {
   uint64_t steps = 0;
   uint64_t episode = 0;
   int64_t last_tick = -1;
+  // Samples in a row that were too far from the stream, each the tick after
+  // the one before: kResyncRun of them move the stream.
+  int far_run = 0;
+  uint64_t far_episode = 0;
+  int64_t far_tick = 0;
 };
 
 ControllerComponent::ControllerComponent(ComponentContext& c)
@@ -93,7 +101,9 @@ ControllerComponent::ControllerComponent(ComponentContext& c)
       skipped_(c.counters["nonfinite_samples"]),
       wrong_size_(c.counters["bad_sample_size"]),
       foreign_(c.counters["unserved_robot_samples"]),
-      stale_(c.counters["stale_samples"]) {
+      stale_(c.counters["stale_samples"]),
+      nonfinite_(c.counters["dropped_nonfinite_samples"]),
+      bogus_(c.counters["bogus_ticks"]) {
   if (served_.empty()) {
     for (const auto& r : spec_.robots()) served_.insert(r.id());
   }
@@ -168,13 +178,39 @@ void ControllerComponent::OnSensors(const SensorSample& sample) {
     ++wrong_size_;
     return;
   }
+  for (int i = 0; i < n; ++i) {
+    if (!std::isfinite(sample.values(i))) {
+      ++nonfinite_;
+      return;
+    }
+  }
   // Each tick once: a late joiner receives the sim's recent history, and a
   // repeated sample must not step the controller twice.
   const auto tick = static_cast<int64_t>(sample.tick());
-  if (sample.episode() == loop->episode && tick <= loop->last_tick) {
-    ++stale_;
-    return;
+  if (loop->last_tick >= 0) {
+    const bool same = sample.episode() == loop->episode;
+    const bool next = sample.episode() == loop->episode + 1 && tick < kMaxTickJump;
+    const bool far =
+        same ? (tick > loop->last_tick + kMaxTickJump || tick < loop->last_tick - kMaxTickJump)
+             : !next;
+    if (far) {
+      const bool continues =
+          loop->far_run > 0 && sample.episode() == loop->far_episode && tick == loop->far_tick + 1;
+      loop->far_run = continues ? loop->far_run + 1 : 1;
+      loop->far_episode = sample.episode();
+      loop->far_tick = tick;
+      if (loop->far_run < kResyncRun) {
+        ++bogus_;
+        return;
+      }
+      log_.warn("robot {}: the sensor stream moved to episode {} tick {}", sample.robot_id(),
+                sample.episode(), tick);
+    } else if (same && tick <= loop->last_tick) {
+      ++stale_;
+      return;
+    }
   }
+  loop->far_run = 0;
   loop->episode = sample.episode();
   loop->last_tick = tick;
   for (int i = 0; i < n; ++i) loop->x[i] = sample.values(i);

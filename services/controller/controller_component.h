@@ -18,6 +18,14 @@
 // joiner's history) is counted as `stale_samples` and not stepped. Samples of
 // robots it does not serve, of the wrong size or without sizes are counted
 // (`unserved_robot_samples`, `bad_sample_size`), never fatal.
+//
+// What a foreign or broken writer sends cannot derail a robot's stream: a
+// sample with a NaN or infinite value is dropped (`dropped_nonfinite_samples`)
+// before it can move the tick, and a tick more than kMaxTickJump away from the
+// robot's last one (or an episode that is not the current one or the next) is
+// dropped as `bogus_ticks`. Only kResyncRun such samples in a row, each the
+// tick after the one before, move the stream there (a sim restarted at another
+// tick).
 #ifndef DIREX_SERVICES_CONTROLLER_CONTROLLER_COMPONENT_H_
 #define DIREX_SERVICES_CONTROLLER_CONTROLLER_COMPONENT_H_
 
@@ -47,6 +55,11 @@ class ControllerComponent final : public Component {
 
  private:
   struct RobotLoop;
+  // The depth of a stream's history (docs/runtime.md): a late joiner's first
+  // sample is at most this far behind, a real stream never jumps further.
+  static constexpr int64_t kMaxTickJump = 1024;
+  static constexpr int kResyncRun = 8;
+
   void OnSensors(const SensorSample& sample);
   RobotLoop* LoopFor(const SensorSample& sample);
 
@@ -59,6 +72,8 @@ class ControllerComponent final : public Component {
   std::atomic<uint64_t>& wrong_size_;
   std::atomic<uint64_t>& foreign_;
   std::atomic<uint64_t>& stale_;
+  std::atomic<uint64_t>& nonfinite_;
+  std::atomic<uint64_t>& bogus_;
 
   std::unique_ptr<Publisher<MotorCommand>> exploration_;
   std::unique_ptr<Publisher<MotorCommand>> motors_;  // null unless drive_motors

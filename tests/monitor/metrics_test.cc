@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <limits>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -21,9 +22,10 @@ struct Feeder {
   std::string bytes;  // keeps the payload alive during Add
 
   void Send(const char* topic, const google::protobuf::Message& m, std::uint64_t log_ns,
-            std::uint64_t publish_ns = 0) {
+            std::uint64_t publish_ns = 0, std::uint64_t writer = 0) {
     bytes = m.SerializeAsString();
     ReceivedMessage r;
+    r.writer_id = writer;
     r.topic = topic;
     r.type = m.GetDescriptor()->full_name();
     r.log_time_ns = log_ns;
@@ -142,6 +144,52 @@ TEST(Metrics, LateAndBadPayloads) {
   EXPECT_EQ(t.dropped, 0u);
   const auto summary = metrics.Summary();
   EXPECT_NEAR(summary["topics"]["sensors"]["latency_mean_ms"].get<double>(), 175.0, 1e-6);
+}
+
+// Issue 15: 200 NaN/Inf samples with bogus ticks from a foreign writer made
+// the monitor report 189,519,956 dropped. The counts follow the sim's stream.
+TEST(Metrics, AForeignWritersBogusTicksDoNotCountAsDrops) {
+  MetricsCollector metrics;
+  Feeder f{&metrics, {}};
+  constexpr std::uint64_t kSim = 11, kForeign = 99;
+  SensorSample s;
+  s.add_values(0.5);
+  for (std::uint64_t tick = 0; tick < 300; ++tick) {
+    s.set_tick(tick);
+    s.set_values(0, 0.5);
+    f.Send("sensors", s, kT0 + tick * kMs, 0, kSim);
+    if (tick % 3 == 0) {
+      SensorSample bogus;
+      bogus.set_tick(189519956 + tick);
+      bogus.add_values(tick % 2 ? std::numeric_limits<double>::quiet_NaN() : 1.0);
+      f.Send("sensors", bogus, kT0 + tick * kMs, 0, kForeign);
+    }
+  }
+  const TopicStats& t = metrics.topics().at("sensors");
+  EXPECT_EQ(t.dropped, 0u);
+  EXPECT_EQ(t.duplicate_or_old, 0u);
+  EXPECT_EQ(t.nonfinite, 50u);
+  EXPECT_EQ(t.other_writer_samples, 50u);
+  EXPECT_EQ(metrics.Summary()["topics"]["sensors"]["other_writer_samples"], 50);
+}
+
+TEST(Metrics, TheMainStreamIsTheWriterWithTheMostSamples) {
+  MetricsCollector metrics;
+  Feeder f{&metrics, {}};
+  SensorSample s;
+  // The foreign writer comes first, with a late tick; the sim overtakes it.
+  for (std::uint64_t i = 0; i < 3; ++i) {
+    s.set_tick(1000000 + i);
+    f.Send("sensors", s, kT0, 0, 5);
+  }
+  for (std::uint64_t tick = 0; tick < 10; ++tick) {
+    s.set_tick(tick);
+    f.Send("sensors", s, kT0 + tick * kMs, 0, 6);
+  }
+  const TopicStats& t = metrics.topics().at("sensors");
+  EXPECT_EQ(t.dropped, 0u);
+  EXPECT_EQ(t.main_writer.at(0), 6u);
+  EXPECT_EQ(t.other_writer_samples, 3u);
 }
 
 TEST(Metrics, NrmsePerPrimitiveKeepsTheLastValue) {

@@ -9,6 +9,7 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <map>
 #include <vector>
 
@@ -112,6 +113,42 @@ TEST(ControllerComponentTest, CountsSamplesItCannotUseAndKeepsWorking) {
   EXPECT_EQ(h.counters["unserved_robot_samples"].load(), 1u);
   EXPECT_EQ(h.counters["bad_sample_size"].load(), 2u);
   EXPECT_EQ(h.proposals.size(), 2u);
+}
+
+// Issue 15: NaN/Inf samples with bogus ticks from a foreign writer must not
+// stop the robot's own stream.
+TEST(ControllerComponentTest, NonFiniteSamplesAndBogusTicksDoNotDerailTheStream) {
+  Harness h(SphereSpec(false));
+  for (uint64_t t = 0; t < 10; ++t) h.sensors->publish(Sample(0, t, 6, 0.0));
+  SensorSample poison = Sample(0, 1000000000, 6, 0.0);
+  poison.set_values(2, std::numeric_limits<double>::quiet_NaN());
+  SensorSample inf = Sample(0, 11, 6, 0.0);
+  inf.set_values(0, std::numeric_limits<double>::infinity());
+  SensorSample far = Sample(0, 1000000000, 6, 0.0);  // finite, tick far ahead
+  SensorSample episode = Sample(0, 10, 6, 0.0);
+  episode.set_episode(77);  // not this episode or the next
+  for (int i = 0; i < 100; ++i) {
+    h.sensors->publish(poison);
+    h.sensors->publish(inf);
+    h.sensors->publish(far);
+    h.sensors->publish(episode);
+  }
+  for (uint64_t t = 10; t < 20; ++t) h.sensors->publish(Sample(0, t, 6, 0.0));
+  ASSERT_EQ(h.proposals.size(), 20u) << "every tick of the real stream answered";
+  EXPECT_EQ(h.proposals.back().tick(), 19u);
+  EXPECT_EQ(h.counters["dropped_nonfinite_samples"].load(), 200u);
+  EXPECT_EQ(h.counters["bogus_ticks"].load(), 200u);
+  EXPECT_EQ(h.counters["steps"].load(), 20u);
+}
+
+TEST(ControllerComponentTest, AStreamThatMovedForGoodIsFollowedAfterAFewTicks) {
+  Harness h(SphereSpec(false));
+  for (uint64_t t = 0; t < 5; ++t) h.sensors->publish(Sample(0, t, 6, 0.0));
+  // A sim restarted far ahead: 7 ticks in a row are held back, the 8th is followed.
+  for (uint64_t t = 50000; t < 50010; ++t) h.sensors->publish(Sample(0, t, 6, 0.0));
+  EXPECT_EQ(h.counters["bogus_ticks"].load(), 7u);
+  ASSERT_EQ(h.proposals.size(), 5u + 3u);
+  EXPECT_EQ(h.proposals.back().tick(), 50009u);
 }
 
 TEST(ControllerComponentTest, NoiseAloneSendsSeededColouredNoiseOfTheSensorNoise) {
