@@ -133,6 +133,7 @@ int Record(int argc, char** argv) {
     o.recording_path = out.empty() ? (fs::path(run_dir) / "recording.mcap").string() : out;
     o.metrics_path = (fs::path(run_dir) / "metrics.csv").string();
     o.summary_path = (fs::path(run_dir) / "summary.json").string();
+    o.rejected_path = (fs::path(run_dir) / "rejected_samples.jsonl").string();
     o.flush_period_s = flush_period_s > 0
                            ? flush_period_s
                            : (monitor.flush_period_s() > 0 ? monitor.flush_period_s() : 1.0);
@@ -146,9 +147,10 @@ int Record(int argc, char** argv) {
     ctx.set_state(direx::Health::READY);
     const auto start = std::chrono::steady_clock::now();
     std::uint64_t flushes = 0;
-    while (!ctx.wait_for_stop(milliseconds(20))) {
+    while (!ctx.wait_for_stop(milliseconds(20)) && recorder.failure().empty()) {
       const auto stats = recorder.stats();
       ctx.counters()["recorded"] = stats.written;
+      ctx.counters()["rejected_samples"] = stats.rejected;
       if (progress && stats.flushes != flushes) {
         flushes = stats.flushes;
         std::cout << json{{"flushes", stats.flushes},
@@ -166,11 +168,23 @@ int Record(int argc, char** argv) {
     }
     recorder.Stop();
     const auto stats = recorder.stats();
+    ctx.counters()["recorded"] = stats.written;
+    ctx.counters()["rejected_samples"] = stats.rejected;
     std::cout << json{{"recording", o.recording_path}, {"received", stats.received},
                       {"written", stats.written},      {"invalid", stats.invalid},
+                      {"rejected", stats.rejected},    {"unwritten", stats.unwritten},
                       {"bytes", stats.bytes},          {"topics", recorder.subscribed_topics()}}
                      .dump()
               << std::endl;
+    // A full disk: the recording ends at its last complete record and the
+    // summary says so; the run learns of it from the exit status.
+    if (!recorder.failure().empty()) {
+      ctx.log().error(
+          "recording stopped: {} ({} messages not written; {} is readable up to "
+          "its last complete record)",
+          recorder.failure(), stats.unwritten, o.recording_path);
+      return 1;
+    }
     return 0;
   });
 }

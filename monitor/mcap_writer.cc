@@ -1,5 +1,6 @@
 #include "monitor/mcap_writer.h"
 
+#include <unistd.h>
 #include <zlib.h>
 
 #include <cassert>
@@ -104,6 +105,7 @@ Writer::Writer(const std::string& path, WriterOptions options)
   a.String(options_.library);
   a.EndRecord(at);
   Put(scratch_);
+  committed_ = offset_;
 }
 
 Writer::~Writer() {
@@ -148,6 +150,7 @@ std::uint16_t Writer::AddSchema(std::string_view name, std::string_view encoding
   scratch_.clear();
   AppendSchema(&scratch_, s);
   Put(scratch_);
+  committed_ = offset_;
   schemas_.push_back(std::move(s));
   return schemas_.back().id;
 }
@@ -170,6 +173,7 @@ std::uint16_t Writer::AddChannel(std::uint16_t schema_id, std::string_view topic
   scratch_.clear();
   AppendChannel(&scratch_, c);
   Put(scratch_);
+  committed_ = offset_;
   channels_.push_back(std::move(c));
   chunk_message_index_.emplace_back();
   return channels_.back().id;
@@ -255,6 +259,7 @@ void Writer::CloseChunk() {
   }
   index.message_index_length = offset_ - indexes_start;
 
+  committed_ = offset_;
   chunk_indexes_.push_back(std::move(index));
   ++statistics_.chunk_count;
   chunk_records_.clear();
@@ -267,6 +272,36 @@ void Writer::Flush() {
   if (std::fflush(file_) != 0) {
     throw std::runtime_error("cannot flush MCAP file '" + path_ + "': " + std::strerror(errno));
   }
+}
+
+bool Writer::Abandon() {
+  if (file_ == nullptr) return true;
+  std::FILE* f = file_;
+  file_ = nullptr;
+  std::fflush(f);  // may fail again; what it could not write is cut below
+  const int fd = fileno(f);
+  bool ok = ftruncate(fd, static_cast<off_t>(committed_)) == 0;
+  // The data section ends at the last complete record; a footer without a
+  // summary (offsets 0) tells readers to scan. The CRC 0 means "not computed".
+  std::string tail;
+  {
+    ByteAppender a(&tail);
+    const auto at = a.BeginRecord(U8(Opcode::kDataEnd));
+    a.U32(0);
+    a.EndRecord(at);
+    a.U8(U8(Opcode::kFooter));
+    a.U64(kFooterContentSize);
+    a.U64(0);
+    a.U64(0);
+    a.U32(0);
+    a.Raw(kMagic, kMagicSize);
+  }
+  ok = ok && pwrite(fd, tail.data(), tail.size(), static_cast<off_t>(committed_)) ==
+                 static_cast<ssize_t>(tail.size());
+  offset_ = committed_ + (ok ? tail.size() : 0);
+  if (!ok && ftruncate(fd, static_cast<off_t>(committed_)) != 0) ok = false;
+  std::fclose(f);
+  return ok;
 }
 
 void Writer::Close() {

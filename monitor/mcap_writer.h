@@ -61,6 +61,12 @@ class Writer {
   // Flush, then the data end, summary, summary offsets, footer and magic.
   // Further calls are no-ops. Throws std::runtime_error on an I/O error.
   void Close();
+  // After an I/O error (a full disk): cuts the file back to its last complete
+  // record and ends it there with a data end and a footer without summary,
+  // so that readers scan every message up to that point; closes the file.
+  // Never throws; false if even the few end bytes could not be written (the
+  // file then ends at the last complete record).
+  bool Abandon();
 
   std::uint64_t message_count() const { return statistics_.message_count; }
   std::uint64_t bytes_written() const { return offset_; }
@@ -76,6 +82,7 @@ class Writer {
   WriterOptions options_;
   std::FILE* file_ = nullptr;
   std::uint64_t offset_ = 0;    // bytes written to the file so far
+  std::uint64_t committed_ = 0;  // end of the last complete record
   std::uint32_t data_crc_ = 0;  // running CRC of the data section
 
   std::vector<Schema> schemas_;    // id = index + 1

@@ -1,17 +1,33 @@
 #include "monitor/recorder.h"
 
-#include "services/runtime/core_topics.h"
-
 #include <google/protobuf/descriptor.h>
 
 #include <algorithm>
 #include <chrono>
+#include <filesystem>
 #include <stdexcept>
 #include <thread>
 
 #include "direx/idl/schema.pb.h"
+#include "services/runtime/core_topics.h"
 
 namespace direx::monitor {
+
+namespace {
+constexpr std::size_t kSummaryReserve = 256 << 10;
+
+std::string HexOf(const void* data, std::size_t size) {
+  static const char* const kDigits = "0123456789abcdef";
+  const auto* bytes = static_cast<const unsigned char*>(data);
+  std::string hex;
+  hex.reserve(2 * size);
+  for (std::size_t i = 0; i < size; ++i) {
+    hex += kDigits[bytes[i] >> 4];
+    hex += kDigits[bytes[i] & 15];
+  }
+  return hex;
+}
+}  // namespace
 
 std::vector<TopicDecl> RecorderTopics(const ExperimentSpec& spec) {
   const auto& wanted = spec.monitor().topics();
@@ -34,16 +50,21 @@ namespace {
 class RecorderComponent final : public Component {
  public:
   explicit RecorderComponent(ComponentContext& c)
-      : recorded_(c.counters["recorded"]), recorder_(c.bus, OptionsOf(c.spec)) {
+      : counters_(c.counters),
+        recorded_(c.counters["recorded"]),
+        rejected_(c.counters["rejected_samples"]),
+        recorder_(c.bus, OptionsOf(c.spec)) {
     c.log.info("recording to {}/recording.mcap", c.spec.run_dir());
   }
   void run(const std::function<bool()>& stop) override {
-    while (!stop()) {
-      recorded_ = recorder_.stats().written;
+    while (!stop() && recorder_.failure().empty()) {
+      Publish();
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
     }
     recorder_.Stop();
-    recorded_ = recorder_.stats().written;
+    Publish();
+    // A full disk ends the recording cleanly, and the service with exit 1.
+    if (!recorder_.failure().empty()) counters_.report_fault("recorder: " + recorder_.failure());
   }
 
  private:
@@ -53,11 +74,19 @@ class RecorderComponent final : public Component {
     o.recording_path = spec.run_dir() + "/recording.mcap";
     o.metrics_path = spec.run_dir() + "/metrics.csv";
     o.summary_path = spec.run_dir() + "/summary.json";
+    o.rejected_path = spec.run_dir() + "/rejected_samples.jsonl";
     if (spec.monitor().flush_period_s() > 0) o.flush_period_s = spec.monitor().flush_period_s();
     o.topics.assign(spec.monitor().topics().begin(), spec.monitor().topics().end());
     return o;
   }
+  void Publish() {
+    const RecorderStats s = recorder_.stats();
+    recorded_ = s.written;
+    rejected_ = s.rejected;
+  }
+  Counters& counters_;
   std::atomic<uint64_t>& recorded_;
+  std::atomic<uint64_t>& rejected_;
   Recorder recorder_;
 };
 
@@ -87,6 +116,14 @@ Recorder::Recorder(Bus& bus, RecorderOptions options) : bus_(bus), options_(std:
   if (!options_.metrics_path.empty()) {
     metrics_csv_.open(options_.metrics_path);
     if (!metrics_csv_) throw std::runtime_error("cannot write '" + options_.metrics_path + "'");
+  }
+  // summary.json's space is taken now, so that a disk that fills during the
+  // run still has room for it: Stop() writes over the reservation.
+  if (!options_.summary_path.empty()) {
+    std::ofstream reserve(options_.summary_path, std::ios::binary | std::ios::trunc);
+    const std::string head = R"({"recorder": {"state": "recording"}})";
+    reserve << head << std::string(kSummaryReserve - head.size() - 1, ' ') << '\n';
+    if (!reserve.flush()) throw std::runtime_error("cannot write '" + options_.summary_path + "'");
   }
   metrics_ = std::make_unique<MetricsCollector>(
       options_.metrics, options_.metrics_path.empty() ? nullptr : &metrics_csv_);
@@ -168,16 +205,23 @@ void Recorder::SubscribePending() {
     auto info = std::make_unique<ChannelInfo>();
     info->topic = spec.name;
     info->type = spec.type;
+    MakeDecoder(*info, schema);
     {
       std::lock_guard<std::mutex> lock(write_mutex_);
-      const auto schema_id = writer_->AddSchema(spec.type, "protobuf", schema);
-      info->id = writer_->AddChannel(
-          schema_id, spec.name, "protobuf",
-          {{"qos", std::string(to_string(spec.qos))},
-           {"keyed", spec.keyed ? "true" : "false"},
-           {"exclusive_ownership", spec.exclusive_ownership ? "true" : "false"}});
+      if (!failure_.empty()) return;
+      try {
+        const auto schema_id = writer_->AddSchema(spec.type, "protobuf", schema);
+        info->id = writer_->AddChannel(
+            schema_id, spec.name, "protobuf",
+            {{"qos", std::string(to_string(spec.qos))},
+             {"keyed", spec.keyed ? "true" : "false"},
+             {"exclusive_ownership", spec.exclusive_ownership ? "true" : "false"}});
+      } catch (const std::exception& e) {
+        Fail(e.what());
+        return;
+      }
     }
-    const ChannelInfo* channel = info.get();
+    ChannelInfo* channel = info.get();
     channel_infos_.push_back(std::move(info));
     auto reader =
         bus_.create_reader(spec, [this, channel](const RawSample& s) { OnSample(channel, s); });
@@ -197,7 +241,56 @@ void Recorder::SubscribePending() {
   }
 }
 
-void Recorder::OnSample(const ChannelInfo* channel, const RawSample& s) {
+void Recorder::MakeDecoder(ChannelInfo& channel, const std::string& schema) {
+  using google::protobuf::DescriptorPool;
+  if (const auto* d = DescriptorPool::generated_pool()->FindMessageTypeByName(channel.type)) {
+    channel.decoder.reset(
+        google::protobuf::MessageFactory::generated_factory()->GetPrototype(d)->New());
+    return;
+  }
+  google::protobuf::FileDescriptorSet files;
+  if (!files.ParseFromString(schema)) return;
+  channel.pool = std::make_unique<DescriptorPool>();
+  for (const auto& file : files.file()) channel.pool->BuildFile(file);
+  const auto* d = channel.pool->FindMessageTypeByName(channel.type);
+  if (d == nullptr) return;
+  channel.factory = std::make_unique<google::protobuf::DynamicMessageFactory>(channel.pool.get());
+  channel.decoder.reset(channel.factory->GetPrototype(d)->New());
+}
+
+void Recorder::Reject(ChannelInfo& channel, const Queued& q, std::string_view payload,
+                      const char* reason) {
+  ++stats_.rejected;
+  ++channel.rejected;
+  if (options_.rejected_path.empty() || rejected_bytes_ >= options_.rejected_max_bytes) return;
+  if (!rejected_.is_open()) rejected_.open(options_.rejected_path, std::ios::app);
+  const std::string line =
+      nlohmann::json{
+          {"topic", channel.topic},
+          {"type", channel.type},
+          {"reason", reason},
+          {"writer_guid", HexOf(q.writer.data(), q.writer.size())},
+          {"writer_sequence", q.sequence},
+          {"log_time_ns", q.log_time},
+          {"size", payload.size()},
+          {"payload_hex", HexOf(payload.data(), std::min<std::size_t>(payload.size(), 4096))}}
+          .dump();
+  rejected_ << line << '\n';
+  rejected_bytes_ += line.size() + 1;
+}
+
+void Recorder::Fail(const std::string& what) {
+  if (!failure_.empty()) return;
+  failure_ = what;
+  writer_->Abandon();
+}
+
+std::string Recorder::failure() const {
+  std::lock_guard<std::mutex> lock(write_mutex_);
+  return failure_;
+}
+
+void Recorder::OnSample(ChannelInfo* channel, const RawSample& s) {
   if (s.valid && channel->type == "direx.SchemaAnnouncement") {
     SchemaAnnouncement a;
     if (a.ParseFromArray(s.payload.data(), static_cast<int>(s.payload.size()))) {
@@ -219,6 +312,7 @@ void Recorder::OnSample(const ChannelInfo* channel, const RawSample& s) {
   Queued q;
   q.channel = channel;
   q.valid = s.valid;
+  q.writer = s.info.writer;
   q.sequence = s.info.writer_sequence;
   // FNV-1a of the writer's GUID: a map key for its sequence numbers.
   q.writer_id = 1469598103934665603ULL;
@@ -253,15 +347,30 @@ void Recorder::Drain() {
     m.writer_id = q.writer_id;
     m.writer_sequence = q.sequence;
     metrics_->Add(m);
+    // Only what decodes as its topic's type goes into the MCAP: one foreign
+    // or corrupt sample would break every reader of the channel.
     if (!q.valid) {
-      // Bytes that are not a direx envelope stay out of the protobuf channel:
-      // counted as bad payloads, not recorded.
       ++stats_.invalid;
+      Reject(*q.channel, q, payload, "not a direx envelope");
       continue;
     }
-    writer_->Write(q.channel->id, static_cast<std::uint32_t>(q.sequence), q.log_time,
-                   q.publish_time ? q.publish_time : q.log_time, payload);
-    ++stats_.written;
+    if (q.channel->decoder != nullptr &&
+        !q.channel->decoder->ParseFromArray(payload.data(), static_cast<int>(payload.size()))) {
+      Reject(*q.channel, q, payload, "does not decode");
+      continue;
+    }
+    if (!failure_.empty()) {
+      ++stats_.unwritten;
+      continue;
+    }
+    try {
+      writer_->Write(q.channel->id, static_cast<std::uint32_t>(q.sequence), q.log_time,
+                     q.publish_time ? q.publish_time : q.log_time, payload);
+      ++stats_.written;
+    } catch (const std::exception& e) {
+      ++stats_.unwritten;
+      Fail(e.what());
+    }
   }
   // Keep the capacity: no allocation per batch once the rate is steady.
   draining_.items.clear();
@@ -286,9 +395,15 @@ void Recorder::Loop() {
     Drain();
     if (std::chrono::steady_clock::now() >= next_flush) {
       std::lock_guard<std::mutex> lock(write_mutex_);
-      writer_->Flush();
-      ++stats_.flushes;
-      stats_.written_at_last_flush = stats_.written;
+      if (failure_.empty()) {
+        try {
+          writer_->Flush();
+          ++stats_.flushes;
+          stats_.written_at_last_flush = stats_.written;
+        } catch (const std::exception& e) {
+          Fail(e.what());
+        }
+      }
       stats_.bytes = writer_->bytes_written();
       next_flush += period;
       const auto now = std::chrono::steady_clock::now();
@@ -319,18 +434,40 @@ void Recorder::Stop() {
   Drain();
   std::lock_guard<std::mutex> lock(write_mutex_);
   stopped_ = true;
-  writer_->Close();
+  if (failure_.empty()) {
+    try {
+      writer_->Close();
+    } catch (const std::exception& e) {
+      Fail(e.what());
+    }
+  }
   stats_.bytes = writer_->bytes_written();
   metrics_->Finish();
   if (metrics_csv_.is_open()) metrics_csv_.close();
+  if (rejected_.is_open()) rejected_.close();
   if (!options_.summary_path.empty()) {
     nlohmann::json summary = metrics_->Summary();
-    summary["recorder"] = {{"received", stats_.received}, {"written", stats_.written},
-                           {"invalid", stats_.invalid},   {"flushes", stats_.flushes},
-                           {"bytes", stats_.bytes},       {"topics", stats_.topics}};
-    std::ofstream out(options_.summary_path);
-    if (!out) throw std::runtime_error("cannot write '" + options_.summary_path + "'");
-    out << summary.dump(2) << '\n';
+    nlohmann::json rejected = nlohmann::json::object();
+    for (const auto& c : channel_infos_) {
+      if (c->rejected > 0) rejected[c->topic] = c->rejected;
+    }
+    summary["recorder"] = {
+        {"received", stats_.received},   {"written", stats_.written},
+        {"invalid", stats_.invalid},     {"rejected", stats_.rejected},
+        {"rejected_by_topic", rejected}, {"unwritten", stats_.unwritten},
+        {"flushes", stats_.flushes},     {"bytes", stats_.bytes},
+        {"topics", stats_.topics},       {"state", failure_.empty() ? "complete" : "truncated"}};
+    if (!failure_.empty()) summary["recorder"]["error"] = failure_;
+    // Over the reservation made at start, then cut to its length: no new
+    // space is needed unless the summary outgrew it.
+    const std::string text = summary.dump(2) + "\n";
+    std::fstream out(options_.summary_path, std::ios::in | std::ios::out | std::ios::binary);
+    if (!out || !(out << text) || !out.flush()) {
+      throw std::runtime_error("cannot write '" + options_.summary_path + "'");
+    }
+    out.close();
+    std::error_code ec;
+    std::filesystem::resize_file(options_.summary_path, text.size(), ec);
   }
 }
 

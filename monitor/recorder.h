@@ -14,6 +14,10 @@
 // holds everything received up to the last flush.
 #pragma once
 
+#include <google/protobuf/descriptor.h>
+#include <google/protobuf/dynamic_message.h>
+#include <google/protobuf/message.h>
+
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
@@ -39,6 +43,11 @@ struct RecorderOptions {
   std::string recording_path;  // the .mcap file
   std::string metrics_path;    // metrics.csv; empty = no metrics
   std::string summary_path;    // summary.json written by Stop(); empty = none
+  // Samples that do not decode as their topic's type (or are no direx
+  // envelope), one JSON line each with the writer's GUID; empty = not kept.
+  // They never enter the MCAP, whose channels must decode.
+  std::string rejected_path;
+  std::size_t rejected_max_bytes = 16 << 20;  // beyond this only counted
   double flush_period_s = 1.0;
   std::vector<std::string> topics;  // empty = every topic
   MetricsParams metrics;
@@ -49,7 +58,9 @@ struct RecorderOptions {
 struct RecorderStats {
   std::uint64_t received = 0;  // samples delivered by the bus
   std::uint64_t written = 0;   // messages written to the file
-  std::uint64_t invalid = 0;   // samples whose bytes were no direx envelope (recorded anyway)
+  std::uint64_t invalid = 0;   // samples whose bytes were no direx envelope (not recorded)
+  std::uint64_t rejected = 0;  // samples that did not decode, or were no envelope (not recorded)
+  std::uint64_t unwritten = 0;  // decoded samples after a write error (a full disk)
   std::uint64_t flushes = 0;
   std::uint64_t written_at_last_flush = 0;  // in the file, readable after a kill -9
   std::uint64_t bytes = 0;                  // file size after the last flush
@@ -71,6 +82,11 @@ class Recorder {
   void Stop();
 
   RecorderStats stats() const;
+  // Empty while the file can be written; after an I/O error (a full disk)
+  // the error: the recording ends at its last complete record, the rest is
+  // counted as `unwritten`, and Stop() still writes summary.json (its space
+  // was reserved at start).
+  std::string failure() const;
   // The topics subscribed so far.
   std::vector<std::string> subscribed_topics() const;
   // Blocks until `count` topics are subscribed or the timeout passes.
@@ -87,12 +103,21 @@ class Recorder {
     std::uint16_t id = 0;
     std::string topic;
     std::string type;
+    // Decodes each sample before it is written (loop thread): a generated
+    // message, or a dynamic one from the announced schema.
+    std::unique_ptr<google::protobuf::DescriptorPool> pool;
+    std::unique_ptr<google::protobuf::DynamicMessageFactory> factory;
+    std::unique_ptr<google::protobuf::Message> decoder;
+    std::uint64_t rejected = 0;
   };
   // Bus threads only queue samples; the loop thread writes them.
-  void OnSample(const ChannelInfo* channel, const RawSample& sample);
+  void OnSample(ChannelInfo* channel, const RawSample& sample);
   // Writes the queued samples to the file and the metrics (loop thread, or
   // Stop() after the loop ended).
   void Drain();
+  void MakeDecoder(ChannelInfo& channel, const std::string& schema);
+  // Called with write_mutex_ held: the first I/O error ends the recording cleanly.
+  void Fail(const std::string& what);
   bool Wanted(const std::string& topic) const;
   // The FileDescriptorSet for a type, or empty if unknown yet.
   std::string SchemaFor(const std::string& type);
@@ -124,8 +149,9 @@ class Recorder {
   // slow disk never blocks a bus callback (a blocked DDS reader loses samples
   // once the writer's history wraps).
   struct Queued {
-    const ChannelInfo* channel;
+    ChannelInfo* channel;
     bool valid;
+    Guid writer;
     std::uint64_t writer_id;
     std::uint64_t sequence;
     std::uint64_t log_time;
@@ -137,6 +163,9 @@ class Recorder {
     std::vector<Queued> items;
     std::string bytes;
   };
+  // Called with write_mutex_ held: keeps a sample that does not decode out of
+  // the MCAP, in the side file.
+  void Reject(ChannelInfo& channel, const Queued& q, std::string_view payload, const char* reason);
   std::mutex queue_mutex_;
   Batch incoming_;                                           // filled by bus threads
   Batch draining_;                                           // owned by the loop thread
@@ -148,6 +177,9 @@ class Recorder {
   bool wake_ = false;  // under loop_mutex_: discovery or schema news
   std::thread loop_;
   bool stopped_ = false;
+  std::string failure_;     // under write_mutex_
+  std::ofstream rejected_;  // under write_mutex_
+  std::size_t rejected_bytes_ = 0;
 };
 
 // The recorder's table: an optional subscription to every core topic it

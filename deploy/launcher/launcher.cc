@@ -22,6 +22,7 @@
 #include <map>
 #include <mutex>
 #include <optional>
+#include <set>
 #include <sstream>
 #include <thread>
 
@@ -31,6 +32,7 @@
 #include "services/runtime/core_topics.h"
 #include "services/runtime/dds_bus.h"
 #include "services/runtime/process.h"
+#include "services/runtime/shm_clean.h"
 #include "services/runtime/spec.h"
 #include "services/runtime/service.h"
 #include "services/runtime/topic.h"
@@ -142,6 +144,7 @@ Placement LauncherPlacement() {
 // message if one fails.
 std::string DescribeAll(std::vector<Planned>& plan, const std::string& spec_file) {
   for (Planned& p : plan) {
+    if (g_stop) return {};
     if (!fs::exists(p.binary)) return "service '" + p.placement.name + "': no binary " + p.binary;
     std::vector<std::string> args = p.args;
     args.insert(args.end(), {"--spec", spec_file, "--describe"});
@@ -183,6 +186,11 @@ class Run {
   Run(ExperimentSpec spec, std::string run_dir, bool quiet)
       : spec_(std::move(spec)), run_dir_(std::move(run_dir)), quiet_(quiet) {}
 
+  // The launcher's participant; false (with a message) if it cannot be made.
+  bool Connect();
+  // Empty if no other run's service is on this domain and partition, else a
+  // sentence naming them. Waits up to `wait` for discovery.
+  std::string OtherRunOnThePartition(std::chrono::milliseconds wait);
   int Execute(const std::vector<Planned>& plan, bool in_process, const std::string& bin_dir);
 
  private:
@@ -192,12 +200,12 @@ class Run {
     std::unique_ptr<Process> process;
   };
 
-  bool Connect();
   int Start(const std::vector<Planned>& plan, const std::string& spec_file);
   int Barrier(const std::vector<Planned>& plan);
   int Supervise(bool in_process, const std::string& time_driver);
   int StopAll(const std::string& why);
   void Summarise(double wall_s, const std::string& bin_dir);
+  void WriteServices(double wall_s, const std::string& outcome);
   bool IsReady(const Child& c);
   int Failed(const Child& c, const std::string& when);
   std::map<std::string, Health> HealthByName();
@@ -213,6 +221,7 @@ class Run {
   std::map<int, Health> health_by_pid_;
   std::vector<Child> children_;
   Clock::time_point loop_end_;
+  std::string outcome_ = "completed";
 };
 
 bool Run::Connect() {
@@ -235,6 +244,33 @@ bool Run::Connect() {
   control_ = std::make_unique<Publisher<SimControl>>(
       *bus_, core_topic("sim_control"));
   return true;
+}
+
+std::string Run::OtherRunOnThePartition(std::chrono::milliseconds wait) {
+  const auto deadline = Clock::now() + wait;
+  while (Clock::now() < deadline && health_->reader().matched_writers() == 0 && !g_stop) {
+    std::this_thread::sleep_for(20ms);
+  }
+  if (health_->reader().matched_writers() == 0) return {};
+  // Their heartbeats name them (transient local: the last ones arrive on match).
+  std::set<std::string> names;
+  const auto named = Clock::now() + 2s;
+  while (names.empty() && Clock::now() < named) {
+    {
+      std::lock_guard<std::mutex> lock(health_mutex_);
+      for (const auto& [pid, h] : health_by_pid_)
+        names.insert(h.instance().empty() ? h.service() : h.instance());
+    }
+    std::this_thread::sleep_for(20ms);
+  }
+  std::string list;
+  for (const std::string& n : names) list += (list.empty() ? "" : ", ") + n;
+  return std::to_string(health_->reader().matched_writers()) +
+         " service(s) of another run already publish health on domain " +
+         std::to_string(spec_.domain_id()) + ", partition \"" + spec_.partition() + "\"" +
+         (list.empty() ? "" : " (" + list + ")") +
+         ": two runs there would read each other's data; stop it, or set another domain_id or "
+         "partition";
 }
 
 // A child that ended before the run started: its status and log, then stop the rest.
@@ -399,6 +435,7 @@ int Run::Supervise(bool in_process, const std::string& time_driver) {
     std::this_thread::sleep_for(20ms);
   }
   loop_end_ = Clock::now();
+  outcome_ = why;
   const int failures = StopAll(why);
   return code == 0 && failures > 0 ? 1 : code;
 }
@@ -415,7 +452,8 @@ int Run::StopAll(const std::string& why) {
       it->process->signal(SIGKILL);
       it->process->wait_exit(2s);
       ++failures;
-    } else if (*code != 0) {
+    } else if (*code != 0 && *code != 128 + SIGTERM) {
+      // (Ended by the SIGTERM itself: stopped before its program took signals.)
       std::cerr << "direx: " << it->name << " exited with " << *code << "\n"
                 << it->process->tail(10);
       ++failures;
@@ -426,6 +464,16 @@ int Run::StopAll(const std::string& why) {
 
 // services.json (counters and wall time), then the monitor's report and
 // behaviour summary of the recording.
+void Run::WriteServices(double wall_s, const std::string& outcome) {
+  nlohmann::json services = nlohmann::json::object();
+  for (const auto& [name, h] : HealthByName()) {
+    services[name] = std::map<std::string, uint64_t>(h.counters().begin(), h.counters().end());
+  }
+  std::ofstream(run_dir_ + "/services.json")
+      << nlohmann::json{{"wall_s", wall_s}, {"outcome", outcome}, {"services", services}}.dump(2)
+      << std::endl;
+}
+
 void Run::Summarise(double wall_s, const std::string& bin_dir) {
   nlohmann::json services = nlohmann::json::object();
   for (const auto& [name, h] : HealthByName()) {
@@ -439,7 +487,8 @@ void Run::Summarise(double wall_s, const std::string& bin_dir) {
     }
   }
   std::ofstream(run_dir_ + "/services.json")
-      << nlohmann::json{{"wall_s", wall_s}, {"services", services}}.dump(2) << std::endl;
+      << nlohmann::json{{"wall_s", wall_s}, {"outcome", outcome_}, {"services", services}}.dump(2)
+      << std::endl;
   const std::string monitor = bin_dir + "/direx-monitor";
   if (!fs::exists(run_dir_ + "/recording.mcap") || !fs::exists(monitor)) return;
   Process report(monitor, {"report", run_dir_}, run_dir_ + "/logs/report.log");
@@ -458,9 +507,6 @@ void Run::Summarise(double wall_s, const std::string& bin_dir) {
 }
 
 int Run::Execute(const std::vector<Planned>& plan, bool in_process, const std::string& bin_dir) {
-  if (!Connect()) return 1;
-  signal(SIGINT, OnSignal);
-  signal(SIGTERM, OnSignal);
   std::cerr << "direx: run " << fs::path(run_dir_).filename().string() << " in " << run_dir_
             << " (domain " << spec_.domain_id() << ", partition " << spec_.partition()
             << (in_process ? ", in one process" : "") << ")" << std::endl;
@@ -476,10 +522,12 @@ int Run::Execute(const std::vector<Planned>& plan, bool in_process, const std::s
     processes[0].placement.drives_time = true;
   }
   int code = Start(processes, run_dir_ + "/spec.pbtxt");
-  if (code != 0) return code;
-  if (!in_process) {
-    code = Barrier(processes);
-    if (code != 0) return code;
+  if (code == 0 && !in_process) code = Barrier(processes);
+  if (code != 0) {
+    // Stopped before the run began: the folder still says how it ended.
+    const double wall = std::chrono::duration<double>(Clock::now() - started).count();
+    WriteServices(wall, code == 130 ? "interrupted during start-up" : "failed during start-up");
+    return code;
   }
   std::cerr << "direx: " << children_.size() << (in_process ? " process" : " services")
             << " ready" << std::endl;
@@ -499,6 +547,10 @@ int Run::Execute(const std::vector<Planned>& plan, bool in_process, const std::s
 }
 
 int RunCommand(const Options& o) {
+  // From the first moment: a SIGTERM during start-up stops what has started
+  // and leaves a consistent folder (or none), never half a run.
+  signal(SIGINT, OnSignal);
+  signal(SIGTERM, OnSignal);
   ExperimentSpec spec;
   try {
     spec = load_spec(o.spec_path, o.overrides);
@@ -514,28 +566,8 @@ int RunCommand(const Options& o) {
     }
     spec.set_duration_s(*o.duration);
   }
-  // Names become paths: a run folder and binaries next to the launcher, never elsewhere.
-  auto plain = [](const std::string& name) {
-    return !name.empty() && name.find('/') == std::string::npos && name != "." && name != "..";
-  };
-  if (!spec.name().empty() && !plain(spec.name())) {
-    std::cerr << "direx: error: name \"" << spec.name()
-              << "\": a run name is one path component (no '/', not '.' or '..')" << std::endl;
-    return 2;
-  }
-  for (int i = 0; i < spec.services_size(); ++i) {
-    const ServiceLaunch& s = spec.services(i);
-    if (!plain(s.binary())) {
-      std::cerr << "direx: error: services[" << i << "].binary \"" << s.binary()
-                << "\": a direx binary's name, resolved next to the launcher (no '/')" << std::endl;
-      return 2;
-    }
-    if (!plain(s.name())) {
-      std::cerr << "direx: error: services[" << i << "].name \"" << s.name()
-                << "\": a name is one path component (it names the log file)" << std::endl;
-      return 2;
-    }
-  }
+  // Names become paths (a run folder, logs, binaries next to the launcher): the
+  // spec's ranges hold each to one path component (idl/experiment.proto).
   const std::string bin_dir = SelfDir();
   // Two runs started in the same second get different folders.
   std::string run_id = RunIdOf(spec);
@@ -547,7 +579,8 @@ int RunCommand(const Options& o) {
                                                                   : spec.run_dir())
                                   .lexically_normal()
                                   .string();
-  if (spec.partition().empty()) spec.set_partition(run_id);
+  const bool own_partition = spec.partition().empty();
+  if (own_partition) spec.set_partition(run_id);
   spec.set_run_dir(run_dir);  // services that write files (the recorder) write here
 
   // Wiring, from each service's table for this very spec, before any folder exists.
@@ -562,6 +595,10 @@ int RunCommand(const Options& o) {
   std::ofstream(tmp) << to_text(spec);
   std::string error = DescribeAll(plan, tmp);
   fs::remove(tmp);
+  if (g_stop) {
+    std::cerr << "direx: interrupted before the run started; nothing was created" << std::endl;
+    return 130;
+  }
   if (!error.empty()) {
     std::cerr << "direx: error: " << error << std::endl;
     return 2;
@@ -576,6 +613,24 @@ int RunCommand(const Options& o) {
     return 2;
   }
 
+  // Leftovers of participants killed with SIGKILL (issue 15: 12-15 per domain).
+  const ShmCleanResult shm = clean_stale_shared_memory();
+  if (shm.removed > 0) {
+    std::cerr << "direx: removed " << shm.removed
+              << " stale shared-memory files of killed participants from /dev/shm" << std::endl;
+  }
+  Run run(spec, run_dir, o.quiet);
+  if (!run.Connect()) return 1;
+  // A run of its own partition (the default) cannot meet another; a named
+  // partition can, and two runs there would record each other's data.
+  if (!own_partition) {
+    const std::string other = run.OtherRunOnThePartition(1500ms);
+    if (!other.empty()) {
+      std::cerr << "direx: error: " << other << std::endl;
+      return 2;
+    }
+  }
+  if (g_stop) return 130;
   try {
     fs::create_directories(run_dir + "/logs");
   } catch (const fs::filesystem_error& e) {
@@ -589,7 +644,6 @@ int RunCommand(const Options& o) {
     return 2;
   }
   spec_out.close();
-  Run run(spec, run_dir, o.quiet);
   return run.Execute(plan, o.in_process, bin_dir);
 }
 

@@ -115,11 +115,23 @@ int main(int argc, char** argv) {
     ctx.set_state(Health::READY);
     // Time drivers run on this thread; the rest until the drivers are done.
     std::atomic<bool> done{false};
+    // A component's fault (an exception on its thread or out of a callback)
+    // stops the whole node: its components share one run.
+    auto faulted = [&] {
+      for (const auto& c : counters)
+        if (c->faulted()) return true;
+      return false;
+    };
+    auto stop = [&] { return done.load() || ctx.stop_requested() || faulted(); };
     std::vector<std::thread> threads;
     for (std::size_t i = 0; i < slots.size(); ++i) {
       if (slots[i].kind->drives_time) continue;
       threads.emplace_back([&, i] {
-        components[i]->run([&] { return done.load() || ctx.stop_requested(); });
+        try {
+          components[i]->run(stop);
+        } catch (const std::exception& e) {
+          counters[i]->report_fault(e.what());
+        }
       });
     }
     std::thread reporter([&] {
@@ -129,9 +141,16 @@ int main(int argc, char** argv) {
     for (std::size_t i = 0; i < slots.size(); ++i) {
       if (!slots[i].kind->drives_time) continue;
       drivers = true;
-      components[i]->run([&] { return ctx.stop_requested(); });
+      try {
+        components[i]->run([&] { return ctx.stop_requested() || faulted(); });
+      } catch (const std::exception& e) {
+        counters[i]->report_fault(e.what());
+      }
     }
-    if (!drivers) ctx.wait_for_stop();
+    if (!drivers) {
+      while (!ctx.wait_for_stop(std::chrono::milliseconds(20)) && !faulted()) {
+      }
+    }
     done = true;
     for (auto& t : threads) t.join();
     reporter.join();
@@ -139,6 +158,12 @@ int main(int argc, char** argv) {
     ctx.set_state(Health::STOPPING, "time drivers done or stop requested");
     // Destroyed in reverse start order: the time driver first, the recorder last.
     while (!components.empty()) components.pop_back();
+    for (std::size_t i = 0; i < slots.size(); ++i) {
+      if (counters[i]->faulted()) {
+        ctx.log().error("{}: stopping on a fault: {}", slots[i].name, counters[i]->fault());
+        return 1;
+      }
+    }
     return 0;
   });
 }

@@ -25,7 +25,13 @@ int run_component_service(const ComponentKind& kind, int argc, char** argv) {
                              wait_for_start};
     std::unique_ptr<Component> component = kind.make(context);
     ctx.set_state(Health::READY);
-    component->run([&] { return ctx.stop_requested(); });
+    Counters& counters = ctx.counters();
+    component->run([&] { return ctx.stop_requested() || counters.faulted(); });
+    if (counters.faulted()) {
+      ctx.log().error("stopping on a fault: {}", counters.fault());
+      ctx.set_state(Health::STOPPING, "fault: " + counters.fault());
+      return 1;
+    }
     ctx.set_state(Health::STOPPING, "work done or stop requested");
     return 0;
   });

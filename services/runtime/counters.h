@@ -22,6 +22,21 @@ class Counters {
     return *slot;
   }
 
+  // An error its component cannot go on from, such as an exception out of a
+  // message callback on a bus thread: counted as "faults", the first one kept.
+  // The component's service logs it and stops with exit 1 (component.cc).
+  void report_fault(const std::string& what) {
+    (*this)["faults"].fetch_add(1);
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (fault_.empty()) fault_ = what.empty() ? "unknown fault" : what;
+    faulted_.store(true);
+  }
+  bool faulted() const { return faulted_.load(); }
+  std::string fault() const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return fault_;
+  }
+
   std::map<std::string, uint64_t> snapshot() const {
     std::lock_guard<std::mutex> lock(mutex_);
     std::map<std::string, uint64_t> out;
@@ -32,6 +47,8 @@ class Counters {
  private:
   mutable std::mutex mutex_;
   std::map<std::string, std::unique_ptr<std::atomic<uint64_t>>> counters_;
+  std::string fault_;
+  std::atomic<bool> faulted_{false};
 };
 
 }  // namespace direx

@@ -54,9 +54,22 @@ Process::Process(const std::string& program, const std::vector<std::string>& arg
   for (auto& a : argv_storage) argv.push_back(a.data());
   argv.push_back(nullptr);
   const pid_t parent = getpid();
+  // SIGINT and SIGTERM stay blocked from before the fork until the child has
+  // reset their handlers: a stop sent at once (the launcher stopping a run
+  // during start-up) would otherwise run the parent's handler in the child
+  // and be lost, and the new program would never stop. Blocked, it waits and
+  // then ends the child (default action) or reaches the program's own waiter.
+  sigset_t stops, previous;
+  sigemptyset(&stops);
+  sigaddset(&stops, SIGINT);
+  sigaddset(&stops, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &stops, &previous);
   pid_ = fork();
+  if (pid_ != 0) pthread_sigmask(SIG_SETMASK, &previous, nullptr);
   if (pid_ < 0) throw std::runtime_error("fork failed");
   if (pid_ == 0) {
+    ::signal(SIGINT, SIG_DFL);
+    ::signal(SIGTERM, SIG_DFL);
     // A child never outlives its owner, even one killed with SIGKILL: it gets
     // SIGTERM (a clean stop) when the thread that started it is gone.
     prctl(PR_SET_PDEATHSIG, SIGTERM);

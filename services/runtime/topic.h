@@ -7,10 +7,13 @@
 // A subscriber decodes each sample into a reused message and hands it to the
 // callback. A sample that does not decode (foreign or corrupt bytes) is
 // dropped and counted, never passed on: a running service never crashes on a
-// bad message.
+// bad message. An exception out of the callback does not unwind into the bus
+// thread: it is counted ("callback_error.<topic>") and reported as the
+// component's fault (Counters::report_fault), which stops its service with exit 1.
 #pragma once
 
 #include <atomic>
+#include <exception>
 #include <functional>
 #include <memory>
 #include <mutex>
@@ -43,7 +46,12 @@ class Subscriber {
   Subscriber(Bus& bus, const TopicSpec& topic, Callback on_message, Counters* counters = nullptr)
       : state_(std::make_shared<State>()) {
     state_->on_message = std::move(on_message);
-    if (counters != nullptr) state_->bad_counter = &(*counters)["bad_payload." + topic.name];
+    if (counters != nullptr) {
+      state_->bad_counter = &(*counters)["bad_payload." + topic.name];
+      state_->error_counter = &(*counters)["callback_error." + topic.name];
+      state_->counters = counters;
+    }
+    state_->topic = topic.name;
     std::weak_ptr<State> weak = state_;
     reader_ = bus.create_reader(topic, [weak](const RawSample& raw) {
       if (auto state = weak.lock()) state->deliver(raw);
@@ -66,6 +74,9 @@ class Subscriber {
     std::atomic<uint64_t> received{0};
     std::atomic<uint64_t> bad{0};
     std::atomic<uint64_t>* bad_counter = nullptr;
+    std::atomic<uint64_t>* error_counter = nullptr;
+    Counters* counters = nullptr;
+    std::string topic;
 
     void deliver(const RawSample& raw) {
       std::lock_guard<std::mutex> lock(mutex);
@@ -77,7 +88,12 @@ class Subscriber {
         return;
       }
       received.fetch_add(1);
-      on_message(scratch, raw.info);
+      try {
+        on_message(scratch, raw.info);
+      } catch (const std::exception& e) {
+        if (error_counter != nullptr) error_counter->fetch_add(1);
+        if (counters != nullptr) counters->report_fault("on a '" + topic + "' sample: " + e.what());
+      }
     }
   };
   std::shared_ptr<State> state_;

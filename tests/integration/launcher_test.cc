@@ -4,12 +4,15 @@
 // Each test takes its domain from tests/support/domain.h.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
-#include <nlohmann/json.hpp>
+#include <unistd.h>
 
 #include <algorithm>
 #include <csignal>
 #include <filesystem>
 #include <fstream>
+#include <functional>
+#include <nlohmann/json.hpp>
+#include <sstream>
 
 #include "direx/idl/controller.pb.h"
 #include "direx/idl/motor.pb.h"
@@ -219,7 +222,8 @@ TEST(Launcher, RefusesNamesThatWouldEscapeTheRunsAndBinaryFolders) {
   fs::create_directories(dir);
   const std::vector<std::pair<std::string, std::string>> cases = {
       {"name: \"../escape\"\n", "name = \"../escape\": must be one path component"},
-      {"services { name: \"sh\" binary: \"../../../../bin/sh\" args: \"-c\" args: \"touch /tmp/x\" }\n",
+      {"services { name: \"sh\" binary: \"../../../../bin/sh\" args: \"-c\" args: \"touch /tmp/x\" "
+       "}\n",
        "services[0].binary"},
       {"services { name: \"../log\" binary: \"direx-sim\" }\n", "services[0].name"}};
   for (const auto& [text, expected] : cases) {
@@ -265,6 +269,131 @@ TEST(Launcher, ServicesStopWhenTheLauncherIsKilled) {
   direx.wait_exit(10s);
   EXPECT_TRUE(direx::testing::wait_until([&] { return ProcessesWith(runs + "/").empty(); }, 30s))
       << ProcessesWith(runs + "/").size() << " services still running";
+}
+
+// Issue 15's spec rows: each exits 2 naming the --set, the field, the value and
+// the range, before any folder or process exists.
+TEST(Launcher, RefusesOutOfRangeSpecValuesBeforeAnythingStarts) {
+  const std::string runs = ::testing::TempDir() + "launcher_ranges";
+  fs::remove_all(runs);
+  for (const char* set :
+       {"sim.control_dt=-0.01", "sim.control_dt=1e6", "sim.gravity=inf", "sim.sphere.diameter=nan",
+        "controller.eps_c=nan", "controller.noise.strength=nan", "sim.real_time_factor=nan",
+        "sim.real_time_factor=-1", "log_level=loud"}) {
+    Process direx(binary("direx"), {"run", "--runs-dir", runs, "--set", Domain(), "--set", set});
+    EXPECT_EQ(direx.wait_exit(20s).value_or(-1), 2) << set << ": " << direx.describe();
+    const std::string field = std::string(set).substr(0, std::string(set).find('='));
+    EXPECT_THAT(direx.stderr_text(), HasSubstr("--set " + std::string(set) + ": " + field + " = "))
+        << set;
+    EXPECT_FALSE(fs::exists(runs)) << set;
+  }
+}
+
+// `direx run` with the built-in defaults says what it needs.
+TEST(Launcher, ABareRunSaysWhatDrivesTheRobot) {
+  const std::string runs = ::testing::TempDir() + "launcher_bare";
+  fs::remove_all(runs);
+  Process direx(binary("direx"), {"run", "--runs-dir", runs, "--set", Domain()});
+  EXPECT_EQ(direx.wait_exit(60s).value_or(-1), 2) << direx.describe();
+  EXPECT_THAT(direx.stderr_text(), HasSubstr("set controller.drive_motors: true, or run a spec"));
+  EXPECT_FALSE(fs::exists(runs));
+}
+
+// Whether a child of `parent` runs `--describe` (the launcher reads the wiring).
+bool DescribingChildOf(int parent) {
+  for (const int pid : ProcessesWith("--describe")) {
+    const std::string stat = ReadFile("/proc/" + std::to_string(pid) + "/stat");
+    // pid (comm) state ppid ...: comm may hold spaces, so read after the last ')'.
+    const size_t close = stat.rfind(')');
+    if (close == std::string::npos) continue;
+    std::istringstream rest(stat.substr(close + 1));
+    std::string state;
+    int ppid = 0;
+    rest >> state >> ppid;
+    if (ppid == parent) return true;
+  }
+  return false;
+}
+
+bool AnyRunHas(const std::string& runs, const std::string& file) {
+  std::error_code ec;
+  for (const auto& r : fs::directory_iterator(runs, ec))
+    if (fs::exists(r.path() / file)) return true;
+  return false;
+}
+
+// A run folder is consistent: the resolved spec, and services.json saying how it ended.
+void ExpectConsistentFolder(const std::string& runs, const std::string& when) {
+  if (!fs::exists(runs)) return;  // stopped before anything existed
+  for (const auto& run : fs::directory_iterator(runs)) {
+    EXPECT_TRUE(fs::exists(run.path() / "spec.pbtxt")) << when;
+    std::ifstream in(run.path() / "services.json");
+    ASSERT_TRUE(in) << when << ": no services.json in " << run.path();
+    const auto services = nlohmann::json::parse(in);
+    EXPECT_TRUE(services.contains("outcome")) << when;
+  }
+}
+
+// Issue 15: a SIGTERM 3.5 s after start left the sim running and half a
+// folder. At each point of start-up: exit 130, every service stopped by
+// itself (none killed), no process left, the folder consistent.
+TEST(Launcher, SigtermAtAnyPointOfStartUpStopsCleanly) {
+  const std::string spec =
+      std::string(DIREX_SOURCE_DIR) + "/deploy/experiments/sphere_homeokinesis.pbtxt";
+  const std::vector<std::pair<std::string, std::function<bool(const std::string&, Process&)>>>
+      points = {
+          {"describing", [](const std::string&, Process& p) { return DescribingChildOf(p.pid()); }},
+          {"folder made",
+           [](const std::string&, Process& p) {
+             return p.stderr_text().find("direx: run ") != std::string::npos;
+           }},
+          {"controller starting", [](const std::string& runs,
+                                     Process&) { return AnyRunHas(runs, "logs/controller.log"); }},
+          {"sim starting",
+           [](const std::string& runs, Process&) { return AnyRunHas(runs, "logs/sim.log"); }},
+          {"running",
+           [](const std::string&, Process& p) {
+             return p.stderr_text().find("services ready") != std::string::npos;
+           }},
+      };
+  int n = 0;
+  for (const auto& [when, reached] : points) {
+    const std::string runs = ::testing::TempDir() + "launcher_sigterm_" + std::to_string(n++);
+    fs::remove_all(runs);
+    Process direx(binary("direx"), {"run", spec, "--runs-dir", runs, "--duration", "100000",
+                                    "--set", Domain(), "--quiet"});
+    ASSERT_TRUE(
+        direx::testing::wait_until([&, &reached = reached] { return reached(runs, direx); }, 120s))
+        << when << ": " << direx.describe();
+    direx.signal(SIGTERM);
+    EXPECT_EQ(direx.wait_exit(60s).value_or(-1), 130) << when << ": " << direx.describe();
+    EXPECT_THAT(direx.stderr_text(), ::testing::Not(HasSubstr("killing it"))) << when;
+    EXPECT_TRUE(direx::testing::wait_until([&] { return ProcessesWith(runs + "/").empty(); }, 10s))
+        << when << ": " << ProcessesWith(runs + "/").size() << " services still running";
+    ExpectConsistentFolder(runs, when);
+  }
+}
+
+// Issue 15: a second run on the same domain and partition read the first
+// one's data. It is refused before it makes a folder.
+TEST(Launcher, RefusesASecondRunOnTheSameDomainAndPartition) {
+  const std::string spec =
+      std::string(DIREX_SOURCE_DIR) + "/deploy/experiments/sphere_homeokinesis.pbtxt";
+  const std::string domain = Domain();
+  const std::string partition = "partition=clash-" + std::to_string(::getpid());
+  const std::string runs = ::testing::TempDir() + "launcher_clash";
+  fs::remove_all(runs);
+  Process first(binary("direx"), {"run", spec, "--runs-dir", runs + "/a", "--duration", "100000",
+                                  "--set", domain, "--set", partition, "--quiet"});
+  ASSERT_TRUE(first.wait_for_stderr("services ready", 120s)) << first.describe();
+  Process second(binary("direx"), {"run", spec, "--runs-dir", runs + "/b", "--duration", "5",
+                                   "--set", domain, "--set", partition, "--quiet"});
+  EXPECT_EQ(second.wait_exit(60s).value_or(-1), 2) << second.describe();
+  EXPECT_THAT(second.stderr_text(), HasSubstr("of another run already publish health on domain"));
+  EXPECT_FALSE(fs::exists(runs + "/b"));
+  EXPECT_EQ(ProcessesWith(runs + "/b").size(), 0u);
+  first.signal(SIGTERM);
+  EXPECT_EQ(first.wait_exit(60s).value_or(-1), 130) << first.describe();
 }
 
 TEST(Launcher, RefusesANonPositiveDuration) {

@@ -180,7 +180,16 @@ TEST_F(MonitorCli, RecordsAPublisherAndClosesCleanlyOnSigterm) {
   EXPECT_TRUE(result.complete) << result.stop_reason;
   EXPECT_EQ(counts.at("sensors"), 2000);
   EXPECT_EQ(counts.at("controller_state"), 2000);
-  EXPECT_EQ(counts.at("garbage"), 2);  // the two that were no direx envelope are not recorded
+  // None of the garbage: two were no direx envelope, two no valid protobuf
+  // (issue 15: those made the MCAP undecodable). They are in the side file.
+  EXPECT_EQ(counts.count("garbage"), 0u);
+  std::ifstream rejected(run / "rejected_samples.jsonl");
+  int lines = 0;
+  for (std::string line; std::getline(rejected, line);) {
+    EXPECT_EQ(json::parse(line)["topic"], "garbage");
+    ++lines;
+  }
+  EXPECT_EQ(lines, 4);
   EXPECT_GE(counts.at("schema"), 1);
 
   const json summary = json::parse(Slurp(run / "summary.json"));
@@ -188,6 +197,7 @@ TEST_F(MonitorCli, RecordsAPublisherAndClosesCleanlyOnSigterm) {
   EXPECT_EQ(summary["topics"]["sensors"]["sequence_gaps"], 0);
   EXPECT_EQ(summary["topics"]["sensors"]["bad_payload"], 0);
   EXPECT_EQ(summary["topics"]["garbage"]["bad_payload"], 4);
+  EXPECT_EQ(summary["recorder"]["rejected"], 4);
   EXPECT_EQ(summary["robots"]["0"]["tle_samples"], 2000);
   EXPECT_GT(fs::file_size(run / "metrics.csv"), 100u);
 

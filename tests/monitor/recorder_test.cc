@@ -3,15 +3,17 @@
 // recorded once the schema topic announces it; a replay republishes it all.
 #include "monitor/recorder.h"
 
+#include <gmock/gmock.h>
 #include <google/protobuf/descriptor.pb.h>
 #include <gtest/gtest.h>
-
-#include <algorithm>
-
-#include "tests/support/wait.h"
+#include <sched.h>
+#include <sys/mount.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <cerrno>
 #include <chrono>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 
@@ -22,6 +24,7 @@
 #include "monitor/replay.h"
 #include "services/runtime/memory_bus.h"
 #include "services/runtime/topic.h"
+#include "tests/support/wait.h"
 
 namespace direx::monitor {
 namespace {
@@ -85,19 +88,20 @@ TEST_F(RecorderTest, RecordsEveryMessageWithSchemaAndTimes) {
     c.set_tle(2.0);
     state.publish(c);
   }
-  // Bytes that are no SensorSample: recorded as received (a recorder keeps
-  // the wire), counted as a bad payload by the metrics. (The in-memory bus
+  // Bytes that are no SensorSample: counted as a bad payload by the metrics,
+  // and kept out of the MCAP (issue 15), in the side file. (The in-memory bus
   // has no envelope to reject; the DDS test covers that case.)
   sensors.writer().write_serialized("garbage", 0, false);
   recorder.Stop();
   EXPECT_EQ(recorder.stats().received, 1001u);
-  EXPECT_EQ(recorder.stats().written, 1001u);
+  EXPECT_EQ(recorder.stats().written, 1000u);
+  EXPECT_EQ(recorder.stats().rejected, 1u);
   EXPECT_EQ(recorder.stats().invalid, 0u);
 
   mcap::ScanResult result;
   const auto counts = Count((dir_ / "recording.mcap").string(), &result);
   EXPECT_TRUE(result.complete) << result.stop_reason;
-  EXPECT_EQ(counts.at("sensors"), std::make_pair(501, std::string("direx.SensorSample")));
+  EXPECT_EQ(counts.at("sensors"), std::make_pair(500, std::string("direx.SensorSample")));
   EXPECT_EQ(counts.at("controller_state"),
             std::make_pair(500, std::string("direx.ControllerState")));
 
@@ -108,8 +112,120 @@ TEST_F(RecorderTest, RecordsEveryMessageWithSchemaAndTimes) {
   EXPECT_EQ(summary["topics"]["sensors"]["bad_payload"], 1);
   EXPECT_EQ(summary["topics"]["sensors"]["dropped"], 0);
   EXPECT_DOUBLE_EQ(summary["robots"]["1"]["tle_mean"].get<double>(), 2.0);
-  EXPECT_EQ(summary["recorder"]["written"], 1001);
+  EXPECT_EQ(summary["recorder"]["written"], 1000);
+  EXPECT_EQ(summary["recorder"]["rejected"], 1);
   EXPECT_TRUE(fs::file_size(dir_ / "metrics.csv") > 0);
+}
+
+// Issue 15: 200 payloads that are not the topic's type used to make the MCAP
+// undecodable. They stay out of it, counted, each with its writer's GUID.
+TEST_F(RecorderTest, KeepsPayloadsThatDoNotDecodeOutOfTheRecording) {
+  auto bus = make_memory_bus();
+  Publisher<SensorSample> sensors(*bus, topic_of<SensorSample>("sensors", Qos::kStream));
+  RecorderOptions o = Options();
+  o.rejected_path = (dir_ / "rejected_samples.jsonl").string();
+  Recorder recorder(*bus, o);
+  ASSERT_TRUE(recorder.WaitForTopics(1, milliseconds(5000)));
+  for (int i = 0; i < 200; ++i) {
+    SensorSample s;
+    s.set_robot_id(0);
+    s.set_tick(static_cast<std::uint64_t>(i));
+    sensors.publish(s);
+    // A length-delimited field 1 of 16 bytes with only 3 behind it: truncated.
+    sensors.writer().write_serialized(std::string("\x0a\x10" "abc", 5));
+  }
+  recorder.Stop();
+  EXPECT_EQ(recorder.stats().written, 200u);
+  EXPECT_EQ(recorder.stats().rejected, 200u);
+
+  // Every message in the file decodes as its schema says.
+  int decoded = 0, failed = 0;
+  mcap::Reader reader((dir_ / "recording.mcap").string());
+  const auto result =
+      reader.Scan([&](const mcap::Channel&, const mcap::Schema*, const mcap::MessageView& m) {
+        SensorSample s;
+        (s.ParseFromArray(m.data.data(), static_cast<int>(m.data.size())) ? decoded : failed)++;
+      });
+  EXPECT_TRUE(result.complete) << result.stop_reason;
+  EXPECT_EQ(decoded, 200);
+  EXPECT_EQ(failed, 0);
+
+  std::ifstream side(dir_ / "rejected_samples.jsonl");
+  std::string line;
+  int lines = 0;
+  while (std::getline(side, line)) {
+    const auto j = nlohmann::json::parse(line);
+    EXPECT_EQ(j["topic"], "sensors");
+    EXPECT_EQ(j["reason"], "does not decode");
+    EXPECT_EQ(j["writer_guid"].get<std::string>().size(), 32u);
+    EXPECT_EQ(j["payload_hex"], "0a10616263");
+    ++lines;
+  }
+  EXPECT_EQ(lines, 200);
+  std::ifstream in(dir_ / "summary.json");
+  EXPECT_EQ(nlohmann::json::parse(in)["recorder"]["rejected_by_topic"]["sensors"], 200);
+}
+
+// Issue 15: a full disk aborted the recorder and left summary.json empty. On a
+// 1 MiB tmpfs in a private mount namespace, the recording ends at its last
+// complete record, readable, and the summary is written.
+TEST_F(RecorderTest, AFullDiskEndsTheRecordingCleanlyWithItsSummary) {
+  if (::unshare(CLONE_NEWNS) != 0)
+    GTEST_SKIP() << "needs a mount namespace: " << std::strerror(errno);
+  ASSERT_EQ(::mount(nullptr, "/", nullptr, MS_REC | MS_PRIVATE, nullptr), 0)
+      << std::strerror(errno);
+  const fs::path disk = dir_ / "disk";
+  fs::create_directories(disk);
+  ASSERT_EQ(::mount("tmpfs", disk.c_str(), "tmpfs", 0, "size=1m"), 0) << std::strerror(errno);
+  RecorderOptions o;
+  o.recording_path = (disk / "recording.mcap").string();
+  o.summary_path = (disk / "summary.json").string();
+  o.flush_period_s = 0.02;
+  o.chunk_size = 32 << 10;
+  std::string failure;
+  std::uint64_t published = 0;
+  {
+    auto bus = make_memory_bus();
+    Publisher<SensorSample> sensors(*bus, topic_of<SensorSample>("sensors", Qos::kStream));
+    Recorder recorder(*bus, o);
+    ASSERT_TRUE(recorder.WaitForTopics(1, milliseconds(5000)));
+    SensorSample s;
+    s.set_robot_id(0);
+    for (int i = 0; i < 40; ++i) s.add_values(0.5 + i);
+    // Until the disk is full: 1 MiB holds about 3,000 of these.
+    ASSERT_TRUE(direx::testing::wait_until(
+        [&] {
+          for (int i = 0; i < 200; ++i) {
+            s.set_tick(published++);
+            sensors.publish(s);
+          }
+          return !recorder.failure().empty();
+        },
+        std::chrono::seconds(30)));
+    recorder.Stop();
+    failure = recorder.failure();
+    EXPECT_GT(recorder.stats().unwritten, 0u);
+  }
+  EXPECT_THAT(failure, ::testing::HasSubstr("No space left on device"));
+  mcap::Reader reader(o.recording_path);
+  std::uint64_t read = 0;
+  const auto result =
+      reader.Scan([&](const mcap::Channel&, const mcap::Schema*, const mcap::MessageView& m) {
+        SensorSample back;
+        ASSERT_TRUE(back.ParseFromArray(m.data.data(), static_cast<int>(m.data.size())));
+        EXPECT_EQ(back.tick(), read) << "in order, none missing before the cut";
+        ++read;
+      });
+  EXPECT_TRUE(result.complete) << result.stop_reason;
+  EXPECT_GT(read, 1000u);
+  EXPECT_LT(read, published);
+  std::ifstream in(o.summary_path);
+  const auto summary = nlohmann::json::parse(in);
+  EXPECT_EQ(summary["recorder"]["state"], "truncated");
+  EXPECT_THAT(summary["recorder"]["error"].get<std::string>(),
+              ::testing::HasSubstr("No space left"));
+  EXPECT_EQ(summary["topics"]["sensors"]["count"].get<std::uint64_t>(), published);
+  ::umount2(disk.c_str(), MNT_DETACH);
 }
 
 TEST_F(RecorderTest, RecordsAForeignTypeOnceItsSchemaIsAnnounced) {

@@ -6,6 +6,7 @@
 #include <atomic>
 #include <mutex>
 #include <random>
+#include <stdexcept>
 #include <vector>
 
 #include "direx/idl/common.pb.h"
@@ -14,8 +15,8 @@
 #include "services/runtime/dds_bus.h"
 #include "services/runtime/memory_bus.h"
 #include "services/runtime/topic.h"
-#include "tests/support/wait.h"
 #include "tests/support/domain.h"
+#include "tests/support/wait.h"
 
 namespace direx {
 namespace {
@@ -235,6 +236,33 @@ TEST(MemoryBus, GarbageIsCountedAndGoodMessagesStillArrive) {
 TEST(DdsBus, GarbageIsCountedAndGoodMessagesStillArrive) {
   auto bus = dds_bus(kDomain(), "garbage");
   garbage_is_counted_and_good_messages_still_arrive(*bus);
+}
+
+// An exception out of a callback does not unwind into the bus thread (it
+// aborted the controller on control_dt 1e6): counted, and the component's fault.
+TEST(MemoryBus, AnExceptionInACallbackIsCountedAsTheComponentsFault) {
+  auto bus = make_memory_bus();
+  const auto topic = topic_of<SensorSample>("sensors", Qos::kStream);
+  Counters counters;
+  int delivered = 0;
+  Subscriber<SensorSample> sub(
+      *bus, topic,
+      [&](const SensorSample& s, const SampleInfo&) {
+        if (s.tick() == 1) throw std::invalid_argument("control_dt out of range");
+        ++delivered;
+      },
+      &counters);
+  Publisher<SensorSample> pub(*bus, topic);
+  for (uint64_t tick = 0; tick < 3; ++tick) {
+    SensorSample s;
+    s.set_tick(tick);
+    pub.publish(s);
+  }
+  EXPECT_EQ(delivered, 2);
+  EXPECT_EQ(counters["callback_error.sensors"].load(), 1u);
+  EXPECT_TRUE(counters.faulted());
+  EXPECT_EQ(counters.fault(), "on a 'sensors' sample: control_dt out of range");
+  EXPECT_EQ(counters["faults"].load(), 1u);
 }
 
 TEST(DdsBus, BytesWithoutEnvelopeAreFlaggedInvalid) {
