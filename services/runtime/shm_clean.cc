@@ -17,6 +17,19 @@ bool is_fastdds_file(const std::string& name) {
   return name.rfind("fastrtps_", 0) == 0 || name.rfind("sem.fastrtps_", 0) == 0;
 }
 
+// The segment or port a file belongs to: its mutex ("sem.<base>_mutex") and
+// lock files ("<base>_el", "<base>_sl") go with it.
+std::string base_of(std::string name) {
+  if (name.rfind("sem.", 0) == 0) name = name.substr(4);
+  for (const char* suffix : {"_mutex", "_el", "_sl"}) {
+    const std::string s(suffix);
+    if (name.size() > s.size() && name.compare(name.size() - s.size(), s.size(), s) == 0) {
+      return name.substr(0, name.size() - s.size());
+    }
+  }
+  return name;
+}
+
 // Every path under `dir` that a live process maps or holds open.
 std::set<std::string> paths_in_use(const std::string& dir) {
   std::set<std::string> used;
@@ -52,7 +65,7 @@ ShmCleanResult clean_stale_shared_memory(const std::string& dir, std::chrono::se
   std::error_code ec;
   const std::string base = fs::weakly_canonical(dir, ec).string();
   if (ec || !fs::is_directory(base, ec)) return result;
-  std::set<std::string> used;
+  std::set<std::string> used, used_bases;
   bool scanned = false;
   const auto now = std::chrono::system_clock::now();
   for (const auto& entry : fs::directory_iterator(base, ec)) {
@@ -65,9 +78,13 @@ ShmCleanResult clean_stale_shared_memory(const std::string& dir, std::chrono::se
     if (now - changed < min_age) continue;
     if (!scanned) {
       used = paths_in_use(base);
+      for (const std::string& path : used)
+        used_bases.insert(base_of(fs::path(path).filename().string()));
       scanned = true;
     }
-    if (used.count(entry.path().string()) != 0) {
+    // A file whose segment or port some process uses stays, even if that
+    // process does not hold this file (a port's mutex, a lock file).
+    if (used.count(entry.path().string()) != 0 || used_bases.count(base_of(name)) != 0) {
       ++result.in_use;
       continue;
     }

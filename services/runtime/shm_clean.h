@@ -5,7 +5,8 @@
 // A file is stale when it is a Fast DDS file (fastrtps_*, sem.fastrtps_*), is
 // owned by this user, was last changed more than `min_age` ago (a participant
 // that is starting has not mapped its files yet), and no live process maps it
-// or holds it open (/proc/*/maps, /proc/*/fd). A participant of any run keeps
+// or holds it open (/proc/*/maps, /proc/*/fd), nor any file of its segment or
+// port (its "sem.<name>_mutex", "<name>_el", "<name>_sl"). A participant of any run keeps
 // its files mapped while it lives, so parallel runs are safe. The launcher
 // cleans at start (deploy/launcher/launcher.cc).
 #pragma once

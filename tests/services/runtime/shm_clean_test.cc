@@ -33,6 +33,7 @@ TEST(ShmClean, RemovesOnlyOldFastDdsFilesThatNoProcessUses) {
   const fs::path stale_port = Make(dir, "fastrtps_port17410", true);
   const fs::path stale_sem = Make(dir, "sem.fastrtps_port17410_mutex", true);
   const fs::path mapped = Make(dir, "fastrtps_0123456789abcdef", true);
+  const fs::path mapped_lock = Make(dir, "fastrtps_0123456789abcdef_el", true);  // its lock file
   const fs::path open = Make(dir, "fastrtps_port17411_el", true);
   const fs::path fresh = Make(dir, "fastrtps_port17412", false);
   const fs::path other = Make(dir, "not_fastdds", true);
@@ -47,17 +48,18 @@ TEST(ShmClean, RemovesOnlyOldFastDdsFilesThatNoProcessUses) {
 
   const ShmCleanResult r = clean_stale_shared_memory(dir.string());
   EXPECT_EQ(r.removed, 2);
-  EXPECT_EQ(r.in_use, 2);
+  EXPECT_EQ(r.in_use, 3);
   EXPECT_FALSE(fs::exists(stale_port));
   EXPECT_FALSE(fs::exists(stale_sem));
   EXPECT_TRUE(fs::exists(mapped));
+  EXPECT_TRUE(fs::exists(mapped_lock)) << "its segment is in use";
   EXPECT_TRUE(fs::exists(open));
   EXPECT_TRUE(fs::exists(fresh));
   EXPECT_TRUE(fs::exists(other));
 
   ::munmap(map, 4096);
   ::close(open_fd);
-  EXPECT_EQ(clean_stale_shared_memory(dir.string()).removed, 2) << "unused now";
+  EXPECT_EQ(clean_stale_shared_memory(dir.string()).removed, 3) << "unused now";
   fs::remove_all(dir);
 }
 
