@@ -4,6 +4,12 @@ direx_library(direx_launch
   SOURCES launcher/wiring.cc
   DEPS direx_idl nlohmann_json::nlohmann_json
   TESTS wiring_test.cc)
+# Sweeps: `direx sweep SPEC` (sweep/runner.h), local pool or Slurm job arrays.
+direx_library(direx_sweep
+  SOURCES sweep/design.cc sweep/stats.cc sweep/results.cc sweep/plots.cc sweep/slurm.cc
+          sweep/runner.cc sweep/command.cc
+  DEPS direx_runtime nlohmann_json::nlohmann_json CLI11::CLI11
+  TESTS sweep_design_test.cc sweep_stats_test.cc sweep_results_test.cc)
 add_executable(direx launcher/launcher.cc)
 target_compile_options(direx PRIVATE ${DIREX_WARNINGS})
-target_link_libraries(direx PRIVATE direx_launch direx_runtime CLI11::CLI11)
+target_link_libraries(direx PRIVATE direx_launch direx_sweep direx_runtime CLI11::CLI11)

@@ -20,6 +20,9 @@ packages=(
 )
 if [[ "${1:-}" == "--with-test-tools" ]]; then
   packages+=(tcpdump)
+  # A single-node Slurm for the sweep backend's test (tests/integration/sweep_slurm_test.cc
+  # starts munged, slurmctld and slurmd itself, with a config of its own).
+  packages+=(slurm-wlm munge)
   # Node.js runs the independent MCAP reader in tests; a machine may already
   # have a non-Debian Node.js with npm, which must not be replaced.
   command -v npm >/dev/null 2>&1 || packages+=(nodejs npm)

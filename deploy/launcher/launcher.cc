@@ -6,7 +6,8 @@
 // holds the time driver until every reader has matched its writers (the start
 // barrier), supervises them with a progress line, stops everything at the end
 // time or on Ctrl-C, and leaves runs/<run-id>/ with the resolved spec, logs,
-// the recording and the monitor's report and behaviour summary.
+// the recording and the monitor's report and behaviour summary. `direx sweep
+// SPEC` runs many such runs (deploy/sweep/runner.h).
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 #include <signal.h>
@@ -26,6 +27,7 @@
 #include <thread>
 
 #include "deploy/launcher/wiring.h"
+#include "deploy/sweep/command.h"
 #include "direx/idl/health.pb.h"
 #include "direx/idl/sim_control.pb.h"
 #include "services/runtime/core_topics.h"
@@ -616,6 +618,7 @@ int main(int argc, char** argv) {
                 "Run every component in one process on the in-memory bus (direx-node): the same "
                 "messages as the distributed run, without DDS");
   run->add_flag("--quiet", o.quiet, "No progress line");
+  direx::sweep::SweepCli sweep(app);
   CLI11_PARSE(app, argc, argv);
   if (describe) {
     const auto self = direx::launch::LauncherPlacement();
@@ -633,6 +636,7 @@ int main(int argc, char** argv) {
     if (duration_option->count() > 0) o.duration = duration;
     return direx::launch::RunCommand(o);
   }
+  if (sweep.parsed()) return sweep.Run(direx::launch::SelfDir() + "/direx");
   std::cout << app.help() << std::endl;
   return 0;
 }
