@@ -4,6 +4,7 @@
 #include <google/protobuf/io/tokenizer.h>
 #include <google/protobuf/text_format.h>
 
+#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <map>
@@ -81,6 +82,14 @@ SweepLocations::SweepLocations(const std::string& file, const std::string& text)
     for (int i = 0; i < ad->field_count(); ++i) {
       places_.emplace_back(Key("axes", a, ad->field(i)->name()), PlaceOf(axis, ad->field(i)));
     }
+    const FieldDescriptor* values = ad->FindFieldByName("values");
+    for (int v = 0; v < parsed.sweep().axes(a).values_size(); ++v) {
+      const auto value_at = axis->GetLocation(values, v);
+      if (value_at.line < 0) continue;
+      places_.emplace_back(
+          Key("axes", a, "values[" + std::to_string(v) + "]"),
+          std::to_string(value_at.line + 1) + ":" + std::to_string(value_at.column + 1));
+    }
   }
 }
 
@@ -91,8 +100,9 @@ std::string SweepLocations::Name(const std::string& field, int axis,
   if (axis >= 0) name += "[" + std::to_string(axis) + "]";
   if (!axis_field.empty()) name += "." + axis_field;
   // The most precise place the file has: the field, else its axis, else the block.
-  for (const std::string& key :
-       {Key(field, axis, axis_field), Key(field, axis, ""), Key("", -1, "")}) {
+  const std::string unindexed = axis_field.substr(0, axis_field.find('['));
+  for (const std::string& key : {Key(field, axis, axis_field), Key(field, axis, unindexed),
+                                 Key(field, axis, ""), Key("", -1, "")}) {
     for (const auto& [k, place] : places_) {
       if (k == key && !place.empty()) return file_ + ":" + place + ": " + name;
     }
@@ -251,14 +261,29 @@ SweepPlan ExpandSweep(const ExperimentSpec& spec, const SweepLocations& where) {
       try {
         apply_override(assignment, at_point);
       } catch (const SpecError& e) {
-        // apply_override names "--set path=value"; the axis is what the user wrote.
+        // apply_override names "--set path=value"; the axis is what the user
+        // wrote. Its complaint is about the path or about this value.
         std::string why = e.what();
         if (why.rfind("--set ", 0) == 0) why = why.substr(6);
-        fail(where.Name("axes", a,
-                        sweep.design() == SweepSpec::RANDOM && sweep.axes(a).values_size() == 0
-                            ? "path"
-                            : "values"),
-             why);
+        const SweepSpec::Axis& axis = sweep.axes(a);
+        // A value that the field does not take: "'x' is not a valid double",
+        // or a message value's parse error "path=value:line:column: ...".
+        const size_t n = assignment.size();
+        const bool about_value =
+            why.find("is not a valid") != std::string::npos ||
+            (why.compare(0, n, assignment) == 0 && why.size() > n + 1 && why[n] == ':' &&
+             std::isdigit(static_cast<unsigned char>(why[n + 1])));
+        std::string field = "path";
+        if (about_value) {
+          field = "values";
+          for (int v = 0; v < axis.values_size(); ++v) {
+            if (axis.values(v) == points[p][static_cast<size_t>(a)]) {
+              field = "values[" + std::to_string(v) + "]";
+              break;
+            }
+          }
+        }
+        fail(where.Name("axes", a, field), why);
       }
     }
     for (uint64_t seed : seeds) {

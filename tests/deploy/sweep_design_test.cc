@@ -136,16 +136,22 @@ TEST(SweepDesign, UnknownPathNamesFileLineAndTheField) {
       "  axes { path: \"controller.eps_c\" values: \"0.1\" }\n"
       "  axes { path: \"controller.epsc\" values: \"0.1\" }\n"
       "}\n");
-  EXPECT_THAT(error, HasSubstr("s.pbtxt:4:"));
-  EXPECT_THAT(error, HasSubstr("sweep.axes[1]"));
+  EXPECT_THAT(error, HasSubstr("s.pbtxt:4:10: sweep.axes[1].path"));
   EXPECT_THAT(error, HasSubstr("no field 'epsc' in direx.ControllerConfig"));
 }
 
 TEST(SweepDesign, ABadValueNamesItsAxis) {
-  const std::string error =
-      ErrorOf("sweep {\n  axes {\n    path: \"controller.eps_c\"\n    values: \"fast\"\n  }\n}\n");
-  EXPECT_THAT(error, HasSubstr("s.pbtxt:4:5: sweep.axes[0].values"));
+  const std::string error = ErrorOf(
+      "sweep {\n  axes {\n    path: \"controller.eps_c\"\n    values: \"0.1\"\n    values: "
+      "\"fast\"\n  }\n}\n");
+  EXPECT_THAT(error, HasSubstr("s.pbtxt:5:5: sweep.axes[0].values[1]"));
   EXPECT_THAT(error, HasSubstr("'fast' is not a valid double"));
+}
+
+TEST(SweepDesign, AMessageValueThatDoesNotParseNamesItsValue) {
+  EXPECT_THAT(ErrorOf("sweep { axes { path: \"sim.sphere\" values: \"{diameter: 2}\" values: "
+                      "\"{diam: 2}\" } }"),
+              HasSubstr("sweep.axes[0].values[1]: sim.sphere={diam: 2}:1:5"));
 }
 
 TEST(SweepDesign, ARunThatIsNotAValidSpecIsRefused) {
