@@ -55,6 +55,7 @@ struct Options {
   std::optional<double> duration;
   bool quiet = false;
   bool in_process = false;
+  bool check = false;  // stop after the checks, before any folder exists
 };
 
 // One process of a distributed run: a placement of one service.
@@ -577,6 +578,7 @@ int RunCommand(const Options& o) {
     if (!error.empty()) std::cerr << "direx: error: " << error << std::endl;
     return 2;
   }
+  if (o.check) return 0;
 
   try {
     fs::create_directories(run_dir + "/logs");
@@ -618,6 +620,8 @@ int main(int argc, char** argv) {
                 "Run every component in one process on the in-memory bus (direx-node): the same "
                 "messages as the distributed run, without DDS");
   run->add_flag("--quiet", o.quiet, "No progress line");
+  run->add_flag("--check", o.check,
+                "Check the spec and the wiring (as a run does), then exit: 0 or 2; runs nothing");
   direx::sweep::SweepCli sweep(app);
   CLI11_PARSE(app, argc, argv);
   if (describe) {

@@ -215,6 +215,82 @@ std::string Gather(const fs::path& dir, const ExperimentSpec& spec, const SweepP
   return "";
 }
 
+// What the launcher says of one spec with --check: "" or its errors.
+std::string LauncherCheck(const ExperimentSpec& spec, bool distributed, const std::string& direx) {
+  char path[] = "/tmp/direx-sweep-check-XXXXXX";
+  const int fd = mkstemp(path);
+  if (fd < 0) return "cannot create a temporary file in /tmp";
+  close(fd);
+  std::ofstream(path) << to_text(spec);
+  std::vector<std::string> args{"run", path, "--check"};
+  if (!distributed) args.push_back("--in-process");
+  Process check(direx, args);
+  const std::optional<int> code = check.wait_exit(120s);
+  fs::remove(path);
+  if (code && *code == 0) return "";
+  std::string errors;
+  std::stringstream lines(check.stderr_text());
+  for (std::string line; std::getline(lines, line);) {
+    if (line.rfind("direx: error: ", 0) == 0) line = line.substr(14);
+    if (!line.empty()) errors += (errors.empty() ? "" : "\n  ") + line;
+  }
+  return errors.empty() ? "`direx run --check` exited with " + std::to_string(code.value_or(-1))
+                        : errors;
+}
+
+// The launcher's own checks (every service's --describe validates its part
+// of the spec; the wiring) of the base run and of each axis value on it
+// (for a range, its two ends), `jobs` at once. Throws SpecError naming the
+// axis value that a run would refuse.
+void CheckValues(const ExperimentSpec& spec, const SweepLocations& where, bool distributed,
+                 int jobs, const std::string& direx) {
+  struct Check {
+    ExperimentSpec spec;
+    std::string name, assignment, error;
+  };
+  ExperimentSpec base = spec;
+  base.clear_sweep();
+  std::vector<Check> checks{{base, where.Name(""), "", ""}};
+  for (int a = 0; a < spec.sweep().axes_size(); ++a) {
+    const SweepSpec::Axis& axis = spec.sweep().axes(a);
+    std::vector<std::pair<std::string, std::string>> values;  // (field, value)
+    for (int v = 0; v < axis.values_size(); ++v) {
+      values.emplace_back("values[" + std::to_string(v) + "]", axis.values(v));
+    }
+    if (axis.values_size() == 0) {
+      auto end = [&](double x) {
+        char text[32];
+        std::snprintf(text, sizeof text, axis.integer() ? "%.0f" : "%.6g", x);
+        return std::string(text);
+      };
+      values.emplace_back("min", end(axis.min()));
+      values.emplace_back("max", end(axis.max()));
+    }
+    for (const auto& [field, value] : values) {
+      Check c{base, where.Name("axes", a, field), axis.path() + "=" + value, ""};
+      apply_override(c.assignment, c.spec);  // ExpandSweep applied it already
+      checks.push_back(std::move(c));
+    }
+  }
+  std::atomic<size_t> next{0};
+  std::vector<std::thread> workers;
+  for (int w = 0; w < std::max(1, jobs); ++w) {
+    workers.emplace_back([&] {
+      for (size_t k = next++; k < checks.size(); k = next++) {
+        checks[k].error = LauncherCheck(checks[k].spec, distributed, direx);
+      }
+    });
+  }
+  for (auto& w : workers) w.join();
+  for (const Check& c : checks) {
+    if (c.error.empty()) continue;
+    throw SpecError(c.name + ": " +
+                    (c.assignment.empty() ? "the base run is refused:\n  "
+                                          : "a run with " + c.assignment + " is refused:\n  ") +
+                    c.error);
+  }
+}
+
 bool PlainName(const std::string& name) {
   return !name.empty() && name.find('/') == std::string::npos && name != "." && name != "..";
 }
@@ -301,6 +377,9 @@ int SweepCommand(const SweepOptions& o) {
     SweepLocations where;
     if (!o.spec_path.empty()) where = SweepLocations(o.spec_path, ReadText(o.spec_path));
     plan = ExpandSweep(spec, where);
+    CheckValues(spec, where, o.distributed || spec.sweep().distributed(),
+                o.jobs > 0 ? o.jobs : std::max<int>(1, static_cast<int>(spec.sweep().parallel())),
+                o.direx);
   } catch (const SpecError& e) {
     std::cerr << "direx: error: " << e.what() << std::endl;
     return 2;
