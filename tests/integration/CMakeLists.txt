@@ -22,3 +22,6 @@ target_link_libraries(direx-test-slow-reader PRIVATE direx_runtime)
 target_link_libraries(launcher_test PRIVATE direx_mcap direx_idl)
 add_dependencies(launcher_test direx direx-node direx-sim direx-controller direx-monitor
                  direx-test-slow-reader)
+
+direx_test(sweep_test sweep_test.cc DEPS direx_test_support LABELS integration)
+add_dependencies(sweep_test direx direx-node direx-sim direx-controller direx-monitor)
