@@ -452,8 +452,12 @@ int SweepCommand(const SweepOptions& o) {
                                          " of them failed; --retry-failed runs them again)"
                                    : "")
             << ", " << todo.size() << " to run " << (o.backend == "slurm" ? "on Slurm" : "here")
-            << ", " << jobs << " at once, " << (distributed ? "distributed" : "in one process each")
-            << ", in " << dir.string() << std::endl;
+            << ", "
+            << (o.backend == "slurm" && sweep.slurm().throttle() > 0
+                    ? static_cast<int>(sweep.slurm().throttle())
+                    : jobs)
+            << " at once, " << (distributed ? "distributed" : "in one process each") << ", in "
+            << dir.string() << std::endl;
 
   g_stop = false;
   signal(SIGINT, OnSignal);
@@ -498,16 +502,23 @@ int SweepCommand(const SweepOptions& o) {
     run.slurm = sweep.slurm();
     std::vector<bool> seen(todo.size(), false);
     auto poll = [&] {
+      std::vector<size_t> ended;
       size_t running = 0;
       for (size_t k = 0; k < todo.size(); ++k) {
         if (seen[k]) continue;
-        const RunResult r = LoadResult(dir.string(), plan.runs[todo[k]].hash);
-        if (r.status == RunResult::Status::kPending) {
-          running += fs::exists(dir / "runs" / plan.runs[todo[k]].hash) ? 1 : 0;
-          continue;
+        const std::string& hash = plan.runs[todo[k]].hash;
+        const RunResult r = LoadResult(dir.string(), hash);
+        if (r.status != RunResult::Status::kPending) {
+          seen[k] = true;
+          ended.push_back(k);
+        } else if (fs::exists(dir / "runs" / hash)) {
+          ++running;  // a task has started it
         }
-        seen[k] = true;
-        progress.Finished(r.status == RunResult::Status::kOk, running);
+      }
+      for (size_t k : ended) {
+        progress.Finished(
+            LoadResult(dir.string(), plan.runs[todo[k]].hash).status == RunResult::Status::kOk,
+            running);
       }
       progress.Tick(running);
     };

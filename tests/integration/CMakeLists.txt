@@ -25,3 +25,5 @@ add_dependencies(launcher_test direx direx-node direx-sim direx-controller direx
 
 direx_test(sweep_test sweep_test.cc DEPS direx_test_support LABELS integration)
 add_dependencies(sweep_test direx direx-node direx-sim direx-controller direx-monitor)
+direx_test(sweep_slurm_test sweep_slurm_test.cc DEPS direx_test_support LABELS integration)
+add_dependencies(sweep_slurm_test direx direx-node direx-sim direx-controller direx-monitor)
