@@ -27,6 +27,9 @@ if [[ "${1:-}" == "--with-test-tools" ]]; then
   packages+=(tcpdump)
   # The live view test drives Debian's Chromium headless (playwright-core).
   packages+=(chromium)
+  # A single-node Slurm for the sweep backend's test (tests/integration/sweep_slurm_test.cc
+  # starts munged, slurmctld and slurmd itself, with a config of its own).
+  packages+=(slurm-wlm munge)
 fi
 
 missing=()

@@ -28,3 +28,7 @@ direx_test(primitives_run_test primitives_run_test.cc DEPS direx_test_support nl
            LABELS integration)
 add_dependencies(primitives_run_test direx direx-node direx-sim direx-controller direx-monitor
                  direx-trainer direx-player)
+direx_test(sweep_test sweep_test.cc DEPS direx_test_support LABELS integration)
+add_dependencies(sweep_test direx direx-node direx-sim direx-controller direx-monitor)
+direx_test(sweep_slurm_test sweep_slurm_test.cc DEPS direx_test_support LABELS integration)
+add_dependencies(sweep_slurm_test direx direx-node direx-sim direx-controller direx-monitor)
