@@ -17,19 +17,6 @@ direx_library(direx_controller_component
   DEPS direx_controller_config direx_runtime
   TESTS controller_component_test.cc)
 
-# In-process closed loop with the Simbody robots (no DDS); its tests run the negative
-# control and a short onset check.
-direx_library(direx_hk_loop
-  SOURCES closed_loop.cc
-  DEPS direx_homeokinesis direx_sim direx_monitor_behaviour
-  TESTS closed_loop_test.cc)
-
-# The experiment CLI (docs/results/controller.md).
-add_executable(direx-hk-experiment hk_experiment.cc)
-target_compile_options(direx-hk-experiment PRIVATE ${DIREX_WARNINGS})
-target_link_libraries(direx-hk-experiment PRIVATE direx_hk_loop CLI11::CLI11 nlohmann_json::nlohmann_json)
-target_include_directories(direx-hk-experiment PRIVATE ${PROJECT_SOURCE_DIR})
-
 # Google Benchmark of the control step (docs/benchmarks/controller.md).
 add_executable(controller_bench ${PROJECT_SOURCE_DIR}/tests/bench/controller_bench.cc)
 target_compile_options(controller_bench PRIVATE ${DIREX_WARNINGS})
