@@ -25,6 +25,18 @@ find_package(nlohmann_json 3 REQUIRED)
 
 enable_testing()
 
+# Sanitizer builds (deploy/test.sh builds build-asan and build-tsan with these):
+# -DDIREX_SANITIZE=address,undefined or -DDIREX_SANITIZE=thread. Any finding
+# fails the test that hit it; benchmarks are left out of `all`.
+set(DIREX_SANITIZE "" CACHE STRING "Sanitizers to build with: address,undefined or thread")
+if(DIREX_SANITIZE)
+  add_compile_options(-fsanitize=${DIREX_SANITIZE} -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=${DIREX_SANITIZE})
+  if(DIREX_SANITIZE MATCHES "undefined")
+    add_compile_options(-fno-sanitize-recover=undefined)
+  endif()
+endif()
+
 # Warnings for our own code, fatal.
 set(DIREX_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor
     -Wold-style-cast -Wcast-align -Woverloaded-virtual -Wnull-dereference -Werror)
@@ -74,6 +86,10 @@ function(direx_test name source)
     list(APPEND properties LABELS "${A_LABELS}")
   endif()
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 30 PROPERTIES ${properties})
+  # tests_<label> builds every test executable of a label (the TSan scope).
+  foreach(label ${A_LABELS})
+    set_property(GLOBAL APPEND PROPERTY DIREX_TESTS_${label} ${name})
+  endforeach()
 endfunction()
 
 include(GoogleTest)
@@ -87,3 +103,29 @@ add_subdirectory(idl)
 foreach(area ${DIREX_AREAS})
   add_subdirectory(${area})
 endforeach()
+
+foreach(label runtime integration)
+  add_custom_target(tests_${label})
+  get_property(label_tests GLOBAL PROPERTY DIREX_TESTS_${label})
+  if(label_tests)
+    add_dependencies(tests_${label} ${label_tests})
+  endif()
+endforeach()
+
+# Sanitizer builds skip the benchmarks (executables named *_bench, and
+# sim_results): they are not tests, and they are slow to build.
+function(direx_exclude_benchmarks dir)
+  get_property(targets DIRECTORY ${dir} PROPERTY BUILDSYSTEM_TARGETS)
+  foreach(t ${targets})
+    if(t MATCHES "_bench$|^sim_results$")
+      set_target_properties(${t} PROPERTIES EXCLUDE_FROM_ALL ON)
+    endif()
+  endforeach()
+  get_property(subdirs DIRECTORY ${dir} PROPERTY SUBDIRECTORIES)
+  foreach(sub ${subdirs})
+    direx_exclude_benchmarks(${sub})
+  endforeach()
+endfunction()
+if(DIREX_SANITIZE)
+  direx_exclude_benchmarks(${PROJECT_SOURCE_DIR})
+endif()

@@ -19,7 +19,7 @@ packages=(
   iproute2 procps                          # network namespaces and process tools in tests
 )
 if [[ "${1:-}" == "--with-test-tools" ]]; then
-  packages+=(tcpdump)
+  packages+=(tcpdump clang-format)   # clang-format 14: the clang_format test
   # Node.js runs the independent MCAP reader in tests; a machine may already
   # have a non-Debian Node.js with npm, which must not be replaced.
   command -v npm >/dev/null 2>&1 || packages+=(nodejs npm)

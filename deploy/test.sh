@@ -1,11 +1,24 @@
 #!/usr/bin/env bash
 # The test command: installs what is missing, builds, and runs the test suite
-# (everything except tests labelled `long`). Extra arguments go to ctest,
-# e.g. deploy/test.sh -R Demo, or -L long to run the long experiments.
+# (everything except tests labelled `long`), then the sanitizer suites:
+#   build-asan  AddressSanitizer + UndefinedBehaviorSanitizer, the same suite
+#               (without the two packaging tests, which load or link the
+#               libraries from outside the sanitized build)
+#   build-tsan  ThreadSanitizer, the runtime and integration tests
+# DIREX_SANITIZERS picks them: 1 (both, the default), 0 (none: the normal
+# suite only), asan, tsan. Extra arguments go to ctest for the normal suite
+# and turn the sanitizers off unless DIREX_SANITIZERS is set, e.g.
+# deploy/test.sh -R Demo, or -L long to run the long experiments.
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 root="$(dirname "$here")"
 build="${DIREX_BUILD_DIR:-$root/build}"
+jobs="${DIREX_JOBS:-2}"
+if [[ $# -gt 0 ]]; then sanitizers="${DIREX_SANITIZERS:-0}"; else sanitizers="${DIREX_SANITIZERS:-1}"; fi
+case "$sanitizers" in
+  0 | 1 | asan | tsan) ;;
+  *) echo "test.sh: DIREX_SANITIZERS=$sanitizers: expected 0, 1, asan or tsan" >&2; exit 2 ;;
+esac
 
 bash "$here/build.sh" --with-test-tools
 # npm packages of the independent MCAP readers (monitor tests only).
@@ -13,10 +26,46 @@ bash "$root/tests/monitor/js/install.sh" >/dev/null
 # Shared-memory leftovers of earlier killed participants (specs/fastdds.md 8).
 fastdds shm clean >/dev/null 2>&1 || true
 status=0
+stage() { echo "test.sh: $1 ($(date -u +%H:%M:%S) UTC)"; }
+stage "normal suite"
 if [[ $# -gt 0 ]]; then
   ctest --test-dir "$build" --output-on-failure -j2 "$@" || status=$?
 else
   ctest --test-dir "$build" --output-on-failure -j2 -LE long || status=$?
 fi
+
+# A sanitizer finding ends the process with an error, so it fails its test.
+export ASAN_OPTIONS="detect_leaks=1:abort_on_error=0:print_summary=1"
+export LSAN_OPTIONS="suppressions=$here/sanitizers/lsan.supp:print_suppressions=0"
+export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
+export TSAN_OPTIONS="suppressions=$here/sanitizers/tsan.supp:halt_on_error=0:second_deadlock_stack=1"
+sanitized_build() {  # DIR SANITIZE [TARGET ...]
+  local dir="$1" sanitize="$2"
+  shift 2
+  # -O1 and line tables only, cheaper to build than -O2 -g; the reports
+  # still name file and line.
+  cmake -S "$root" -B "$dir" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DDIREX_SANITIZE="$sanitize" \
+    -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1 -DNDEBUG" -UDIREX_AREAS >/dev/null
+  if [[ $# -gt 0 ]]; then
+    cmake --build "$dir" -j"$jobs" --target "$@"
+  else
+    cmake --build "$dir" -j"$jobs"
+  fi
+}
+if [[ "$sanitizers" == 1 || "$sanitizers" == asan ]]; then
+  stage "AddressSanitizer + UndefinedBehaviorSanitizer: build"
+  sanitized_build "$root/build-asan" address,undefined
+  stage "AddressSanitizer + UndefinedBehaviorSanitizer: suite"
+  ctest --test-dir "$root/build-asan" --output-on-failure -j2 -LE 'long|lint' \
+    -E '^(learner_install_package|learner_python)$' || status=$?
+fi
+if [[ "$sanitizers" == 1 || "$sanitizers" == tsan ]]; then
+  stage "ThreadSanitizer: build (runtime and integration tests)"
+  sanitized_build "$root/build-tsan" thread tests_runtime tests_integration
+  stage "ThreadSanitizer: runtime and integration tests"
+  ctest --test-dir "$root/build-tsan" --output-on-failure -j2 -L 'runtime|integration' -LE 'long|lint' \
+    || status=$?
+fi
 fastdds shm clean >/dev/null 2>&1 || true
+stage "done, status $status"
 exit $status

@@ -2,3 +2,8 @@
 # this folder adds the multi-process integration tests and the benchmarks.
 add_subdirectory(integration)
 add_subdirectory(bench)
+
+# The C++ sources are clang-formatted (clang-format 14, the repo's
+# .clang-format); the failure names the files. deploy/format.sh fixes them.
+add_test(NAME clang_format COMMAND bash ${PROJECT_SOURCE_DIR}/deploy/format.sh --check)
+set_tests_properties(clang_format PROPERTIES LABELS lint TIMEOUT 300)

@@ -13,5 +13,6 @@ direx_library(direx_runtime
   SOURCES bus.cc memory_bus.cc dds_bus.cc syscall_shim.cc spec.cc service.cc component.cc process.cc ${DEFAULTS_CC}
   DEPS direx_idl fastrtps fastcdr CLI11::CLI11 spdlog::spdlog nlohmann_json::nlohmann_json
   TESTS bus_test.cc spec_test.cc syscall_shim_test.cc process_test.cc
-  TEST_DEPS direx_test_support)
+  TEST_DEPS direx_test_support
+  LABELS runtime)
 target_compile_definitions(direx_runtime PUBLIC DIREX_VERSION="${PROJECT_VERSION}")
