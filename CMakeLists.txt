@@ -99,6 +99,11 @@ include(GoogleTest)
 set(DIREX_ALL_AREAS services/runtime sim_server services/controller services/controller/service
     learner monitor services/node services/demo deploy tests)
 set(DIREX_AREAS "${DIREX_ALL_AREAS}" CACHE STRING "Areas to configure (development)")
+# ... or leave some out (deploy/test.sh's ASan build: -DDIREX_EXCLUDE_AREAS=learner).
+set(DIREX_EXCLUDE_AREAS "" CACHE STRING "Areas not to configure")
+if(DIREX_EXCLUDE_AREAS)
+  list(REMOVE_ITEM DIREX_AREAS ${DIREX_EXCLUDE_AREAS})
+endif()
 add_subdirectory(idl)
 foreach(area ${DIREX_AREAS})
   add_subdirectory(${area})

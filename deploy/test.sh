@@ -2,8 +2,8 @@
 # The test command: installs what is missing, builds, and runs the test suite
 # (everything except tests labelled `long`), then the sanitizer suites:
 #   build-asan  AddressSanitizer + UndefinedBehaviorSanitizer, the same suite
-#               (without the two packaging tests, which load or link the
-#               libraries from outside the sanitized build)
+#               but the learner's (single-threaded numerics, the slowest part
+#               to build sanitized; CI's time limit, docs/BENCHMARKS.md)
 #   build-tsan  ThreadSanitizer, the runtime and integration tests
 # DIREX_SANITIZERS picks them: 1 (both, the default), 0 (none: the normal
 # suite only), asan, tsan. Extra arguments go to ctest for the normal suite
@@ -39,13 +39,14 @@ export ASAN_OPTIONS="detect_leaks=1:abort_on_error=0:print_summary=1"
 export LSAN_OPTIONS="suppressions=$here/sanitizers/lsan.supp:print_suppressions=0"
 export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
 export TSAN_OPTIONS="suppressions=$here/sanitizers/tsan.supp:halt_on_error=0:second_deadlock_stack=1"
-sanitized_build() {  # DIR SANITIZE [TARGET ...]
-  local dir="$1" sanitize="$2"
-  shift 2
+sanitized_build() {  # DIR SANITIZE EXCLUDED_AREAS [TARGET ...]
+  local dir="$1" sanitize="$2" excluded="$3"
+  shift 3
   # -O1 and line tables only, cheaper to build than -O2 -g; the reports
   # still name file and line.
   cmake -S "$root" -B "$dir" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DDIREX_SANITIZE="$sanitize" \
-    -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1 -DNDEBUG" -UDIREX_AREAS >/dev/null
+    -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1 -DNDEBUG" -UDIREX_AREAS \
+    -DDIREX_EXCLUDE_AREAS="$excluded" >/dev/null
   if [[ $# -gt 0 ]]; then
     cmake --build "$dir" -j"$jobs" --target "$@"
   else
@@ -54,14 +55,13 @@ sanitized_build() {  # DIR SANITIZE [TARGET ...]
 }
 if [[ "$sanitizers" == 1 || "$sanitizers" == asan ]]; then
   stage "AddressSanitizer + UndefinedBehaviorSanitizer: build"
-  sanitized_build "$root/build-asan" address,undefined
+  sanitized_build "$root/build-asan" address,undefined learner
   stage "AddressSanitizer + UndefinedBehaviorSanitizer: suite"
-  ctest --test-dir "$root/build-asan" --output-on-failure -j2 -LE 'long|lint' \
-    -E '^(learner_install_package|learner_python)$' || status=$?
+  ctest --test-dir "$root/build-asan" --output-on-failure -j2 -LE 'long|lint' || status=$?
 fi
 if [[ "$sanitizers" == 1 || "$sanitizers" == tsan ]]; then
   stage "ThreadSanitizer: build (runtime and integration tests)"
-  sanitized_build "$root/build-tsan" thread tests_runtime tests_integration
+  sanitized_build "$root/build-tsan" thread "" tests_runtime tests_integration
   stage "ThreadSanitizer: runtime and integration tests"
   ctest --test-dir "$root/build-tsan" --output-on-failure -j2 -L 'runtime|integration' -LE 'long|lint' \
     || status=$?

@@ -86,7 +86,7 @@ struct SimRunner::Impl {
     uint64_t episode = 0;  // 1 for the first
     uint64_t episode_seed = 0;
     std::unique_ptr<World> world;
-    direx::sim::Counters seen;
+    direx::sim::WorldStats seen;
     // Incoming command (guarded by Impl::mutex).
     bool fresh = false;
     uint64_t command_tick = 0;
@@ -184,7 +184,7 @@ struct SimRunner::Impl {
     if (r.episode > 0) r.world->reset(seed);  // the first episode was reset by the constructor
     ++r.episode;
     r.episode_seed = seed;
-    r.seen = r.world->counters();
+    r.seen = r.world->stats();
     publishEpisode(r, Episode::START, Episode::NONE, request_id);
   }
 
@@ -328,7 +328,7 @@ struct SimRunner::Impl {
     for (auto& rp : robots) {
       Robot& r = *rp;
       r.world->step(r.command.data(), r.command.size());
-      const direx::sim::Counters& c = r.world->counters();
+      const direx::sim::WorldStats& c = r.world->stats();
       counters["bad_command_length"] += c.bad_length - r.seen.bad_length;
       counters["bad_command_nonfinite"] += c.non_finite - r.seen.non_finite;
       counters["bad_command_clipped"] += c.clipped - r.seen.clipped;

@@ -93,8 +93,8 @@ struct World::Impl {
 
   void reset(uint64_t seed) {
     if (initialized) {
-      counters.integrator_steps = steps_done();
-      counters.realizations = realizations_done();
+      stats.integrator_steps = steps_done();
+      stats.realizations = realizations_done();
     }
     initialized = true;
     State s = s0;
@@ -108,8 +108,8 @@ struct World::Impl {
     }
     steps_base = own_stepper ? 0 : static_cast<uint64_t>(integ->getNumStepsTaken());
     realizations_base = own_stepper ? 0 : static_cast<uint64_t>(integ->getNumRealizations());
-    steps_before = counters.integrator_steps;
-    realizations_before = counters.realizations;
+    steps_before = stats.integrator_steps;
+    realizations_before = stats.realizations;
     tick = 0;
     diverged = false;
     reason.clear();
@@ -240,23 +240,23 @@ struct World::Impl {
   }
 
   bool step(const double* motors, std::size_t count) {
-    ++counters.steps;
+    ++stats.steps;
     if (diverged) {
-      ++counters.steps_while_diverged;
+      ++stats.steps_while_diverged;
       return false;
     }
     // Repair the command: the physics never sees a bad value.
     if (motors == nullptr || count != command.size()) {
-      ++counters.bad_length;
+      ++stats.bad_length;
     } else {
       for (std::size_t i = 0; i < count; ++i) {
         double m = motors[i];
         if (!std::isfinite(m)) {
-          ++counters.non_finite;
+          ++stats.non_finite;
           continue;  // keep the previous value
         }
         if (m > 1.0 || m < -1.0) {
-          ++counters.clipped;
+          ++stats.clipped;
           m = m > 1.0 ? 1.0 : -1.0;
         }
         command[i] = m;
@@ -289,10 +289,10 @@ struct World::Impl {
       diverged = true;
       reason = e.what();
     }
-    counters.integrator_steps = steps_done();
-    counters.realizations = realizations_done();
+    stats.integrator_steps = steps_done();
+    stats.realizations = realizations_done();
     if (diverged) {
-      ++counters.divergences;
+      ++stats.divergences;
       return false;
     }
     ++tick;
@@ -316,7 +316,7 @@ struct World::Impl {
   TaskSignals task;
   EnergyAudit audit;
   double total_mass = 0;
-  Counters counters;
+  WorldStats stats;
   uint64_t steps_base = 0, realizations_base = 0, steps_before = 0, realizations_before = 0;
 };
 
@@ -354,7 +354,7 @@ double World::time() const {
 }
 bool World::diverged() const { return impl_->diverged; }
 const std::string& World::divergenceReason() const { return impl_->reason; }
-const Counters& World::counters() const { return impl_->counters; }
+const WorldStats& World::stats() const { return impl_->stats; }
 const WorldParams& World::params() const { return impl_->model.params; }
 
 void World::poses(std::vector<Pose>& out) const {

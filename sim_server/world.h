@@ -212,8 +212,10 @@ struct Pose {
   Quatd q;
 };
 
-// How often commands were repaired, and how the integration went.
-struct Counters {
+// How often commands were repaired, and how the integration went: plain counts that
+// step() keeps without locks or allocation; the sim component adds them to the
+// service's named direx::Counters (services/runtime/counters.h).
+struct WorldStats {
   uint64_t steps = 0;                 // step() calls
   uint64_t bad_length = 0;            // commands of the wrong length (ignored; last held)
   uint64_t non_finite = 0;            // NaN/Inf entries (replaced by the last value)
@@ -278,7 +280,7 @@ class World {
   double time() const;  // tick * control_dt, s
   bool diverged() const;
   const std::string& divergenceReason() const;
-  const Counters& counters() const;
+  const WorldStats& stats() const;
   const WorldParams& params() const;
 
   // FNV-1a hash over time, q, u and the discrete state: equal hashes mean equal

@@ -201,8 +201,8 @@ void ControllerComponent::OnSensors(const SensorSample& sample) {
   s.set_xi_norm2(info.xi_sq);
   s.set_tle_mean(st.tle_mean.mean());
   s.set_xi_norm2_mean(st.xi_sq_mean.mean());
-  s.set_skipped_steps(st.counters.nonfinite_input);
-  s.set_resets(st.counters.resets);
+  s.set_skipped_steps(st.stats.nonfinite_input);
+  s.set_resets(st.stats.resets);
   const uint32_t decimation = spec_.controller().matrix_decimation();
   if (decimation > 0 && loop->steps % decimation == 0) {
     ToMatrix(st.C, s.mutable_c());

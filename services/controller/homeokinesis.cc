@@ -223,7 +223,7 @@ Homeokinesis::Homeokinesis(const Params& params)
   dSD_.setZero(n, 2 * n);
   GC_.setZero(m, n);
   Reset();
-  state_.counters.resets = 0;
+  state_.stats.resets = 0;
 }
 
 void Homeokinesis::Reset() {
@@ -255,7 +255,7 @@ void Homeokinesis::Reset() {
   state_.xi_sq_pain_mean = 0.0;
   y_last_.setZero(m);
   (void)n;
-  ++state_.counters.resets;
+  ++state_.stats.resets;
 }
 
 int Homeokinesis::Column(std::int64_t step) const {
@@ -293,11 +293,11 @@ StepInfo Homeokinesis::Step(const Eigen::Ref<const Eigen::VectorXd>& x,
   assert(x.size() == params_.num_sensors);
   assert(y.size() == params_.num_motors);
   StepInfo info;
-  ++state_.counters.steps;
+  ++state_.stats.steps;
 
   // Non-finite sensors: skip, count, and reset if configured (spec DESIGN "numerical trouble").
   if (!x.allFinite()) {
-    ++state_.counters.nonfinite_input;
+    ++state_.stats.nonfinite_input;
     if (params_.reset_on_nonfinite) Reset();
     y = y_last_;
     info.skipped = true;
@@ -328,7 +328,7 @@ StepInfo Homeokinesis::Step(const Eigen::Ref<const Eigen::VectorXd>& x,
     const bool apply =
         t >= params_.EffectiveWarmup() &&
         (params_.learning_steps < 0 ||
-         state_.counters.steps <= static_cast<std::uint64_t>(params_.learning_steps));
+         state_.stats.steps <= static_cast<std::uint64_t>(params_.learning_steps));
     if (params_.form == Form::kSox) {
       LearnSox(state_.x_history.col(prev), state_.y_history.col(prev), state_.x_smooth, apply,
                &info);
@@ -376,7 +376,7 @@ bool Homeokinesis::RecordErrors(double E, double xi_sq, StepInfo* info) {
   info->tle = E;
   info->xi_sq = xi_sq;
   if (!std::isfinite(E) || !std::isfinite(xi_sq)) {
-    ++s.counters.nonfinite_internal;
+    ++s.stats.nonfinite_internal;
     return false;
   }
   s.tle = E;
@@ -410,7 +410,7 @@ void Homeokinesis::LearnSox(const Eigen::Ref<const Eigen::VectorXd>& x,
   L_ += s.S;
   // 5. Shift v = L⁺ξ and TLE E = ‖v‖².
   if (!pinv_L_.Compute(L_, params_.pinv_lambda, params_.pinv_fallback_lambda, &Lp_)) {
-    ++s.counters.pinv_fallbacks;
+    ++s.stats.pinv_fallbacks;
   }
   v_.noalias() = Lp_ * xi_;
   const double E = v_.squaredNorm();
@@ -434,7 +434,7 @@ void Homeokinesis::LearnSox(const Eigen::Ref<const Eigen::VectorXd>& x,
     yhat_ = y_;
     if (p.causeaware > 0.0) {
       if (!pinv_A_.Compute(s.A, params_.pinv_lambda, params_.pinv_fallback_lambda, &Ap_)) {
-        ++s.counters.pinv_fallbacks;
+        ++s.stats.pinv_fallbacks;
       }
       // η = A⁺ξ, reusing mu-sized scratch dh_.
       dh_.noalias() = Ap_ * xi_;
@@ -471,7 +471,7 @@ void Homeokinesis::LearnSox(const Eigen::Ref<const Eigen::VectorXd>& x,
     dh_ = (rate * p.factor_h) * (p.harmony * mu_ - er_);
     ClipInPlace(dh_, p.clip_controller);
     if (!dC_.allFinite() || !dh_.allFinite()) {
-      ++s.counters.nonfinite_internal;
+      ++s.stats.nonfinite_internal;
       return;
     }
     s.C += dC_;
@@ -485,7 +485,7 @@ void Homeokinesis::LearnSox(const Eigen::Ref<const Eigen::VectorXd>& x,
   }
   info->learned = true;
   if (!StateFinite()) {
-    ++s.counters.nonfinite_internal;
+    ++s.stats.nonfinite_internal;
     Reset();
   }
 }
@@ -510,7 +510,7 @@ void Homeokinesis::LearnMotorSpace(const Eigen::Ref<const Eigen::VectorXd>& x,
   }
   // 2. η = clip(A⁺ξ), 3. s = clip(tanh η).
   if (!pinv_A_.Compute(s.A, params_.pinv_lambda, params_.pinv_fallback_lambda, &Ap_)) {
-    ++s.counters.pinv_fallbacks;
+    ++s.stats.pinv_fallbacks;
   }
   eta_.noalias() = Ap_ * xi_;
   ClipInPlace(eta_, p.clip_eta);
@@ -537,7 +537,7 @@ void Homeokinesis::LearnMotorSpace(const Eigen::Ref<const Eigen::VectorXd>& x,
   lu_R_.compute(RRt_);
   chi_m_.noalias() = lu_R_.solve(zeta_);
   if (!chi_m_.allFinite()) {
-    ++s.counters.pinv_fallbacks;
+    ++s.stats.pinv_fallbacks;
     RRt_.diagonal().array() += params_.pinv_fallback_lambda;
     lu_R_.compute(RRt_);
     chi_m_.noalias() = lu_R_.solve(zeta_);
@@ -569,7 +569,7 @@ void Homeokinesis::LearnMotorSpace(const Eigen::Ref<const Eigen::VectorXd>& x,
     dh_ = (-s.eps_c * F) * rho_;
     ClipInPlace(dh_, p.clip_h);
     if (!dC_.allFinite() || !dh_.allFinite()) {
-      ++s.counters.nonfinite_internal;
+      ++s.stats.nonfinite_internal;
       return;
     }
     s.C += dC_;
@@ -592,7 +592,7 @@ void Homeokinesis::LearnMotorSpace(const Eigen::Ref<const Eigen::VectorXd>& x,
     s.xi_sq_pain_mean += p.pain_rate * (xi_sq - s.xi_sq_pain_mean);
   }
   if (pain) {
-    ++s.counters.pain_skips;
+    ++s.stats.pain_skips;
   } else if (p.eps_a > 0.0) {
     const double rate = p.eps_a * F_xi;
     dA_.noalias() = (rate * xi_) * y_ex.transpose();
@@ -619,7 +619,7 @@ void Homeokinesis::LearnMotorSpace(const Eigen::Ref<const Eigen::VectorXd>& x,
   (void)m;
   info->learned = true;
   if (!StateFinite()) {
-    ++s.counters.nonfinite_internal;
+    ++s.stats.nonfinite_internal;
     Reset();
   }
 }

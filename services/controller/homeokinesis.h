@@ -169,8 +169,10 @@ class RunningMean {
   double sum_ = 0.0;
 };
 
-// Counters of exceptional events since construction (never reset by Reset()).
-struct Counters {
+// Counts of exceptional events since construction (never reset by Reset()): plain
+// counts in the state, kept without locks or allocation; the controller component
+// reports them (services/runtime/counters.h holds the service's named counters).
+struct HomeokinesisStats {
   std::uint64_t steps = 0;                // calls of Step
   std::uint64_t nonfinite_input = 0;      // steps skipped because x was NaN/Inf
   std::uint64_t nonfinite_internal = 0;   // learning skipped because v/ν/ΔC was not finite
@@ -208,7 +210,7 @@ struct State {
   RunningMean xi_sq_mean;
   // Motor space: running mean of ‖ξ‖² for the pain criterion.
   double xi_sq_pain_mean = 0.0;
-  Counters counters;
+  HomeokinesisStats stats;
   std::mt19937_64 rng;
 };
 
@@ -238,7 +240,7 @@ class Homeokinesis {
                  const Eigen::Ref<const Eigen::VectorXd>& y_ex,
                  const Eigen::Ref<const Eigen::VectorXd>& x_new, bool apply = true);
 
-  // Back to the initial parameters and an empty history; counters are kept.
+  // Back to the initial parameters and an empty history; its stats are kept.
   void Reset();
 
   const Params& params() const { return params_; }

@@ -20,7 +20,7 @@ void run(benchmark::State& state, const WorldParams& p) {
   World w(p, 1);
   std::vector<double> m(static_cast<std::size_t>(w.numMotors()));
   const int per_leg = w.numMotors() / 6;
-  const uint64_t realizations0 = w.counters().realizations;
+  const uint64_t realizations0 = w.stats().realizations;
   int64_t ticks = 0;
   for (auto _ : state) {
     if (p.robot == RobotKind::kSphere) {
@@ -34,8 +34,8 @@ void run(benchmark::State& state, const WorldParams& p) {
   const double sim_seconds = static_cast<double>(ticks) * p.control_dt;
   state.counters["RTF"] = benchmark::Counter(sim_seconds, benchmark::Counter::kIsRate);
   state.counters["realizations_per_sim_s"] =
-      static_cast<double>(w.counters().realizations - realizations0) / sim_seconds;
-  state.counters["diverged"] = static_cast<double>(w.counters().divergences);
+      static_cast<double>(w.stats().realizations - realizations0) / sim_seconds;
+  state.counters["diverged"] = static_cast<double>(w.stats().divergences);
 }
 
 WorldParams with(RobotKind robot, const std::function<void(WorldParams&)>& edit) {

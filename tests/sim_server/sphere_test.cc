@@ -98,7 +98,7 @@ TEST(SphereTest, DefaultFixedStepMatchesTheErrorControlledReference) {
   // 0.3-0.7 m (up to 1.6 degrees) from the reference after 24.7 m.
   EXPECT_LT(planarDistance(a.task().position, b.task().position), 0.04 * db);
   // The reference really is the finer computation.
-  EXPECT_GT(b.counters().realizations, 3 * a.counters().realizations);
+  EXPECT_GT(b.stats().realizations, 3 * a.stats().realizations);
 }
 
 }  // namespace

@@ -14,29 +14,7 @@
 
 #include "direx/idl/sim_config.pb.h"
 #include "tests/sim_server/sim_test_util.h"
-
-// Counts every malloc in this binary (operator new ends there too); glibc lets a
-// program replace malloc and keeps the original reachable as __libc_malloc.
-namespace {
-std::atomic<long> g_allocations{0};
-}
-extern "C" {
-void* __libc_malloc(std::size_t);
-void* __libc_calloc(std::size_t, std::size_t);
-void* __libc_realloc(void*, std::size_t);
-void* malloc(std::size_t size) {
-  ++g_allocations;
-  return __libc_malloc(size);
-}
-void* calloc(std::size_t n, std::size_t size) {
-  ++g_allocations;
-  return __libc_calloc(n, size);
-}
-void* realloc(void* p, std::size_t size) {
-  ++g_allocations;
-  return __libc_realloc(p, size);
-}
-}
+#include "tests/support/alloc_counter.h"
 
 namespace direx::sim {
 namespace {
@@ -153,23 +131,23 @@ TEST(WorldTest, BadCommandsAreRepairedCountedAndNeverThrow) {
   EXPECT_TRUE(w.step(std::vector<double>{0.1, 0.2}));  // wrong length: held
   EXPECT_TRUE(w.step(nullptr, 3));
   EXPECT_TRUE(w.step(std::vector<double>{0.1, 0.2, 0.3, 0.4}));
-  EXPECT_EQ(w.counters().bad_length, 3u);
+  EXPECT_EQ(w.stats().bad_length, 3u);
   w.motorTargets(t);
   EXPECT_THAT(t, ::testing::ElementsAre(0.5 * travel, 0.5 * travel, 0.5 * travel));
 
   const double nan = std::numeric_limits<double>::quiet_NaN();
   const double inf = std::numeric_limits<double>::infinity();
   EXPECT_TRUE(w.step(std::vector<double>{nan, -inf, -0.25}));  // non-finite: that entry held
-  EXPECT_EQ(w.counters().non_finite, 2u);
+  EXPECT_EQ(w.stats().non_finite, 2u);
   w.motorTargets(t);
   EXPECT_THAT(t, ::testing::ElementsAre(0.5 * travel, 0.5 * travel, -0.25 * travel));
 
   EXPECT_TRUE(w.step(std::vector<double>{5.0, -7.0, 1.0}));  // out of range: clipped
-  EXPECT_EQ(w.counters().clipped, 2u);
+  EXPECT_EQ(w.stats().clipped, 2u);
   w.motorTargets(t);
   EXPECT_THAT(t, ::testing::ElementsAre(travel, -travel, travel));
 
-  EXPECT_EQ(w.counters().steps, 6u);
+  EXPECT_EQ(w.stats().steps, 6u);
   EXPECT_EQ(w.tick(), 6u);
   EXPECT_FALSE(w.diverged());
   for (double x : w.sensors()) EXPECT_TRUE(std::isfinite(x));
@@ -181,8 +159,8 @@ TEST(WorldTest, BadCommandsToTheHexapodAreClippedToTheJointLimits) {
   std::vector<double> m(12, 3.0);
   m[5] = std::numeric_limits<double>::quiet_NaN();
   for (int k = 0; k < 20; ++k) ASSERT_TRUE(w.step(m));
-  EXPECT_EQ(w.counters().clipped, 20u * 11u);
-  EXPECT_EQ(w.counters().non_finite, 20u);
+  EXPECT_EQ(w.stats().clipped, 20u * 11u);
+  EXPECT_EQ(w.stats().non_finite, 20u);
   std::vector<double> t;
   w.motorTargets(t);
   EXPECT_DOUBLE_EQ(t[0], p.hexapod.coxa_limit_v);
@@ -200,11 +178,11 @@ TEST(WorldTest, DivergenceIsFlaggedAndNeedsAReset) {
   while (k < 200 && w.step(m)) ++k;
   ASSERT_TRUE(w.diverged());
   EXPECT_THAT(w.divergenceReason(), HasSubstr("max_speed"));
-  EXPECT_EQ(w.counters().divergences, 1u);
+  EXPECT_EQ(w.stats().divergences, 1u);
   const uint64_t tick = w.tick();
   EXPECT_FALSE(w.step(m));  // frozen until reset
   EXPECT_EQ(w.tick(), tick);
-  EXPECT_EQ(w.counters().steps_while_diverged, 1u);
+  EXPECT_EQ(w.stats().steps_while_diverged, 1u);
   for (double x : w.sensors()) EXPECT_TRUE(std::isfinite(x));
   w.reset(3);
   EXPECT_FALSE(w.diverged());
@@ -295,6 +273,7 @@ TEST(WorldTest, PosesAndTaskSignalsDescribeTheBase) {
 }
 
 TEST(WorldTest, StepAllocatesOnlyInsideSimbodysForwardDynamics) {
+  if (!test::kCountsAllocations) GTEST_SKIP() << test::kNoCounter;
   // The default fixed-step path is ours and allocation-free; Simbody 3.7's
   // forward dynamics allocates two temporary vectors per realization
   // (calcTreeForwardDynamicsOperator; docs/benchmarks/sim.md). Simbody's own
@@ -305,14 +284,14 @@ TEST(WorldTest, StepAllocatesOnlyInsideSimbodysForwardDynamics) {
     std::vector<Pose> poses;
     for (int k = 0; k < 20; ++k) w.step(m);
     w.poses(poses);
-    const uint64_t steps0 = w.counters().integrator_steps;
-    const long a0 = g_allocations.load();
+    const uint64_t steps0 = w.stats().integrator_steps;
+    const long a0 = test::Allocations();
     for (int k = 0; k < 100; ++k) {
       w.step(m);
       w.poses(poses);
     }
-    const double per_step = static_cast<double>(g_allocations.load() - a0) /
-                            static_cast<double>(w.counters().integrator_steps - steps0);
+    const double per_step = static_cast<double>(test::Allocations() - a0) /
+                            static_cast<double>(w.stats().integrator_steps - steps0);
     EXPECT_LE(per_step, 2.0);
   }
 }

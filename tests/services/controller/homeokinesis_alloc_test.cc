@@ -1,66 +1,13 @@
 // Counts heap allocations inside the control step: there must be none (DESIGN "Performance").
-// This binary replaces the global operator new, so it holds only this test.
-#include <atomic>
-#include <cstdlib>
-#include <new>
+// This binary replaces malloc and operator new (tests/support/alloc_counter.h), so it
+// holds only this test.
 #include <random>
 
 #include <gtest/gtest.h>
 
 #include "services/controller/homeokinesis.h"
 #include "services/controller/sensor_noise.h"
-
-// Eigen allocates with malloc, not operator new, so the counter sits in malloc itself
-// (glibc supports replacing malloc; the originals stay reachable as __libc_*).
-extern "C" {
-void* __libc_malloc(std::size_t);
-void* __libc_calloc(std::size_t, std::size_t);
-void* __libc_realloc(void*, std::size_t);
-void* __libc_memalign(std::size_t, std::size_t);
-void __libc_free(void*);
-}
-
-namespace {
-std::atomic<long> g_allocations{0};
-}  // namespace
-
-extern "C" {
-void* malloc(std::size_t size) {
-  g_allocations.fetch_add(1, std::memory_order_relaxed);
-  return __libc_malloc(size);
-}
-void* calloc(std::size_t count, std::size_t size) {
-  g_allocations.fetch_add(1, std::memory_order_relaxed);
-  return __libc_calloc(count, size);
-}
-void* realloc(void* p, std::size_t size) {
-  g_allocations.fetch_add(1, std::memory_order_relaxed);
-  return __libc_realloc(p, size);
-}
-void* memalign(std::size_t alignment, std::size_t size) {
-  g_allocations.fetch_add(1, std::memory_order_relaxed);
-  return __libc_memalign(alignment, size);
-}
-void* aligned_alloc(std::size_t alignment, std::size_t size) {
-  return memalign(alignment, size);
-}
-int posix_memalign(void** out, std::size_t alignment, std::size_t size) {
-  *out = memalign(alignment, size);
-  return *out == nullptr ? 12 /* ENOMEM */ : 0;
-}
-void free(void* p) { __libc_free(p); }
-}
-
-// operator new also ends in malloc above; replaced too so that nothing bypasses it.
-void* operator new(std::size_t size) {
-  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t size) { return operator new(size); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+#include "tests/support/alloc_counter.h"
 
 namespace direx::controller {
 namespace {
@@ -108,6 +55,7 @@ std::vector<Case> Cases() {
 }
 
 TEST(Allocation, NoHeapAllocationPerStep) {
+  if (!test::kCountsAllocations) GTEST_SKIP() << test::kNoCounter;
   for (const Case& c : Cases()) {
     Homeokinesis hk(c.params);
     const int n = c.params.num_sensors;
@@ -120,28 +68,29 @@ TEST(Allocation, NoHeapAllocationPerStep) {
     std::mt19937_64 rng(1);
     std::uniform_real_distribution<double> u(-0.5, 0.5);
     // Warm up past the warm-up phase first (not counted: nothing should allocate anyway).
-    const long before = g_allocations.load();
+    const long before = test::Allocations();
     for (int t = 0; t < 2000; ++t) {
       for (int i = 0; i < n; ++i) x[i] = u(rng);
       noise.Apply(x);
       hk.Step(x, y);
       if (t == 1000) hk.Step(bad, y);  // non-finite path with reset
     }
-    const long after = g_allocations.load();
+    const long after = test::Allocations();
     EXPECT_EQ(after - before, 0) << c.name;
-    EXPECT_GT(hk.state().counters.steps, 2000u) << c.name;
-    EXPECT_EQ(hk.state().counters.nonfinite_input, 1u) << c.name;
+    EXPECT_GT(hk.state().stats.steps, 2000u) << c.name;
+    EXPECT_EQ(hk.state().stats.nonfinite_input, 1u) << c.name;
   }
 }
 
 // The counter itself works (otherwise the test above could not fail).
 TEST(Allocation, CounterSeesAllocations) {
-  const long before = g_allocations.load();
+  if (!test::kCountsAllocations) GTEST_SKIP() << test::kNoCounter;
+  const long before = test::Allocations();
   Eigen::VectorXd v(1000);
   v.setZero();
   auto* boxed = new std::vector<int>(10);
   delete boxed;
-  EXPECT_GT(g_allocations.load() - before, 0);
+  EXPECT_GT(test::Allocations() - before, 0);
 }
 
 }  // namespace

@@ -356,8 +356,8 @@ TEST(NonFinite, SkippedCountedAndResetWhenConfigured) {
     const StepInfo info = hk.Step(bad, y);
     EXPECT_TRUE(info.skipped);
     EXPECT_FALSE(info.learned);
-    EXPECT_EQ(hk.state().counters.nonfinite_input, 1u);
-    EXPECT_EQ(hk.state().counters.resets, 1u);
+    EXPECT_EQ(hk.state().stats.nonfinite_input, 1u);
+    EXPECT_EQ(hk.state().stats.resets, 1u);
     EXPECT_EQ(hk.state().C, C0) << FormName(form);
     EXPECT_EQ(hk.state().t, 0);
     EXPECT_TRUE(y.isZero());
@@ -389,8 +389,8 @@ TEST(NonFinite, HeldWithoutResetWhenNotConfigured) {
     EXPECT_EQ(y, y_prev);
     EXPECT_EQ(hk.state().C, C);
     EXPECT_EQ(hk.state().t, t_before);
-    EXPECT_EQ(hk.state().counters.nonfinite_input, 1u);
-    EXPECT_EQ(hk.state().counters.resets, 0u);
+    EXPECT_EQ(hk.state().stats.nonfinite_input, 1u);
+    EXPECT_EQ(hk.state().stats.resets, 0u);
   }
 }
 
@@ -407,7 +407,7 @@ TEST(NonFinite, SingularLoopUsesFallbackAndStaysFinite) {
   VectorXd y(3);
   std::mt19937_64 rng(8);
   for (int t = 0; t < 10; ++t) hk.Step(RandomMatrix(3, 1, 0.5, rng), y);
-  EXPECT_GT(hk.state().counters.pinv_fallbacks, 0u);
+  EXPECT_GT(hk.state().stats.pinv_fallbacks, 0u);
   EXPECT_TRUE(hk.state().C.allFinite());
   EXPECT_TRUE(y.allFinite());
 }
@@ -503,10 +503,10 @@ TEST(MotorSpace, PainSkipsModelUpdate) {
   Homeokinesis hk(p);
   VectorXd y(3);
   for (int t = 0; t < 100; ++t) hk.Step(VectorXd::Constant(3, 0.01 * (t % 2)), y);
-  EXPECT_EQ(hk.state().counters.pain_skips, 0u);
+  EXPECT_EQ(hk.state().stats.pain_skips, 0u);
   const MatrixXd A = hk.state().A;
   hk.Step(VectorXd::Constant(3, 0.9), y);  // a surprise far above the running mean
-  EXPECT_EQ(hk.state().counters.pain_skips, 1u);
+  EXPECT_EQ(hk.state().stats.pain_skips, 1u);
   EXPECT_EQ(hk.state().A, A);
 }
 
