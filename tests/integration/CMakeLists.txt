@@ -12,8 +12,10 @@ direx_test(network_safety_test network_safety_test.cc DEPS direx_test_support LA
 direx_test(lockstep_test lockstep_test.cc DEPS direx_test_support LABELS integration)
 direx_test(launcher_test launcher_test.cc DEPS direx_test_support LABELS integration)
 direx_test(failover_test failover_test.cc DEPS direx_test_support LABELS integration)
+# One label only: a second one is lost on its way through gtest_discover_tests
+# (the test then ran in the default suite, 208 s).
 direx_test(scale_long_test scale_long_test.cc DEPS direx_test_support nlohmann_json::nlohmann_json
-           LABELS integration long)
+           LABELS long)
 
 # The deliberately late reader of the start-barrier test.
 add_executable(direx-test-slow-reader slow_reader.cc)
