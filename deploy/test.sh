@@ -35,7 +35,11 @@ else
 fi
 
 # A sanitizer finding ends the process with an error, so it fails its test.
-export ASAN_OPTIONS="detect_leaks=1:abort_on_error=0:print_summary=1"
+# new_delete_type_mismatch=0: Debian's Fast DDS 2.9 deletes its statistics
+# reader and writer listeners (StatisticsReaderImpl, StatisticsWriterImpl)
+# through a base of another size in ~RTPSReader / ~RTPSWriter, on every
+# endpoint's deletion; that report is the library's, not ours.
+export ASAN_OPTIONS="detect_leaks=1:new_delete_type_mismatch=0:print_summary=1"
 export LSAN_OPTIONS="suppressions=$here/sanitizers/lsan.supp:print_suppressions=0"
 export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
 export TSAN_OPTIONS="suppressions=$here/sanitizers/tsan.supp:halt_on_error=0:second_deadlock_stack=1"
