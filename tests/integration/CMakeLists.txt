@@ -24,3 +24,10 @@ target_link_libraries(direx-test-slow-reader PRIVATE direx_runtime)
 target_link_libraries(launcher_test PRIVATE direx_mcap direx_idl)
 add_dependencies(launcher_test direx direx-node direx-sim direx-controller direx-monitor
                  direx-test-slow-reader)
+
+# Every integration test builds the binaries the integration tests start, so
+# that `tests_integration` (deploy/test.sh's ThreadSanitizer scope) has them.
+foreach(t demo_test describe_test network_safety_test lockstep_test failover_test launcher_test)
+  add_dependencies(${t} direx direx-node direx-sim direx-controller direx-monitor
+                   direx-demo-ping direx-demo-pong direx-test-slow-reader)
+endforeach()

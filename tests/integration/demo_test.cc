@@ -52,6 +52,15 @@ nlohmann::json summary_of(Process& p) {
   }
 }
 
+// The convention is a stop within 1 s; margin for a loaded CI machine, and
+// more for a sanitized build (deploy/test.sh), which runs several times slower
+// (the 8 MB demo stopped in 2.2 s under ASan at load 10).
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+constexpr double kStopBoundS = 4.5;
+#else
+constexpr double kStopBoundS = 1.5;
+#endif
+
 // SIGTERM, then a clean exit soon after.
 void stop_cleanly(Process& p) {
   const auto start = std::chrono::steady_clock::now();
@@ -60,7 +69,7 @@ void stop_cleanly(Process& p) {
   ASSERT_TRUE(code.has_value()) << "did not stop: " << p.describe();
   EXPECT_EQ(*code, 0) << p.describe();
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  EXPECT_LT(seconds, 1.5) << "slow stop";  // the convention is 1 s; margin for a loaded CI machine
+  EXPECT_LT(seconds, kStopBoundS) << "slow stop";
 }
 
 TEST(Demo, ThousandMessagesArriveOnceInOrderIntact) {
