@@ -50,7 +50,9 @@ class SignalWaiter {
     sigaddset(&set_, SIGTERM);
     pthread_sigmask(SIG_BLOCK, &set_, nullptr);
   }
-  ~SignalWaiter() {
+  ~SignalWaiter() { stop(); }
+  // Ends the waiter thread; after it, no signal reaches the context.
+  void stop() {
     if (thread_.joinable()) {
       done_ = true;
       pthread_kill(thread_.native_handle(), SIGTERM);
@@ -324,6 +326,9 @@ int Service::run(int argc, char** argv, const Body& body) {
     code = 1;
   }
   ctx->set_state(Health::STOPPING);
+  // The waiter thread holds ctx: it must be gone first (ThreadSanitizer saw
+  // it notify the stop condition while ~ServiceContext destroyed it).
+  signals.stop();
   ctx.reset();  // deletes the participant: peers learn of the exit at once
   log->info("stopped (exit {})", code);
   spdlog::drop(name_);
