@@ -24,7 +24,7 @@ packages=(
 # replaced.
 command -v npm >/dev/null 2>&1 || packages+=(nodejs npm)
 if [[ "${1:-}" == "--with-test-tools" ]]; then
-  packages+=(tcpdump)
+  packages+=(tcpdump clang-format)   # clang-format 14: the clang_format test
   # The live view test drives Debian's Chromium headless (playwright-core).
   packages+=(chromium)
   # A single-node Slurm for the sweep backend's test (tests/integration/sweep_slurm_test.cc

@@ -12,8 +12,10 @@ direx_test(network_safety_test network_safety_test.cc DEPS direx_test_support LA
 direx_test(lockstep_test lockstep_test.cc DEPS direx_test_support LABELS integration)
 direx_test(launcher_test launcher_test.cc DEPS direx_test_support LABELS integration)
 direx_test(failover_test failover_test.cc DEPS direx_test_support LABELS integration)
+# One label only: a second one is lost on its way through gtest_discover_tests
+# (the test then ran in the default suite, 208 s).
 direx_test(scale_long_test scale_long_test.cc DEPS direx_test_support nlohmann_json::nlohmann_json
-           LABELS integration long)
+           LABELS long)
 
 # The deliberately late reader of the start-barrier test.
 add_executable(direx-test-slow-reader slow_reader.cc)
@@ -32,3 +34,9 @@ direx_test(sweep_test sweep_test.cc DEPS direx_test_support LABELS integration)
 add_dependencies(sweep_test direx direx-node direx-sim direx-controller direx-monitor)
 direx_test(sweep_slurm_test sweep_slurm_test.cc DEPS direx_test_support LABELS integration)
 add_dependencies(sweep_slurm_test direx direx-node direx-sim direx-controller direx-monitor)
+# Every integration test builds the binaries the integration tests start, so
+# that `tests_integration` (deploy/test.sh's ThreadSanitizer scope) has them.
+foreach(t demo_test describe_test network_safety_test lockstep_test failover_test launcher_test)
+  add_dependencies(${t} direx direx-node direx-sim direx-controller direx-monitor
+                   direx-demo-ping direx-demo-pong direx-test-slow-reader)
+endforeach()
