@@ -255,21 +255,31 @@ std::string Run::OtherRunOnThePartition(std::chrono::milliseconds wait) {
     std::this_thread::sleep_for(20ms);
   }
   if (health_->reader().matched_writers() == 0) return {};
-  // Their heartbeats name them (transient local: the last ones arrive on match).
+  // Their heartbeats name them (transient local: the last ones arrive on match). Only
+  // a service that writes sensors or motor commands makes another run: tools that
+  // watch a partition (the bridge, topic echo) may be there before the run starts.
+  auto drives = [](const Health& h) {
+    for (const EndpointMatch& e : h.endpoints()) {
+      if (e.writer() && (e.topic() == "sensors" || e.topic() == "motors" || e.topic() == "exploration"))
+        return true;
+    }
+    return false;
+  };
   std::set<std::string> names;
   const auto named = Clock::now() + 2s;
   while (names.empty() && Clock::now() < named) {
     {
       std::lock_guard<std::mutex> lock(health_mutex_);
       for (const auto& [pid, h] : health_by_pid_)
-        names.insert(h.instance().empty() ? h.service() : h.instance());
+        if (drives(h)) names.insert(h.instance().empty() ? h.service() : h.instance());
     }
     std::this_thread::sleep_for(20ms);
   }
+  if (names.empty()) return {};
   std::string list;
   for (const std::string& n : names) list += (list.empty() ? "" : ", ") + n;
-  return std::to_string(health_->reader().matched_writers()) +
-         " service(s) of another run already publish health on domain " +
+  return std::to_string(names.size()) +
+         " service(s) of another run already drive robots on domain " +
          std::to_string(spec_.domain_id()) + ", partition \"" + spec_.partition() + "\"" +
          (list.empty() ? "" : " (" + list + ")") +
          ": two runs there would read each other's data; stop it, or set another domain_id or "

@@ -389,7 +389,7 @@ TEST(Launcher, RefusesASecondRunOnTheSameDomainAndPartition) {
   Process second(binary("direx"), {"run", spec, "--runs-dir", runs + "/b", "--duration", "5",
                                    "--set", domain, "--set", partition, "--quiet"});
   EXPECT_EQ(second.wait_exit(60s).value_or(-1), 2) << second.describe();
-  EXPECT_THAT(second.stderr_text(), HasSubstr("of another run already publish health on domain"));
+  EXPECT_THAT(second.stderr_text(), HasSubstr("of another run already drive robots on domain"));
   EXPECT_FALSE(fs::exists(runs + "/b"));
   EXPECT_EQ(ProcessesWith(runs + "/b").size(), 0u);
   first.signal(SIGTERM);

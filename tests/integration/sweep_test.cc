@@ -199,15 +199,15 @@ TEST(Sweep, ABadSweepExitsTwoBeforeAnyFolderExists) {
   fs::create_directories(dir);
   const std::string spec = (dir / "bad.pbtxt").string();
   std::string log;
-  // A value that the sim refuses (its --describe checks its config).
+  // A value out of its field's range (idl/field_range.proto), refused before any run.
   std::ofstream(spec) << "name: \"bad\"\ncontroller { drive_motors: true }\nsweep {\n  axes {\n    "
                          "path: \"sim.control_dt\"\n"
                          "    values: \"0.01\"\n    values: \"-1\"\n  }\n}\n";
   EXPECT_EQ(Sweep({spec, "--out", (dir / "out").string()}, &log), 2);
   EXPECT_THAT(
       log,
-      HasSubstr(spec + ":7:5: sweep.axes[0].values[1]: a run with sim.control_dt=-1 is refused"));
-  EXPECT_THAT(log, HasSubstr("control_dt must be positive"));
+      HasSubstr(spec + ":4:3: sweep.axes: the run with sim.control_dt=-1 is not a valid spec"));
+  EXPECT_THAT(log, HasSubstr("sim.control_dt = -1: must be in (0, 10]"));
   // A path that is no field.
   std::ofstream(spec)
       << "name: \"bad\"\nsweep { axes { path: \"controller.epsc\" values: \"1\" } }\n";
