@@ -8,6 +8,7 @@
 #include "learner/model_io.h"
 #include "learner/primitives.h"
 #include "services/runtime/seed.h"
+#include "services/trainer/schedule.h"
 
 namespace direx::player {
 namespace {
@@ -29,10 +30,6 @@ std::vector<TopicDecl> TopicsFor(const ExperimentSpec&) {
       publishes<MotorCommand>("motors", Qos::kCommand, 100,
                               "y_t with player.ownership_strength", /*exclusive_ownership=*/true),
   };
-}
-
-double ControlDt(const ExperimentSpec& spec) {
-  return spec.sim().control_dt() > 0 ? spec.sim().control_dt() : 0.01;
 }
 
 int Strength(const ExperimentSpec& spec) {
@@ -107,8 +104,8 @@ PlayerComponent::PlayerComponent(ComponentContext& c)
   if (served_.empty()) {
     for (const auto& r : spec_.robots()) served_.insert(r.id());
   }
-  control_dt_ = ControlDt(spec_);
-  const double train_at = spec_.trainer().train_at_s() > 0 ? spec_.trainer().train_at_s() : 600.0;
+  control_dt_ = trainer::ControlDtS(spec_);
+  const double train_at = trainer::TrainAtS(spec_);
   tour_tick_ = static_cast<uint64_t>(std::llround(train_at / control_dt_));
   const double play = spec_.player().tour_play_s() > 0 ? spec_.player().tour_play_s() : 60.0;
   play_ticks_ = static_cast<uint64_t>(std::llround(play / control_dt_));

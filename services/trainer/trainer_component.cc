@@ -14,6 +14,7 @@
 #include "monitor/behaviour.h"
 #include "monitor/descriptors.h"
 #include "services/runtime/seed.h"
+#include "services/trainer/schedule.h"
 
 namespace direx::trainer {
 namespace {
@@ -33,10 +34,6 @@ std::vector<TopicDecl> TopicsFor(const ExperimentSpec& spec) {
       publishes<Model>("models", Qos::kBulk, 0, "the trained network and its primitives"),
       publishes<Metric>("metrics", Qos::kStream, 0, "nrmse per primitive, counts, agreement"),
   };
-}
-
-double TrainAt(const ExperimentSpec& spec) {
-  return spec.trainer().train_at_s() > 0 ? spec.trainer().train_at_s() : 600.0;
 }
 
 learner::EsnParams EsnFor(const ExperimentSpec& spec, int sensors, int motors, uint64_t seed) {
@@ -65,10 +62,6 @@ learner::SegmenterParams SegmenterFor(const ExperimentSpec& spec, double control
   if (c.min_share() > 0) p.min_share = c.min_share();
   if (c.loading().ridge_out() > 0) p.ridge = c.loading().ridge_out();
   return p;
-}
-
-double ControlDt(const ExperimentSpec& spec) {
-  return spec.sim().control_dt() > 0 ? spec.sim().control_dt() : 0.01;
 }
 
 const RobotSpec* RobotOf(const ExperimentSpec& spec, uint32_t id) {
@@ -105,7 +98,7 @@ const ComponentKind& TrainerKind() {
       "recording: direx-trainer --from-recording RUN/recording.mcap [--out DIR].",
       TopicsFor,
       [](const ExperimentSpec& spec) {
-        const double dt = ControlDt(spec);
+        const double dt = ControlDtS(spec);
         learner::Validate(SegmenterFor(spec, dt));
         learner::Validate(EsnFor(spec, 1, 1, 0));
         const std::string topic = MotorTopic(spec);
@@ -151,8 +144,8 @@ TrainerComponent::TrainerComponent(ComponentContext& c, std::string out_dir)
   if (served_.empty()) {
     for (const auto& r : spec_.robots()) served_.insert(r.id());
   }
-  control_dt_ = ControlDt(spec_);
-  train_tick_ = static_cast<uint64_t>(std::llround(TrainAt(spec_) / control_dt_));
+  control_dt_ = ControlDtS(spec_);
+  train_tick_ = static_cast<uint64_t>(std::llround(TrainAtS(spec_) / control_dt_));
   const std::vector<TopicDecl> table = TopicsFor(spec_);
   models_pub_ = std::make_unique<Publisher<Model>>(c.bus, topic_in(table, "models"));
   metrics_ = std::make_unique<Publisher<Metric>>(c.bus, topic_in(table, "metrics"));
@@ -162,7 +155,7 @@ TrainerComponent::TrainerComponent(ComponentContext& c, std::string out_dir)
   sensors_ = std::make_unique<Subscriber<SensorSample>>(
       c.bus, topic_in(table, "sensors"),
       [this](const SensorSample& s, const SampleInfo&) { OnSensors(s); }, &c.counters);
-  log_.info("training at {} s simulated (tick {}) on {}", TrainAt(spec_), train_tick_,
+  log_.info("training at {} s simulated (tick {}) on {}", TrainAtS(spec_), train_tick_,
             MotorTopic(spec_));
 }
 
