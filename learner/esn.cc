@@ -96,9 +96,8 @@ void PrepareKernels(EsnModel& model) {
   model.W_float = float_dense ? Eigen::MatrixXf(model.W.cast<float>()) : Eigen::MatrixXf();
   const bool sparse = model.W_sparse.nonZeros() > 0;
   model.W_windowed = sparse && HasAvx512() ? WindowSparse(model.W_sparse) : WindowedSparse{};
-  model.W_padded = sparse && !Matches(model.W_windowed, model.W_sparse)
-                       ? PadSparse(model.W_sparse)
-                       : PaddedSparse{};
+  model.W_padded = sparse && !Matches(model.W_windowed, model.W_sparse) ? PadSparse(model.W_sparse)
+                                                                        : PaddedSparse{};
 }
 
 namespace {
@@ -119,11 +118,16 @@ Kernel ChooseKernel(const EsnModel& model) {
 
 const char* RecurrentKernel(const EsnModel& model) {
   switch (ChooseKernel(model)) {
-    case Kernel::kDenseFloat: return "dense-float";
-    case Kernel::kDense: return "dense";
-    case Kernel::kSparseWindowed: return "sparse-windowed";
-    case Kernel::kSparsePadded: return "sparse-padded";
-    case Kernel::kSparseCompressed: break;
+    case Kernel::kDenseFloat:
+      return "dense-float";
+    case Kernel::kDense:
+      return "dense";
+    case Kernel::kSparseWindowed:
+      return "sparse-windowed";
+    case Kernel::kSparsePadded:
+      return "sparse-padded";
+    case Kernel::kSparseCompressed:
+      break;
   }
   return "sparse-compressed";
 }
@@ -131,11 +135,21 @@ const char* RecurrentKernel(const EsnModel& model) {
 void RecurrentMatVec(const EsnModel& model, const Eigen::Ref<const Eigen::VectorXd>& x,
                      Eigen::Ref<Eigen::VectorXd> y) {
   switch (ChooseKernel(model)) {
-    case Kernel::kDenseFloat: DenseMatVec(model.W_float, x, y); return;
-    case Kernel::kDense: DenseMatVec(model.W, x, y); return;
-    case Kernel::kSparseWindowed: SparseMatVec(model.W_windowed, x.data(), y.data()); return;
-    case Kernel::kSparsePadded: SparseMatVec(model.W_padded, x.data(), y.data()); return;
-    case Kernel::kSparseCompressed: SparseMatVec(model.W_sparse, x, y); return;
+    case Kernel::kDenseFloat:
+      DenseMatVec(model.W_float, x, y);
+      return;
+    case Kernel::kDense:
+      DenseMatVec(model.W, x, y);
+      return;
+    case Kernel::kSparseWindowed:
+      SparseMatVec(model.W_windowed, x.data(), y.data());
+      return;
+    case Kernel::kSparsePadded:
+      SparseMatVec(model.W_padded, x.data(), y.data());
+      return;
+    case Kernel::kSparseCompressed:
+      SparseMatVec(model.W_sparse, x, y);
+      return;
   }
 }
 

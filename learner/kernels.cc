@@ -79,8 +79,8 @@ __attribute__((target("avx512f,avx512vl,avx512dq,avx2,fma"))) void WindowedMatVe
   const float* value = P.lane_value.data();
   for (long w = 0; w < static_cast<long>(P.windows); ++w) {
     const long first = 16 * w, width = std::min(16L, cols - first);
-    const __m512d lo = _mm512_maskz_loadu_pd(
-        static_cast<__mmask8>((1u << std::min(8L, width)) - 1u), x + first);
+    const __m512d lo =
+        _mm512_maskz_loadu_pd(static_cast<__mmask8>((1u << std::min(8L, width)) - 1u), x + first);
     const __m512d hi = _mm512_maskz_loadu_pd(
         static_cast<__mmask8>((1u << std::max(0L, width - 8)) - 1u), x + first + 8);
     for (long c = 0; c < static_cast<long>(P.chunks); ++c) {
@@ -88,8 +88,8 @@ __attribute__((target("avx512f,avx512vl,avx512dq,avx2,fma"))) void WindowedMatVe
       __m512d acc = _mm512_maskz_loadu_pd(lanes, y + 8 * c);
 #pragma GCC unroll 4
       for (int s = 0; s < kSlots; ++s) {
-        const __m512i at = _mm512_cvtepu8_epi64(_mm_loadl_epi64(
-            reinterpret_cast<const __m128i*>(column)));
+        const __m512i at =
+            _mm512_cvtepu8_epi64(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(column)));
         const __m512d v = _mm512_cvtps_pd(_mm256_loadu_ps(value));
         acc = _mm512_fmadd_pd(v, _mm512_permutex2var_pd(lo, at, hi), acc);
         column += 8;
@@ -111,7 +111,7 @@ __attribute__((target("avx512f,avx512vl,avx512dq,avx2,fma"))) void WindowedMatVe
 
 // True if no x is Inf or NaN.
 __attribute__((target("avx512f,avx512vl,avx512dq,avx2,fma"))) bool AllFiniteAvx512(const double* x,
-                                                                                  long n) {
+                                                                                   long n) {
   const __m512d inf = _mm512_set1_pd(std::numeric_limits<double>::infinity());
   __mmask8 ok = 0xFF;
   long i = 0;
@@ -152,10 +152,10 @@ __attribute__((target("avx2,fma,bmi"), always_inline)) inline int Accumulate16(
     const Column* column, const double* value, int k, int end, const double* x, __m256d& a0,
     __m256d& a1, __m256d& a2, __m256d& a3) {
   for (; k + 16 <= end; k += 16) {
-      a0 = _mm256_fmadd_pd(_mm256_loadu_pd(value + k), LoadX4(x, column + k), a0);
-      a1 = _mm256_fmadd_pd(_mm256_loadu_pd(value + k + 4), LoadX4(x, column + k + 4), a1);
-      a2 = _mm256_fmadd_pd(_mm256_loadu_pd(value + k + 8), LoadX4(x, column + k + 8), a2);
-      a3 = _mm256_fmadd_pd(_mm256_loadu_pd(value + k + 12), LoadX4(x, column + k + 12), a3);
+    a0 = _mm256_fmadd_pd(_mm256_loadu_pd(value + k), LoadX4(x, column + k), a0);
+    a1 = _mm256_fmadd_pd(_mm256_loadu_pd(value + k + 4), LoadX4(x, column + k + 4), a1);
+    a2 = _mm256_fmadd_pd(_mm256_loadu_pd(value + k + 8), LoadX4(x, column + k + 8), a2);
+    a3 = _mm256_fmadd_pd(_mm256_loadu_pd(value + k + 12), LoadX4(x, column + k + 12), a3);
   }
   return k;
 }
@@ -187,8 +187,8 @@ __attribute__((target("avx2,fma,bmi"))) void PaddedMatVecAvx2(const int* row_sta
 // bit: a row's last, partial group of four is completed as PadSparse pads
 // it (value 0, the row's last column), so both layouts give the same y.
 __attribute__((target("avx2,fma,bmi"))) void CsrMatVecAvx2(const int* outer, const int* inner,
-                                                       const double* value, long rows,
-                                                       const double* x, double* y) {
+                                                           const double* value, long rows,
+                                                           const double* x, double* y) {
   for (long r = 0; r < rows; ++r) {
     int k = outer[r];
     const int end = outer[r + 1];
@@ -470,7 +470,8 @@ void SparseMatVecPortable(const WindowedSparse& P, const double* x, double* y) {
         for (int l = 0; l < kC; ++l, ++at) {
           const Eigen::Index r = c * kC + l;
           if (P.lane_value[at] == 0.0f || r >= P.rows) continue;
-          y[r] = std::fma(static_cast<double>(P.lane_value[at]), x[w * kW + P.lane_column[at]], y[r]);
+          y[r] =
+              std::fma(static_cast<double>(P.lane_value[at]), x[w * kW + P.lane_column[at]], y[r]);
         }
   for (Eigen::Index r = 0; r < P.rows; ++r)
     for (int k = P.overflow_start[static_cast<std::size_t>(r)];

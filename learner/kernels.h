@@ -99,7 +99,7 @@ struct WindowedSparse {
   Eigen::Index chunks = 0;     ///< ceil(rows / kChunk).
   /// Column within the window of each lane, window-major, then chunk, slot, lane.
   std::vector<std::uint8_t> lane_column;
-  std::vector<float> lane_value;  ///< Value of each lane; 0 in a pad lane.
+  std::vector<float> lane_value;    ///< Value of each lane; 0 in a pad lane.
   std::vector<int> overflow_start;  ///< rows + 1 offsets into overflow_column/value.
   std::vector<int> overflow_column;
   std::vector<float> overflow_value;

@@ -201,8 +201,8 @@ ConceptorNetwork NetworkFromProto(const direx::Model& in) {
     // A pattern generator reads out its input; a sensor-driven network
     // (learner/primitives.h) reads out its outputs.
     const int out_size = net.reservoir.params.output_size;
-    const int rows = out_size > 0 && net.W_out.rows() == out_size ? out_size
-                                                                   : net.reservoir.params.input_size;
+    const int rows =
+        out_size > 0 && net.W_out.rows() == out_size ? out_size : net.reservoir.params.input_size;
     RequireShape(net.W_out, rows, n, "esn.w_out_conceptor");
   }
   for (int i = 0; i < in.primitives_size(); ++i) {

@@ -18,9 +18,9 @@ bool AllFinite(const Eigen::Ref<const Eigen::VectorXd>& v) { return v.allFinite(
 }  // namespace
 
 void Validate(const SegmenterParams& p) {
-  Require(std::isfinite(p.evidence_threshold) && p.evidence_threshold > 0 &&
-              p.evidence_threshold < 1,
-          "evidence_threshold must be in (0, 1)");
+  Require(
+      std::isfinite(p.evidence_threshold) && p.evidence_threshold > 0 && p.evidence_threshold < 1,
+      "evidence_threshold must be in (0, 1)");
   Require(std::isfinite(p.evidence_tau_steps) && p.evidence_tau_steps >= 1,
           "evidence_tau_steps must be >= 1");
   Require(p.window >= 10, "window must be >= 10 steps");
@@ -141,7 +141,7 @@ TrainedPrimitives PrimitiveTrainer::Train() const {
   // steps, and the state at the start of each stretch of one primitive.
   std::vector<Eigen::MatrixXd> R(static_cast<std::size_t>(kept), Eigen::MatrixXd::Zero(n, n));
   struct Stretch {
-    int k, begin, end;  // steps [begin, end)
+    int k, begin, end;   // steps [begin, end)
     Eigen::VectorXd x0;  // native state before step `begin`
   };
   std::vector<Stretch> stretches;
@@ -251,9 +251,9 @@ PrimitivePlayer::PrimitivePlayer(const ConceptorNetwork& network, int sensors, i
 }
 
 void PrimitivePlayer::Select(int index, int morph_steps) {
-  Require(index >= 0 && index < primitives(),
-          "primitive " + std::to_string(index) + " does not exist (the model has " +
-              std::to_string(primitives()) + ")");
+  Require(index >= 0 && index < primitives(), "primitive " + std::to_string(index) +
+                                                  " does not exist (the model has " +
+                                                  std::to_string(primitives()) + ")");
   from_ = state_.C;
   target_ = network_.primitives[static_cast<std::size_t>(index)].C;
   morph_steps_ = std::max(0, morph_steps);

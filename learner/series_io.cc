@@ -68,8 +68,7 @@ namespace {
 
 [[noreturn]] void CsvError(const std::string& path, long line, long column,
                            const std::string& message) {
-  throw SeriesFileError(path, line, column,
-                        Position(path, line, column, "line") + ": " + message);
+  throw SeriesFileError(path, line, column, Position(path, line, column, "line") + ": " + message);
 }
 
 [[noreturn]] void NpyError(const std::string& path, long row, long column,
@@ -93,9 +92,10 @@ Series ReadCsv(const std::string& path) {
     const std::string line = Trim(raw);
     // Blank lines and '#' comments carry no data.
     if (line.empty() || line[0] == '#') continue;
-    if (sep == 0) sep = line.find(',') != std::string::npos   ? ','
-                        : line.find(';') != std::string::npos ? ';'
-                                                              : ' ';
+    if (sep == 0)
+      sep = line.find(',') != std::string::npos   ? ','
+            : line.find(';') != std::string::npos ? ';'
+                                                  : ' ';
     const std::vector<std::string> fields = SplitFields(line, sep);
     // The first line is a header if none of its fields is a number.
     if (columns == 0 && rows == 0 && series.names.empty()) {
@@ -112,8 +112,8 @@ Series ReadCsv(const std::string& path) {
     if (fields.size() != columns) {
       CsvError(path, line_number, static_cast<long>(std::min(fields.size(), columns) + 1),
                "ragged row: " + std::to_string(fields.size()) + " fields, expected " +
-                   std::to_string(columns) + (series.names.empty() ? " (as in the first row)"
-                                                                  : " (as in the header)"));
+                   std::to_string(columns) +
+                   (series.names.empty() ? " (as in the first row)" : " (as in the header)"));
     }
     for (size_t c = 0; c < fields.size(); ++c) {
       double v = 0;
@@ -122,13 +122,15 @@ Series ReadCsv(const std::string& path) {
       if (!ParseNumber(fields[c], &v))
         CsvError(path, line_number, column, "not a number: '" + fields[c] + "'");
       if (std::isnan(v)) CsvError(path, line_number, column, "NaN value");
-      if (!std::isfinite(v)) CsvError(path, line_number, column, "infinite value '" + fields[c] + "'");
+      if (!std::isfinite(v))
+        CsvError(path, line_number, column, "infinite value '" + fields[c] + "'");
       values.push_back(v);
     }
     ++rows;
   }
   if (rows == 0)
-    CsvError(path, 0, 0, series.names.empty() ? "empty file: no data rows" : "no data rows after the header");
+    CsvError(path, 0, 0,
+             series.names.empty() ? "empty file: no data rows" : "no data rows after the header");
   series.values.resize(static_cast<Eigen::Index>(columns), rows);
   std::copy(values.begin(), values.end(), series.values.data());
   return series;
@@ -159,7 +161,8 @@ Series ReadNpy(const std::string& path) {
   }
   if (header_start + header_len > bytes.size()) NpyError(path, 0, 0, "truncated header");
   const std::string header = bytes.substr(header_start, header_len);
-  // The header is a Python dict literal: {'descr': '<f8', 'fortran_order': False, 'shape': (T, D), }
+  // The header is a Python dict literal: {'descr': '<f8', 'fortran_order': False, 'shape': (T, D),
+  // }
   auto value_of = [&](const std::string& key) {
     const size_t k = header.find("'" + key + "'");
     if (k == std::string::npos) NpyError(path, 0, 0, "header has no '" + key + "'");
@@ -194,7 +197,8 @@ Series ReadNpy(const std::string& path) {
     NpyError(path, 0, 0,
              "a " + std::to_string(shape.size()) + "-D array; expected 1-D (T,) or 2-D (T, D)");
   const long rows = shape[0], cols = shape.size() == 2 ? shape[1] : 1;
-  if (rows == 0 || cols == 0) NpyError(path, 0, 0, "empty array (shape " + shape_text.substr(0, close + 1) + ")");
+  if (rows == 0 || cols == 0)
+    NpyError(path, 0, 0, "empty array (shape " + shape_text.substr(0, close + 1) + ")");
   const size_t data_start = header_start + header_len;
   const size_t need = static_cast<size_t>(rows) * static_cast<size_t>(cols) * item;
   if (bytes.size() - data_start != need)
@@ -224,7 +228,9 @@ Series ReadNpy(const std::string& path) {
   return series;
 }
 
-Series ReadSeries(const std::string& path) { return IsNpyPath(path) ? ReadNpy(path) : ReadCsv(path); }
+Series ReadSeries(const std::string& path) {
+  return IsNpyPath(path) ? ReadNpy(path) : ReadCsv(path);
+}
 
 void RequireDimensions(const Series& series, int dims, const std::string& path,
                        const std::string& what) {
@@ -257,10 +263,10 @@ void WriteCsv(const std::string& path, const Eigen::MatrixXd& series,
 void WriteNpy(const std::string& path, const Eigen::MatrixXd& series, bool squeeze) {
   std::ofstream out(path, std::ios::binary | std::ios::trunc);
   if (!out) throw std::runtime_error("cannot write " + path);
-  const std::string shape = squeeze && series.rows() == 1
-                                ? "(" + std::to_string(series.cols()) + ",)"
-                                : "(" + std::to_string(series.cols()) + ", " +
-                                      std::to_string(series.rows()) + ")";
+  const std::string shape =
+      squeeze && series.rows() == 1
+          ? "(" + std::to_string(series.cols()) + ",)"
+          : "(" + std::to_string(series.cols()) + ", " + std::to_string(series.rows()) + ")";
   std::string header = "{'descr': '<f8', 'fortran_order': False, 'shape': " + shape + ", }";
   // Magic (6) + version (2) + length (2) + header + '\n' is a multiple of 64.
   const size_t total = 10 + header.size() + 1;

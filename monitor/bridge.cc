@@ -174,8 +174,8 @@ void Bridge::OnPublication(const ClientPublication& p) {
   if (!m->ParseFromArray(p.payload.data(), static_cast<int>(p.payload.size()))) {
     return refuse("not a " + writer.topic().type + " (" + DescribeBytes(p.payload) + ")");
   }
-  const bool ok = writer.write_serialized(
-      p.payload, writer.topic().keyed ? RobotIdOf(p.payload) : 0);
+  const bool ok =
+      writer.write_serialized(p.payload, writer.topic().keyed ? RobotIdOf(p.payload) : 0);
   if (!ok) return refuse("the bus refused the sample");
   ++forwarded_;
 }
@@ -205,17 +205,17 @@ BridgeReplayStats ReplayToBridge(BridgeServer& server, const std::string& path,
   std::map<std::uint16_t, std::uint32_t> channel_of;  // MCAP channel -> bridge channel
   {
     mcap::Reader reader(path);
-    reader.Scan([&](const mcap::Channel& channel, const mcap::Schema* schema,
-                    const mcap::MessageView&) {
-      if (channel_of.count(channel.id) || schema == nullptr || !wanted(channel.topic)) return;
-      ChannelAdvertisement ad;
-      ad.topic = channel.topic;
-      ad.encoding = channel.message_encoding;
-      ad.schema_name = schema->name;
-      ad.schema = schema->data;
-      ad.schema_encoding = schema->encoding;
-      channel_of[channel.id] = server.AddChannel(ad);
-    });
+    reader.Scan(
+        [&](const mcap::Channel& channel, const mcap::Schema* schema, const mcap::MessageView&) {
+          if (channel_of.count(channel.id) || schema == nullptr || !wanted(channel.topic)) return;
+          ChannelAdvertisement ad;
+          ad.topic = channel.topic;
+          ad.encoding = channel.message_encoding;
+          ad.schema_name = schema->name;
+          ad.schema = schema->data;
+          ad.schema_encoding = schema->encoding;
+          channel_of[channel.id] = server.AddChannel(ad);
+        });
   }
   stats.channels = channel_of.size();
   while (options.wait_for_subscriber && server.subscriptions() == 0 && !stop()) {

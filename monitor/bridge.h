@@ -34,10 +34,10 @@ struct BridgeOptions {
 };
 
 struct BridgeStats {
-  std::uint64_t received = 0;          // samples from the bus
-  std::uint64_t forwarded = 0;         // client publications written to the bus
-  std::uint64_t refused = 0;           // client publications refused (topic, type, bytes)
-  std::size_t topics = 0;              // subscribed topics
+  std::uint64_t received = 0;   // samples from the bus
+  std::uint64_t forwarded = 0;  // client publications written to the bus
+  std::uint64_t refused = 0;    // client publications refused (topic, type, bytes)
+  std::size_t topics = 0;       // subscribed topics
 };
 
 class Bridge {
@@ -64,7 +64,7 @@ class Bridge {
   std::map<std::string, TopicSpec> pending_;
   std::set<std::string> subscribed_;
   std::vector<std::unique_ptr<Reader>> readers_;
-  std::map<std::string, std::string> announced_;  // type -> FileDescriptorSet
+  std::map<std::string, std::string> announced_;            // type -> FileDescriptorSet
   std::map<std::string, std::unique_ptr<Writer>> writers_;  // client topics
   std::unique_ptr<Reader> schema_reader_;
 
@@ -83,7 +83,7 @@ class Bridge {
 };
 
 struct BridgeReplayOptions {
-  double rate = 1.0;  // 2 = twice as fast as recorded
+  double rate = 1.0;                // 2 = twice as fast as recorded
   std::vector<std::string> topics;  // empty = every topic
   // Wait for a client's subscription before the first message (a viewer
   // opened after the start sees the whole recording).

@@ -4,9 +4,6 @@
 #ifndef ASIO_STANDALONE
 #define ASIO_STANDALONE
 #endif
-#include <websocketpp/config/asio_no_tls.hpp>
-#include <websocketpp/server.hpp>
-
 #include <cstring>
 #include <deque>
 #include <fstream>
@@ -15,6 +12,8 @@
 #include <sstream>
 #include <stdexcept>
 #include <thread>
+#include <websocketpp/config/asio_no_tls.hpp>
+#include <websocketpp/server.hpp>
 
 namespace direx::monitor {
 
@@ -35,7 +34,8 @@ void PutU64(char* out, std::uint64_t v) {
 }
 std::uint32_t GetU32(const char* in) {
   std::uint32_t v = 0;
-  for (int i = 0; i < 4; ++i) v |= static_cast<std::uint32_t>(static_cast<unsigned char>(in[i])) << (8 * i);
+  for (int i = 0; i < 4; ++i)
+    v |= static_cast<std::uint32_t>(static_cast<unsigned char>(in[i])) << (8 * i);
   return v;
 }
 
@@ -173,10 +173,9 @@ struct BridgeServer::Impl {
   }
 
   static std::uint64_t wall_clock_id() {
-    return static_cast<std::uint64_t>(
-        std::chrono::duration_cast<std::chrono::milliseconds>(
-            std::chrono::system_clock::now().time_since_epoch())
-            .count());
+    return static_cast<std::uint64_t>(std::chrono::duration_cast<std::chrono::milliseconds>(
+                                          std::chrono::system_clock::now().time_since_epoch())
+                                          .count());
   }
 
   void OnClose(Hdl hdl) {
@@ -217,7 +216,8 @@ struct BridgeServer::Impl {
       con->append_header("Content-Type", "text/plain; charset=utf-8");
       con->set_body(why + "\n");
     };
-    if (options.static_dir.empty()) return not_found("this bridge serves no page (no --static-dir)");
+    if (options.static_dir.empty())
+      return not_found("this bridge serves no page (no --static-dir)");
     if (path.find("..") != std::string::npos) return not_found("no such file");
     std::ifstream in(options.static_dir + path, std::ios::binary);
     if (!in) {
@@ -304,9 +304,9 @@ struct BridgeServer::Impl {
   void ClientAdvertise(Client& client, const json& list) {
     std::lock_guard<std::mutex> lock(mutex);
     for (const json& c : list) {
-      client.advertised[c.at("id").get<std::uint32_t>()] = {
-          c.at("topic").get<std::string>(), c.at("encoding").get<std::string>(),
-          c.value("schemaName", std::string())};
+      client.advertised[c.at("id").get<std::uint32_t>()] = {c.at("topic").get<std::string>(),
+                                                            c.at("encoding").get<std::string>(),
+                                                            c.value("schemaName", std::string())};
     }
   }
 
@@ -317,8 +317,10 @@ struct BridgeServer::Impl {
 
   void OnBinary(Client& client, const std::string& data) {
     if (data.size() < 5 || static_cast<std::uint8_t>(data[0]) != kMessageData) {
-      return BadMessage(client, "binary message: expected opcode 1 (client message data) with a "
-                                "channel id, got " + std::to_string(data.size()) + " bytes");
+      return BadMessage(client,
+                        "binary message: expected opcode 1 (client message data) with a "
+                        "channel id, got " +
+                            std::to_string(data.size()) + " bytes");
     }
     const std::uint32_t id = GetU32(data.data() + 1);
     ClientPublication p;
@@ -443,7 +445,8 @@ BridgeServer::BridgeServer(BridgeServerOptions options)
   const std::string where = i.options.address + ":" + std::to_string(i.options.port);
   std::error_code ec;
   const auto address = asio::ip::make_address(i.options.address, ec);
-  if (ec) throw std::runtime_error("bridge: bad address '" + i.options.address + "': " + ec.message());
+  if (ec)
+    throw std::runtime_error("bridge: bad address '" + i.options.address + "': " + ec.message());
   i.server.listen(asio::ip::tcp::endpoint(address, i.options.port), ec);
   if (ec) throw std::runtime_error("bridge: cannot listen on " + where + ": " + ec.message());
   i.server.start_accept(ec);
@@ -463,7 +466,8 @@ BridgeServer::~BridgeServer() {
       std::lock_guard<std::mutex> lock(i.mutex);
       for (const auto& [h, c] : i.clients) open.push_back(h);
     }
-    for (const Hdl& h : open) i.server.close(h, websocketpp::close::status::going_away, "bridge stops", ec);
+    for (const Hdl& h : open)
+      i.server.close(h, websocketpp::close::status::going_away, "bridge stops", ec);
   });
   // The close handshakes take a moment; the loop ends by itself when no
   // connection is left, else it is stopped after a grace period.

@@ -34,7 +34,7 @@ namespace direx::monitor {
 
 struct BridgeServerOptions {
   std::string address = "127.0.0.1";  // bind address; localhost unless told otherwise
-  std::uint16_t port = 8765;           // 0 = any free port (see BridgeServer::port())
+  std::uint16_t port = 8765;          // 0 = any free port (see BridgeServer::port())
   std::string name = "direx-monitor bridge";
   std::string static_dir;  // files served over HTTP; empty = none
   // Per client: at most this many messages wait to be written (about 2 s

@@ -45,10 +45,11 @@ Descriptor DescribeSphere(const Trajectory& traj, const std::vector<int>& steps,
   }
   const double count = static_cast<double>(steps.size());
   for (double& c : mean_dir) c /= count;
-  d.coherence = std::sqrt(mean_dir[0] * mean_dir[0] + mean_dir[1] * mean_dir[1] +
-                          mean_dir[2] * mean_dir[2]);
+  d.coherence =
+      std::sqrt(mean_dir[0] * mean_dir[0] + mean_dir[1] * mean_dir[1] + mean_dir[2] * mean_dir[2]);
   if (d.coherence > 1e-9) {
-    for (int i = 0; i < 3; ++i) d.axis[static_cast<std::size_t>(i)] = mean_dir[static_cast<std::size_t>(i)] / d.coherence;
+    for (int i = 0; i < 3; ++i)
+      d.axis[static_cast<std::size_t>(i)] = mean_dir[static_cast<std::size_t>(i)] / d.coherence;
   }
   d.speed = speed / count / body_length_m;
   // Zero crossings of each mean-removed motor over consecutive steps of the set.
@@ -116,7 +117,8 @@ Clustering ClusterWindows(const Trajectory& traj, int begin, int end, int window
   std::vector<std::array<double, 4>> f;
   end = std::min(end, static_cast<int>(traj.steps()));
   for (int w = std::max(0, begin); w + window_steps <= end; w += window_steps) {
-    const Descriptor d = DescribeSphereRange(traj, w, w + window_steps, body_length_m, omega_offset);
+    const Descriptor d =
+        DescribeSphereRange(traj, w, w + window_steps, body_length_m, omega_offset);
     f.push_back({d.coherence * d.axis[0], d.coherence * d.axis[1], d.coherence * d.axis[2],
                  std::log(std::max(d.speed, 0.01))});
   }

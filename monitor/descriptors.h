@@ -19,9 +19,9 @@
 namespace direx::monitor {
 
 struct Descriptor {
-  double speed = 0;                 // L/s, mean |v_xy| / L
-  std::array<double, 3> axis{};     // unit mean body-frame rolling axis (0 if none)
-  double coherence = 0;             // |mean of ω/|ω||, in [0, 1]
+  double speed = 0;              // L/s, mean |v_xy| / L
+  std::array<double, 3> axis{};  // unit mean body-frame rolling axis (0 if none)
+  double coherence = 0;          // |mean of ω/|ω||, in [0, 1]
   double motor_freq_hz = 0;
   int steps = 0;
 };
@@ -55,7 +55,8 @@ struct Clustering {
   std::vector<double> bic;         // per k = 1 .. max_k
 };
 Clustering ClusterWindows(const Trajectory& traj, int begin, int end, int window_steps,
-                          double body_length_m, int max_k, std::uint64_t seed, int omega_offset = 3);
+                          double body_length_m, int max_k, std::uint64_t seed,
+                          int omega_offset = 3);
 
 // Adjusted Rand index of two labelings of the same items (labels < 0 are left out of both).
 double AdjustedRandIndex(const std::vector<int>& a, const std::vector<int>& b);

@@ -32,12 +32,12 @@
 #include "direx/idl/schema.pb.h"
 #include "monitor/bridge.h"
 #include "monitor/bridge_server.h"
+#include "monitor/primitives_report.h"
 #include "monitor/proto_schema.h"
 #include "monitor/recorder.h"
-#include "monitor/run_summary.h"
 #include "monitor/replay.h"
-#include "monitor/primitives_report.h"
 #include "monitor/report.h"
+#include "monitor/run_summary.h"
 #include "services/runtime/core_topics.h"
 #include "services/runtime/describe.h"
 #include "services/runtime/service.h"
@@ -504,7 +504,6 @@ int Report(int argc, char** argv) {
   }
 }
 
-
 // ---------------------------------------------------------------- bridge
 
 // The live view page bundled by the build beside this binary
@@ -619,8 +618,10 @@ int BridgeCommand(int argc, char** argv) {
         counting.join();
         return 1;
       }
-      std::cout << json{{"replayed", r.published}, {"channels", r.channels},
-                        {"wall_s", r.wall_s},      {"recorded_s", r.recorded_s},
+      std::cout << json{{"replayed", r.published},
+                        {"channels", r.channels},
+                        {"wall_s", r.wall_s},
+                        {"recorded_s", r.recorded_s},
                         {"truncated", r.truncated}}
                        .dump()
                 << std::endl;

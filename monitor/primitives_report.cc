@@ -44,7 +44,9 @@ std::string Axis(const Descriptor& d) {
 }
 
 nlohmann::json DescriptorJson(const Descriptor& d) {
-  auto num = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
+  auto num = [](double v) {
+    return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr);
+  };
   return {{"speed", num(d.speed)},
           {"axis", {num(d.axis[0]), num(d.axis[1]), num(d.axis[2])}},
           {"coherence", num(d.coherence)},
@@ -93,7 +95,8 @@ nlohmann::json summarize_primitives(const std::string& run_dir_arg,
       r["homeokinesis"] = DescriptorJson(explore);
     }
     md << "\n## Primitives, robot " << robot.id() << "\n\n"
-       << K << " primitives from the exploration episode (model_" << robot.id() << ".pb). Each was played closed loop "
+       << K << " primitives from the exploration episode (model_" << robot.id()
+       << ".pb). Each was played closed loop "
        << "in its own episode from rest; its descriptor is over the episode after "
        << Fmt(settle_s, 1) << " s. Reproduces = speed within 15 % and rolling axis "
        << "within 20° of the behaviour's.\n\n"
@@ -114,7 +117,8 @@ nlohmann::json summarize_primitives(const std::string& run_dir_arg,
       Descriptor replay;
       bool have_replay = false;
       if (static_cast<std::size_t>(k + 1) < episodes.size() && sphere) {
-        const Trajectory tr = observer.trajectories(dt, episodes[static_cast<std::size_t>(k + 1)])[robot.id()];
+        const Trajectory tr =
+            observer.trajectories(dt, episodes[static_cast<std::size_t>(k + 1)])[robot.id()];
         const int begin = static_cast<int>(std::lround(settle_s / dt));
         if (static_cast<int>(tr.steps()) > begin + 1) {
           replay = DescribeSphereRange(tr, begin, static_cast<int>(tr.steps()), L);
@@ -138,10 +142,11 @@ nlohmann::json summarize_primitives(const std::string& run_dir_arg,
       md << "| " << k << " | " << Fmt(Get(p, "share")) << " | " << Fmt(Get(p, "found_at_s"), 1)
          << " | " << Fmt(p.nrmse(), 3) << " | " << Fmt(target.speed) << " | " << Axis(target)
          << " | " << Fmt(target.coherence) << " | "
-         << (have_replay ? Fmt(replay.speed) + " | " + Axis(replay) + " | " + Fmt(replay.coherence) +
-                               " | " + Fmt(AxisAngleDeg(replay, target), 0) + " | " +
-                               (Reproduces(replay, target) ? "yes" : "no")
-                         : std::string("not played | | | |"))
+         << (have_replay
+                 ? Fmt(replay.speed) + " | " + Axis(replay) + " | " + Fmt(replay.coherence) +
+                       " | " + Fmt(AxisAngleDeg(replay, target), 0) + " | " +
+                       (Reproduces(replay, target) ? "yes" : "no")
+                 : std::string("not played | | | |"))
          << " |\n";
     }
     std::vector<Descriptor> targets;

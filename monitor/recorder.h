@@ -56,10 +56,10 @@ struct RecorderOptions {
 
 // Counters of a recorder, readable while it runs.
 struct RecorderStats {
-  std::uint64_t received = 0;  // samples delivered by the bus
-  std::uint64_t written = 0;   // messages written to the file
-  std::uint64_t invalid = 0;   // samples whose bytes were no direx envelope (not recorded)
-  std::uint64_t rejected = 0;  // samples that did not decode, or were no envelope (not recorded)
+  std::uint64_t received = 0;   // samples delivered by the bus
+  std::uint64_t written = 0;    // messages written to the file
+  std::uint64_t invalid = 0;    // samples whose bytes were no direx envelope (not recorded)
+  std::uint64_t rejected = 0;   // samples that did not decode, or were no envelope (not recorded)
   std::uint64_t unwritten = 0;  // decoded samples after a write error (a full disk)
   std::uint64_t flushes = 0;
   std::uint64_t written_at_last_flush = 0;  // in the file, readable after a kill -9

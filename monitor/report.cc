@@ -336,14 +336,15 @@ ReportResult WriteReport(const std::string& run_dir_arg, const ReportOptions& op
   }
   for (const auto& [robot, unused] : found.tle_robots) {
     const std::string name = "tle_r" + std::to_string(robot);
-    RunGnuplot(options, run_dir, name,
-               Header(name + ".png", "Time-loop error, robot " + std::to_string(robot),
-                      found.simulated_time ? "simulated time (s)" : "time since the first message (s)",
-                      "TLE") +
-                   "plot 'plots/" + name +
-                   ".dat' using 1:2 with lines lw 1 lc rgb '#9ecae1' title 'TLE', "
-                   "'' using 1:3 with lines lw 2 lc rgb '#08519c' title 'running mean (" +
-                   std::to_string(window) + " samples)'\n");
+    RunGnuplot(
+        options, run_dir, name,
+        Header(name + ".png", "Time-loop error, robot " + std::to_string(robot),
+               found.simulated_time ? "simulated time (s)" : "time since the first message (s)",
+               "TLE") +
+            "plot 'plots/" + name +
+            ".dat' using 1:2 with lines lw 1 lc rgb '#9ecae1' title 'TLE', "
+            "'' using 1:3 with lines lw 2 lc rgb '#08519c' title 'running mean (" +
+            std::to_string(window) + " samples)'\n");
     result.plots.push_back("plots/" + name + ".png");
     md << "![TLE, robot " << robot << "](plots/" << name << ".png)\n\n";
   }

@@ -27,7 +27,9 @@ double BodyLength(const ExperimentSpec& spec, RobotKind kind) {
 
 double or_null(double v) { return std::isfinite(v) ? v : std::nan(""); }
 
-nlohmann::json number(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
+nlohmann::json number(double v) {
+  return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr);
+}
 
 }  // namespace
 
@@ -58,7 +60,8 @@ void RunObserver::on_sensors(const SensorSample& s) {
 
 void RunObserver::on_state(const ControllerState& s) {
   std::lock_guard<std::mutex> lock(mutex_);
-  Row& row = rows_[s.robot_id()][Key(s.episode() != 0 ? s.episode() : episode_[s.robot_id()], s.tick())];
+  Row& row =
+      rows_[s.robot_id()][Key(s.episode() != 0 ? s.episode() : episode_[s.robot_id()], s.tick())];
   row.tle = s.tle();
   row.xi_sq = s.xi_norm2();
   row.tle_mean = s.tle_mean();
@@ -68,7 +71,8 @@ void RunObserver::on_state(const ControllerState& s) {
 
 void RunObserver::on_motors(const MotorCommand& m) {
   std::lock_guard<std::mutex> lock(mutex_);
-  Row& row = rows_[m.robot_id()][Key(m.episode() != 0 ? m.episode() : episode_[m.robot_id()], m.tick())];
+  Row& row =
+      rows_[m.robot_id()][Key(m.episode() != 0 ? m.episode() : episode_[m.robot_id()], m.tick())];
   row.motors.assign(m.values().begin(), m.values().end());
   row.has_motors = true;
 }
@@ -85,7 +89,8 @@ std::map<uint32_t, std::pair<double, double>> RunObserver::latest() const {
     double tle_mean = std::nan(""), speed = std::nan("");
     for (auto it = rows.rbegin(); it != rows.rend(); ++it) {
       if (std::isnan(tle_mean) && it->second.has_state) tle_mean = it->second.tle_mean;
-      if (std::isnan(speed) && it->second.has_sensors) speed = std::hypot(it->second.vx, it->second.vy);
+      if (std::isnan(speed) && it->second.has_sensors)
+        speed = std::hypot(it->second.vx, it->second.vy);
       if (!std::isnan(tle_mean) && !std::isnan(speed)) break;
     }
     out[robot] = {tle_mean, speed};
@@ -105,7 +110,8 @@ std::vector<uint64_t> RunObserver::episodes(uint32_t robot) const {
   return out;
 }
 
-std::map<uint32_t, Trajectory> RunObserver::trajectories(double control_dt, uint64_t episode) const {
+std::map<uint32_t, Trajectory> RunObserver::trajectories(double control_dt,
+                                                         uint64_t episode) const {
   std::lock_guard<std::mutex> lock(mutex_);
   std::map<uint32_t, Trajectory> out;
   for (const auto& [robot, rows] : rows_) {
@@ -113,8 +119,8 @@ std::map<uint32_t, Trajectory> RunObserver::trajectories(double control_dt, uint
     tr.control_dt = control_dt;
     if (rows.empty()) continue;
     const uint64_t wanted = episode != 0 ? episode : rows.begin()->first >> 32;
-    for (auto it = rows.lower_bound(Key(wanted, 0)); it != rows.end() && (it->first >> 32) == wanted;
-         ++it) {
+    for (auto it = rows.lower_bound(Key(wanted, 0));
+         it != rows.end() && (it->first >> 32) == wanted; ++it) {
       const Row& row = it->second;
       if (!row.has_sensors || !row.has_state || !row.has_motors) continue;
       tr.num_sensors = static_cast<int>(row.sensors.size());
@@ -147,20 +153,21 @@ uint64_t observe_recording(const std::string& path, RunObserver& observer) {
   MotorCommand motors;
   // A killed recorder leaves a truncated file: the scan reads up to its last
   // complete record.
-  reader.Scan([&](const mcap::Channel& channel, const mcap::Schema*,
-                  const mcap::MessageView& message) {
-    const auto size = static_cast<int>(message.data.size());
-    if (channel.topic == "sensors" && sensors.ParseFromArray(message.data.data(), size)) {
-      observer.on_sensors(sensors);
-    } else if (channel.topic == "controller_state" && state.ParseFromArray(message.data.data(), size)) {
-      observer.on_state(state);
-    } else if (channel.topic == "motors" && motors.ParseFromArray(message.data.data(), size)) {
-      observer.on_motors(motors);
-    } else {
-      return;
-    }
-    ++used;
-  });
+  reader.Scan(
+      [&](const mcap::Channel& channel, const mcap::Schema*, const mcap::MessageView& message) {
+        const auto size = static_cast<int>(message.data.size());
+        if (channel.topic == "sensors" && sensors.ParseFromArray(message.data.data(), size)) {
+          observer.on_sensors(sensors);
+        } else if (channel.topic == "controller_state" &&
+                   state.ParseFromArray(message.data.data(), size)) {
+          observer.on_state(state);
+        } else if (channel.topic == "motors" && motors.ParseFromArray(message.data.data(), size)) {
+          observer.on_motors(motors);
+        } else {
+          return;
+        }
+        ++used;
+      });
   return used;
 }
 
@@ -184,7 +191,9 @@ nlohmann::json summarize_run(const std::string& run_dir, const ExperimentSpec& s
       if (r.id() == robot) kind = r.kind();
     }
     const std::string csv = run_dir + "/timeline_" + std::to_string(robot) + ".csv";
-    nlohmann::json entry = {{"robot", robot}, {"kind", RobotKind_Name(kind)}, {"steps", tr.steps()},
+    nlohmann::json entry = {{"robot", robot},
+                            {"kind", RobotKind_Name(kind)},
+                            {"steps", tr.steps()},
                             {"timeline", "timeline_" + std::to_string(robot) + ".csv"}};
     if (tr.steps() == 0) {
       robots.push_back(entry);

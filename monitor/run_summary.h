@@ -4,11 +4,10 @@
 // report.md. `direx-monitor report RUN_DIR` runs it after the plots.
 #pragma once
 
-#include <nlohmann/json.hpp>
-
 #include <cstdint>
 #include <map>
 #include <mutex>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
@@ -51,7 +50,7 @@ class RunObserver {
   static uint64_t Key(uint64_t episode, uint64_t tick) { return episode << 32 | tick; }
   mutable std::mutex mutex_;
   std::map<uint32_t, std::map<uint64_t, Row>> rows_;  // key: episode << 32 | tick
-  std::map<uint32_t, uint64_t> episode_;               // latest episode on sensors
+  std::map<uint32_t, uint64_t> episode_;              // latest episode on sensors
   double sim_time_ = 0;
 };
 

@@ -443,7 +443,8 @@ class SimComponent final : public Component {
  public:
   explicit SimComponent(ComponentContext& c)
       : runner_(c.bus, c.spec, c.robots, optionsOf(c), c.counters) {
-    c.log.info("serving {} robot(s), {} mode{}", c.robots.empty() ? c.spec.robots_size() : static_cast<int>(c.robots.size()),
+    c.log.info("serving {} robot(s), {} mode{}",
+               c.robots.empty() ? c.spec.robots_size() : static_cast<int>(c.robots.size()),
                c.spec.time_mode() == LOCK_STEP ? "lock-step" : "free-running",
                c.wait_for_start ? ", waiting for the start signal" : "");
   }

@@ -33,8 +33,8 @@
 
 #include "direx/idl/experiment.pb.h"
 #include "services/runtime/bus.h"
-#include "services/runtime/counters.h"
 #include "services/runtime/component.h"
+#include "services/runtime/counters.h"
 #include "services/runtime/service.h"
 #include "sim_server/world.h"
 

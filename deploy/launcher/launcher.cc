@@ -8,11 +8,10 @@
 // time or on Ctrl-C, and leaves runs/<run-id>/ with the resolved spec, logs,
 // the recording and the monitor's report and behaviour summary. `direx sweep
 // SPEC` runs many such runs (deploy/sweep/runner.h).
-#include <CLI/CLI.hpp>
-#include <nlohmann/json.hpp>
 #include <signal.h>
 #include <unistd.h>
 
+#include <CLI/CLI.hpp>
 #include <atomic>
 #include <cmath>
 #include <ctime>
@@ -22,6 +21,7 @@
 #include <iostream>
 #include <map>
 #include <mutex>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <set>
 #include <sstream>
@@ -34,9 +34,9 @@
 #include "services/runtime/core_topics.h"
 #include "services/runtime/dds_bus.h"
 #include "services/runtime/process.h"
+#include "services/runtime/service.h"
 #include "services/runtime/shm_clean.h"
 #include "services/runtime/spec.h"
-#include "services/runtime/service.h"
 #include "services/runtime/topic.h"
 
 namespace fs = std::filesystem;
@@ -135,7 +135,8 @@ std::vector<Planned> PlanOf(const ExperimentSpec& spec, const std::string& bin_d
 Placement LauncherPlacement() {
   Placement self;
   self.name = "launcher";
-  for (const auto& [name, publishes] : {std::pair<const char*, bool>{"sim_control", true}, {"health", false}}) {
+  for (const auto& [name, publishes] :
+       {std::pair<const char*, bool>{"sim_control", true}, {"health", false}}) {
     const TopicSpec t = core_topic(name);
     self.endpoints.push_back(
         {t.name, t.type, std::string(to_string(t.qos)), publishes, t.exclusive_ownership, false});
@@ -154,8 +155,8 @@ std::string DescribeAll(std::vector<Planned>& plan, const std::string& spec_file
     Process describe(p.binary, args);
     const auto code = describe.wait_exit(20s);
     if (!code || *code != 0) {
-      return "service '" + p.placement.name + "': `" + p.binary + " --describe` failed: " +
-             describe.describe();
+      return "service '" + p.placement.name + "': `" + p.binary +
+             " --describe` failed: " + describe.describe();
     }
     try {
       ParseDescribe(describe.stdout_text(), p.placement);
@@ -173,7 +174,8 @@ Planned NodeOf(const std::vector<Planned>& plan, const std::string& bin_dir, std
   node.binary = bin_dir + "/direx-node";
   for (const Planned& p : plan) {
     if (p.placement.component.empty()) {
-      *error = "service '" + p.placement.name + "' is not a component; --in-process runs only "
+      *error = "service '" + p.placement.name +
+               "' is not a component; --in-process runs only "
                "components (recorder, controller, sim)";
       return node;
     }
@@ -239,13 +241,12 @@ bool Run::Connect() {
     std::cerr << "direx: error: " << e.what() << std::endl;
     return false;
   }
-  health_ = std::make_unique<Subscriber<Health>>(
-      *bus_, core_topic("health"), [this](const Health& h, const SampleInfo&) {
-        std::lock_guard<std::mutex> lock(health_mutex_);
-        health_by_pid_[static_cast<int>(h.pid())] = h;
-      });
-  control_ = std::make_unique<Publisher<SimControl>>(
-      *bus_, core_topic("sim_control"));
+  health_ = std::make_unique<Subscriber<Health>>(*bus_, core_topic("health"),
+                                                 [this](const Health& h, const SampleInfo&) {
+                                                   std::lock_guard<std::mutex> lock(health_mutex_);
+                                                   health_by_pid_[static_cast<int>(h.pid())] = h;
+                                                 });
+  control_ = std::make_unique<Publisher<SimControl>>(*bus_, core_topic("sim_control"));
   return true;
 }
 
@@ -260,7 +261,8 @@ std::string Run::OtherRunOnThePartition(std::chrono::milliseconds wait) {
   // watch a partition (the bridge, topic echo) may be there before the run starts.
   auto drives = [](const Health& h) {
     for (const EndpointMatch& e : h.endpoints()) {
-      if (e.writer() && (e.topic() == "sensors" || e.topic() == "motors" || e.topic() == "exploration"))
+      if (e.writer() &&
+          (e.topic() == "sensors" || e.topic() == "motors" || e.topic() == "exploration"))
         return true;
     }
     return false;
@@ -318,8 +320,8 @@ int Run::Start(const std::vector<Planned>& plan, const std::string& spec_file) {
     args.insert(args.end(), {"--spec", spec_file});
     if (p.placement.drives_time && p.placement.name != "node") args.push_back("--wait-for-start");
     const std::string log = run_dir_ + "/logs/" + p.placement.name + ".log";
-    children_.push_back(
-        {p.placement.name, p.placement.drives_time, std::make_unique<Process>(p.binary, args, log)});
+    children_.push_back({p.placement.name, p.placement.drives_time,
+                         std::make_unique<Process>(p.binary, args, log)});
     const Child& child = children_.back();
     const auto deadline = Clock::now() + 30s;
     while (!IsReady(child)) {
@@ -492,8 +494,10 @@ void Run::Summarise(double wall_s, const std::string& bin_dir) {
   for (const auto& [name, h] : HealthByName()) {
     services[name] = std::map<std::string, uint64_t>(h.counters().begin(), h.counters().end());
     for (const auto& [key, value] : h.counters()) {
-      const std::string base = key.substr(key.find('.') == std::string::npos ? 0 : key.find('.') + 1);
-      for (const char* notable : {"lockstep_miss", "stale_ticks", "divergences", "bad_command_length"}) {
+      const std::string base =
+          key.substr(key.find('.') == std::string::npos ? 0 : key.find('.') + 1);
+      for (const char* notable :
+           {"lockstep_miss", "stale_ticks", "divergences", "bad_command_length"}) {
         if (base == notable && value > 0)
           std::cerr << "direx: note: " << name << " counted " << value << " " << key << std::endl;
       }
@@ -542,16 +546,15 @@ int Run::Execute(const std::vector<Planned>& plan, bool in_process, const std::s
     WriteServices(wall, code == 130 ? "interrupted during start-up" : "failed during start-up");
     return code;
   }
-  std::cerr << "direx: " << children_.size() << (in_process ? " process" : " services")
-            << " ready" << std::endl;
+  std::cerr << "direx: " << children_.size() << (in_process ? " process" : " services") << " ready"
+            << std::endl;
   const auto loop_started = Clock::now();
   code = Supervise(in_process, time_driver);
   // The loop alone (start-up and shutdown aside): what benchmarks compare.
   const double dt = spec_.sim().control_dt() > 0 ? spec_.sim().control_dt() : 0.01;
   std::cerr << "direx: " << static_cast<double>(SimSteps(in_process, time_driver)) * dt
-            << " s simulated in "
-            << std::chrono::duration<double>(loop_end_ - loop_started).count() << " s"
-            << std::endl;
+            << " s simulated in " << std::chrono::duration<double>(loop_end_ - loop_started).count()
+            << " s" << std::endl;
   const double wall = std::chrono::duration<double>(Clock::now() - started).count();
   std::cerr << "direx: run took " << wall << " s" << std::endl;
   Summarise(wall, bin_dir);
@@ -586,12 +589,13 @@ int RunCommand(const Options& o) {
   std::string run_id = RunIdOf(spec);
   if (spec.run_dir().empty()) {
     const std::string base = run_id;
-    for (int n = 2; fs::exists(o.runs_dir + "/" + run_id); ++n) run_id = base + "-" + std::to_string(n);
+    for (int n = 2; fs::exists(o.runs_dir + "/" + run_id); ++n)
+      run_id = base + "-" + std::to_string(n);
   }
-  const std::string run_dir = fs::absolute(spec.run_dir().empty() ? o.runs_dir + "/" + run_id
-                                                                  : spec.run_dir())
-                                  .lexically_normal()
-                                  .string();
+  const std::string run_dir =
+      fs::absolute(spec.run_dir().empty() ? o.runs_dir + "/" + run_id : spec.run_dir())
+          .lexically_normal()
+          .string();
   const bool own_partition = spec.partition().empty();
   if (own_partition) spec.set_partition(run_id);
   spec.set_run_dir(run_dir);  // services that write files (the recorder) write here

@@ -1,8 +1,7 @@
 #include "deploy/launcher/wiring.h"
 
-#include <nlohmann/json.hpp>
-
 #include <algorithm>
+#include <nlohmann/json.hpp>
 #include <set>
 #include <stdexcept>
 
@@ -115,8 +114,8 @@ std::vector<std::string> Unmatched(const std::vector<Expectation>& expected,
                                    const std::map<std::string, Health>& health) {
   std::vector<std::string> out;
   for (const Expectation& x : expected) {
-    const std::string what = x.placement + "'s " + (x.writer ? "writer" : "reader") + " of '" +
-                             x.topic + "'";
+    const std::string what =
+        x.placement + "'s " + (x.writer ? "writer" : "reader") + " of '" + x.topic + "'";
     const auto h = health.find(x.placement);
     if (h == health.end()) {
       out.push_back(what + ": no heartbeat from " + x.placement + " yet");
@@ -135,9 +134,8 @@ std::vector<std::string> Unmatched(const std::vector<Expectation>& expected,
       const auto ph = health.find(peer);
       if (ph == health.end()) continue;
       const auto& eps = ph->second.endpoints();
-      if (std::none_of(eps.begin(), eps.end(), [&](const EndpointMatch& m) {
-            return m.topic() == x.topic && !m.writer();
-          }))
+      if (std::none_of(eps.begin(), eps.end(),
+                       [&](const EndpointMatch& m) { return m.topic() == x.topic && !m.writer(); }))
         --required;
     }
     if (!found) {

@@ -44,8 +44,8 @@ struct Expectation {
   std::string placement;
   std::string topic;
   bool writer = false;
-  std::vector<std::string> peers;  // placements at the other end
-  bool optional = false;           // an optional subscription the placement may not create
+  std::vector<std::string> peers;           // placements at the other end
+  bool optional = false;                    // an optional subscription the placement may not create
   std::vector<std::string> optional_peers;  // peers whose reader is optional
 };
 std::vector<Expectation> ExpectedMatches(const std::vector<Placement>& placements);

@@ -11,11 +11,11 @@
 #include <string>
 #include <vector>
 
-#include "services/runtime/describe.h"
 #include "learner/cli/experiments.h"
 #include "learner/cli/sweep.h"
 #include "learner/cli/user_data.h"
 #include "learner/model_io.h"
+#include "services/runtime/describe.h"
 
 namespace dl = direx::learner;
 namespace dc = direx::learner::cli;
@@ -273,7 +273,8 @@ int main(int argc, char** argv) {
                   "with --input: target series of the same length (input -> target mapping, "
                   "teacher forced); without it the ESN predicts --input and generates");
   esn->add_option("--test", e_files.test, "with --input: test steps (default a fifth)");
-  esn->add_option("--output", e_files.output, "with --input: write the test outputs (.csv or .npy)");
+  esn->add_option("--output", e_files.output,
+                  "with --input: write the test outputs (.csv or .npy)");
   esn->add_option("--save", e_files.save, "with --input: save the trained ESN (direx.Model)");
 
   // conceptor
@@ -306,8 +307,9 @@ int main(int argc, char** argv) {
   con->add_option("--dims-per-pattern", c_files.dims_per_pattern,
                   "with --patterns-file: columns per pattern (default: all of a file)");
   con->add_option("--washout", c_washout, "washout steps (default 500)");
-  con->add_option("--train", c_files.train,
-                  "with --patterns-file: driving samples after washout (default all but --horizon)");
+  con->add_option(
+      "--train", c_files.train,
+      "with --patterns-file: driving samples after washout (default all but --horizon)");
   con->add_option("--output", c_files.output,
                   "with --patterns-file: write each pattern's regenerated continuation");
   std::string c_save;
@@ -319,16 +321,20 @@ int main(int argc, char** argv) {
       "regenerate", "load a saved model and regenerate a primitive or a blend (CSV)");
   std::string r_weights;
   dc::RegenerateOptions regen_opts;
-  regen->add_option("--model", regen_opts.model, "model file (direx.Model, binary protobuf)")->required();
+  regen->add_option("--model", regen_opts.model, "model file (direx.Model, binary protobuf)")
+      ->required();
   regen->add_option("--primitive", regen_opts.primitive, "primitive index");
   regen->add_option("--blend", r_weights,
                     "comma-separated convex weights, one per primitive (overrides --primitive)");
   regen->add_option("--steps", regen_opts.steps, "steps to regenerate");
-  regen->add_option("--warmup", regen_opts.warmup,
-                    "plain ESN: series to drive it with before generating (e.g. its training part)");
+  regen->add_option(
+      "--warmup", regen_opts.warmup,
+      "plain ESN: series to drive it with before generating (e.g. its training part)");
   regen->add_option("--input", regen_opts.input, "plain ESN: run it on this input series instead");
-  regen->add_option("--target", regen_opts.target, "with --input: score the outputs against this series");
-  regen->add_option("--output", regen_opts.output, "write the outputs (.csv or .npy) instead of stdout");
+  regen->add_option("--target", regen_opts.target,
+                    "with --input: score the outputs against this series");
+  regen->add_option("--output", regen_opts.output,
+                    "write the outputs (.csv or .npy) instead of stdout");
 
   // jaeger
   auto* jd = app.add_subcommand("jaeger", "Jaeger's 4-pattern demo, phase-aligned NRMSE");

@@ -155,9 +155,9 @@ ConceptorResult RunConceptorsOn(const ConceptorProtocol& c,
                                   " dimensions, the first pattern has " +
                                   std::to_string(params.input_size));
     if (full[j].cols() < t_end + c.horizon)
-      throw std::invalid_argument("pattern '" + names[j] + "': " + std::to_string(full[j].cols()) +
-                                  " samples, need washout + train + horizon = " +
-                                  std::to_string(t_end + c.horizon));
+      throw std::invalid_argument(
+          "pattern '" + names[j] + "': " + std::to_string(full[j].cols()) +
+          " samples, need washout + train + horizon = " + std::to_string(t_end + c.horizon));
     train.emplace_back(full[j].leftCols(t_end));
   }
   const EsnModel reservoir = MakeReservoir(params);

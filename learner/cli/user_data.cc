@@ -81,8 +81,8 @@ int EsnOnFiles(EsnParams p, const EsnFileOptions& o, std::ostream& out) {
     }
     truth = target.values.middleCols(t_end, test);
   }
-  out << "esn " << o.input << (o.target.empty() ? " (generative)" : " -> " + o.target)
-      << ": dims " << p.input_size << " -> " << p.output_size << ", N=" << p.reservoir_size
+  out << "esn " << o.input << (o.target.empty() ? " (generative)" : " -> " + o.target) << ": dims "
+      << p.input_size << " -> " << p.output_size << ", N=" << p.reservoir_size
       << " leak=" << p.leak_rate << " rho=" << p.spectral_radius << " ridge=" << p.ridge
       << " seed=" << p.seed << ", washout " << p.washout << " + train " << train << ", test "
       << test << "\n";
@@ -136,15 +136,15 @@ FilePatterns ReadPatternFiles(const std::vector<std::string>& files, int dims_pe
   return fp;
 }
 
-int ConceptorsOnFiles(ConceptorProtocol protocol, const ConceptorFileOptions& o,
-                      std::uint64_t seed, std::ostream& out) {
+int ConceptorsOnFiles(ConceptorProtocol protocol, const ConceptorFileOptions& o, std::uint64_t seed,
+                      std::ostream& out) {
   const FilePatterns fp = ReadPatternFiles(o.files, o.dims_per_pattern);
   // One training length for all: the shortest pattern's, if not given.
   Eigen::Index shortest = fp.patterns[0].cols();
   for (const auto& m : fp.patterns) shortest = std::min(shortest, m.cols());
-  protocol.train =
-      o.train >= 0 ? o.train
-                   : static_cast<int>(shortest) - protocol.loading.washout - protocol.horizon;
+  protocol.train = o.train >= 0
+                       ? o.train
+                       : static_cast<int>(shortest) - protocol.loading.washout - protocol.horizon;
   if (protocol.train < 1)
     Fail(o.files[0] + ": patterns of " + std::to_string(shortest) +
          " samples are too short for washout " + std::to_string(protocol.loading.washout) +
@@ -154,12 +154,12 @@ int ConceptorsOnFiles(ConceptorProtocol protocol, const ConceptorFileOptions& o,
   const ConceptorResult r =
       RunConceptorsOn(protocol, fp.patterns, fp.names, seed, &net, &continuations);
   out << "conceptors: " << fp.patterns.size() << " patterns of " << fp.patterns[0].rows()
-      << " dimensions, N=" << protocol.reservoir.reservoir_size << " seed=" << seed
-      << ", washout " << protocol.loading.washout << " + train " << protocol.train
-      << ", horizon " << protocol.horizon << ", criterion " << protocol.criterion << "\n";
+      << " dimensions, N=" << protocol.reservoir.reservoir_size << " seed=" << seed << ", washout "
+      << protocol.loading.washout << " + train " << protocol.train << ", horizon "
+      << protocol.horizon << ", criterion " << protocol.criterion << "\n";
   for (size_t j = 0; j < fp.names.size(); ++j)
-    out << fp.names[j] << ": nrmse " << Exact(r.nrmse[j]) << " aperture "
-        << Exact(r.apertures[j]) << "\n";
+    out << fp.names[j] << ": nrmse " << Exact(r.nrmse[j]) << " aperture " << Exact(r.apertures[j])
+        << "\n";
   if (!o.output.empty()) {
     const Eigen::Index d = fp.patterns[0].rows();
     Eigen::MatrixXd all(d * static_cast<Eigen::Index>(continuations.size()), protocol.horizon);
@@ -197,8 +197,9 @@ int RegenerateFromModel(const RegenerateOptions& o, std::ostream& out) {
     const ConceptorNetwork net = named([&] { return NetworkFromProto(proto); });
     ConceptorState state = MakeConceptorState(net);
     if (!o.blend.empty()) {
-      SelectBlend(net, state, Eigen::Map<const Eigen::VectorXd>(
-                                  o.blend.data(), static_cast<Eigen::Index>(o.blend.size())));
+      SelectBlend(net, state,
+                  Eigen::Map<const Eigen::VectorXd>(o.blend.data(),
+                                                    static_cast<Eigen::Index>(o.blend.size())));
     } else {
       if (o.primitive < 0 || o.primitive >= static_cast<int>(net.primitives.size()))
         Fail(o.model + ": --primitive " + std::to_string(o.primitive) + " out of range (" +
@@ -254,8 +255,9 @@ int RegenerateFromModel(const RegenerateOptions& o, std::ostream& out) {
     }
   } else {
     if (o.warmup.empty())
-      Fail("regenerate: a plain ESN needs --warmup FILE (a series to drive it into its state "
-           "before generating) or --input FILE");
+      Fail(
+          "regenerate: a plain ESN needs --warmup FILE (a series to drive it into its state "
+          "before generating) or --input FILE");
     if (k != l)
       Fail(o.model + ": the ESN maps " + std::to_string(k) + " inputs to " + std::to_string(l) +
            " outputs, so it cannot run in closed loop; use --input");

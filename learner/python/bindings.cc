@@ -264,12 +264,13 @@ PYBIND11_MODULE(_direx, m) {
       .def_readwrite("ridge_W", &dl::LoadingParams::ridge_W)
       .def_readwrite("ridge_out", &dl::LoadingParams::ridge_out);
 
-  m.def("conceptor_defaults",
-        [] {
-          const auto c = dl::cli::DefaultConceptorProtocol(true);
-          return py::make_tuple(c.reservoir, c.loading);
-        },
-        "the reservoir and loading parameters of direx-esn conceptor");
+  m.def(
+      "conceptor_defaults",
+      [] {
+        const auto c = dl::cli::DefaultConceptorProtocol(true);
+        return py::make_tuple(c.reservoir, c.loading);
+      },
+      "the reservoir and loading parameters of direx-esn conceptor");
 
   py::class_<Esn>(m, "EsnCore", "an ESN and its state (use direx.ESN)")
       .def(py::init<>())
@@ -312,30 +313,45 @@ PYBIND11_MODULE(_direx, m) {
                                return a;
                              })
       .def_property_readonly("size", [](const Conceptors& c) { return c.net.size(); })
-      .def("conceptor", [](const Conceptors& c, int i) { c.RequireIndex(i); return c.net.primitives[static_cast<size_t>(i)].C; })
-      .def("correlation", [](const Conceptors& c, int i) { c.RequireIndex(i); return c.net.primitives[static_cast<size_t>(i)].R; })
-      .def("set_aperture", [](Conceptors& c, int i, double a) { c.RequireIndex(i); dl::SetAperture(c.net, i, a); })
-      .def("select_aperture",
-           [](Conceptors& c, int i, const std::string& criterion, double min_a, double max_a,
-              int horizon) {
+      .def("conceptor",
+           [](const Conceptors& c, int i) {
              c.RequireIndex(i);
-             const auto grid = dl::ApertureGrid(min_a, max_a, 4);
-             if (criterion == "norm") {
-               dl::SetAperture(c.net, i, dl::SelectApertureByNormGradient(
-                                             c.net.primitives[static_cast<size_t>(i)].R, grid));
-             } else if (criterion == "validation") {
-               if (c.driven.size() != c.net.primitives.size())
-                 throw py::value_error("select_aperture: validation needs the driven states of "
-                                       "a network loaded in this process");
-               dl::SelectApertureByValidation(c.net, i, c.driven[static_cast<size_t>(i)], grid,
-                                              horizon, 5);
-             } else {
-               throw py::value_error("criterion: validation or norm");
-             }
-             return c.net.primitives[static_cast<size_t>(i)].aperture;
-           },
-           py::arg("index"), py::arg("criterion") = "validation", py::arg("min_aperture") = 1.0,
-           py::arg("max_aperture") = 1e5, py::arg("horizon") = 84)
+             return c.net.primitives[static_cast<size_t>(i)].C;
+           })
+      .def("correlation",
+           [](const Conceptors& c, int i) {
+             c.RequireIndex(i);
+             return c.net.primitives[static_cast<size_t>(i)].R;
+           })
+      .def("set_aperture",
+           [](Conceptors& c, int i, double a) {
+             c.RequireIndex(i);
+             dl::SetAperture(c.net, i, a);
+           })
+      .def(
+          "select_aperture",
+          [](Conceptors& c, int i, const std::string& criterion, double min_a, double max_a,
+             int horizon) {
+            c.RequireIndex(i);
+            const auto grid = dl::ApertureGrid(min_a, max_a, 4);
+            if (criterion == "norm") {
+              dl::SetAperture(c.net, i,
+                              dl::SelectApertureByNormGradient(
+                                  c.net.primitives[static_cast<size_t>(i)].R, grid));
+            } else if (criterion == "validation") {
+              if (c.driven.size() != c.net.primitives.size())
+                throw py::value_error(
+                    "select_aperture: validation needs the driven states of "
+                    "a network loaded in this process");
+              dl::SelectApertureByValidation(c.net, i, c.driven[static_cast<size_t>(i)], grid,
+                                             horizon, 5);
+            } else {
+              throw py::value_error("criterion: validation or norm");
+            }
+            return c.net.primitives[static_cast<size_t>(i)].aperture;
+          },
+          py::arg("index"), py::arg("criterion") = "validation", py::arg("min_aperture") = 1.0,
+          py::arg("max_aperture") = 1e5, py::arg("horizon") = 84)
       .def("last_state",
            [](const Conceptors& c, int i) -> Eigen::VectorXd {
              c.RequireIndex(i);
@@ -354,9 +370,10 @@ PYBIND11_MODULE(_direx, m) {
         "a model file of direx-esn or save(): an EsnCore or a ConceptorNetwork");
 
   // Conceptor matrices (spec 2.2, 2.5-2.7).
-  m.def("correlation",
-        [](const Eigen::MatrixXd& states) { return dl::Correlation(states.transpose()); },
-        py::arg("states"), "R = X^T X / T of states (T, N)");
+  m.def(
+      "correlation",
+      [](const Eigen::MatrixXd& states) { return dl::Correlation(states.transpose()); },
+      py::arg("states"), "R = X^T X / T of states (T, N)");
   m.def("conceptor", &dl::ConceptorFromCorrelation, py::arg("R"), py::arg("aperture"),
         "C = R (R + aperture^-2 I)^-1");
   m.def("adapt_aperture", &dl::AdaptAperture, py::arg("C"), py::arg("gamma"));
@@ -365,18 +382,20 @@ PYBIND11_MODULE(_direx, m) {
   m.def("or_", &dl::Or, py::arg("C"), py::arg("B"), py::arg("tolerance") = 1e-10);
   m.def("morph", &dl::Morph, py::arg("conceptors"), py::arg("weights"));
 
-  m.def("nrmse",
-        [](const Array& target, const Array& output) {
-          return dl::Nrmse(AsSeries(target, "target"), AsSeries(output, "output"));
-        },
-        py::arg("target"), py::arg("output"),
-        "standard NRMSE (RMSE / std of the target, per dimension, averaged)");
-  m.def("read_series",
-        [](const std::string& path) {
-          const dl::Series s = dl::ReadSeries(path);
-          Output out(s.values.rows(), s.values.cols());
-          out.view = s.values;
-          return py::make_tuple(out.array, s.names);
-        },
-        py::arg("path"), "a CSV or .npy series as ((T, D) array, header names)");
+  m.def(
+      "nrmse",
+      [](const Array& target, const Array& output) {
+        return dl::Nrmse(AsSeries(target, "target"), AsSeries(output, "output"));
+      },
+      py::arg("target"), py::arg("output"),
+      "standard NRMSE (RMSE / std of the target, per dimension, averaged)");
+  m.def(
+      "read_series",
+      [](const std::string& path) {
+        const dl::Series s = dl::ReadSeries(path);
+        Output out(s.values.rows(), s.values.cols());
+        out.view = s.values;
+        return py::make_tuple(out.array, s.names);
+      },
+      py::arg("path"), "a CSV or .npy series as ((T, D) array, header names)");
 }

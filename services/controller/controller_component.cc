@@ -112,8 +112,8 @@ ControllerComponent::ControllerComponent(ComponentContext& c)
   const ControllerConfig& config = spec_.controller();
   exploration_ = std::make_unique<Publisher<MotorCommand>>(c.bus, topic_in(table, "exploration"));
   if (config.drive_motors()) {
-    motors_ = std::make_unique<Publisher<MotorCommand>>(
-        c.bus, topic_in(table, "motors"), WriterOptions{config.ownership_strength()});
+    motors_ = std::make_unique<Publisher<MotorCommand>>(c.bus, topic_in(table, "motors"),
+                                                        WriterOptions{config.ownership_strength()});
   }
   state_ = std::make_unique<Publisher<ControllerState>>(c.bus, topic_in(table, "controller_state"));
   sensors_ = std::make_unique<Subscriber<SensorSample>>(

@@ -39,9 +39,7 @@ void ClipInPlace(Eigen::MatrixBase<Derived>& m, double c) {
 
 }  // namespace
 
-const char* FormName(Form form) {
-  return form == Form::kSox ? "sox" : "motor_space";
-}
+const char* FormName(Form form) { return form == Form::kSox ? "sox" : "motor_space"; }
 
 // ---------------------------------------------------------------------------------------
 // Params
@@ -142,8 +140,8 @@ Homeokinesis::PseudoInverse::PseudoInverse(int rows, int cols)
       identity_(Eigen::MatrixXd::Identity(rows, rows)),
       lu_(std::min(rows, cols)) {}
 
-bool Homeokinesis::PseudoInverse::Solve(const Eigen::Ref<const Eigen::MatrixXd>& M,
-                                        double lambda, Eigen::MatrixXd* out) {
+bool Homeokinesis::PseudoInverse::Solve(const Eigen::Ref<const Eigen::MatrixXd>& M, double lambda,
+                                        Eigen::MatrixXd* out) {
   if (M.rows() == M.cols() && lambda == 0.0) {
     // Solving against a stored identity avoids the temporary that lu_.inverse() allocates.
     lu_.compute(M);
@@ -163,9 +161,8 @@ bool Homeokinesis::PseudoInverse::Solve(const Eigen::Ref<const Eigen::MatrixXd>&
   return out->allFinite();
 }
 
-bool Homeokinesis::PseudoInverse::Compute(const Eigen::Ref<const Eigen::MatrixXd>& M,
-                                          double lambda, double fallback_lambda,
-                                          Eigen::MatrixXd* out) {
+bool Homeokinesis::PseudoInverse::Compute(const Eigen::Ref<const Eigen::MatrixXd>& M, double lambda,
+                                          double fallback_lambda, Eigen::MatrixXd* out) {
   if (Solve(M, lambda, out)) return true;
   Solve(M, std::max(lambda, fallback_lambda), out);
   return false;
@@ -204,12 +201,11 @@ Homeokinesis::Homeokinesis(const Params& params)
   state_.xi_sq_mean = RunningMean(params_.RunningMeanSteps());
   state_.rng.seed(params_.seed);
 
-  for (Eigen::VectorXd* v : {&xi_, &v_, &chi_, &vhat_, &cv_, &input_, &anu_, &dx_, &ddx_,
-                             &db_}) {
+  for (Eigen::VectorXd* v : {&xi_, &v_, &chi_, &vhat_, &cv_, &input_, &anu_, &dx_, &ddx_, &db_}) {
     v->setZero(n);
   }
-  for (Eigen::VectorXd* v : {&z_, &y_, &gp_, &mu_, &er_, &yhat_, &eta_, &s_, &zeta_, &nu_,
-                             &rho_, &tanh_z_, &chi_m_, &dh_, &y_last_}) {
+  for (Eigen::VectorXd* v : {&z_, &y_, &gp_, &mu_, &er_, &yhat_, &eta_, &s_, &zeta_, &nu_, &rho_,
+                             &tanh_z_, &chi_m_, &dh_, &y_last_}) {
     v->setZero(m);
   }
   L_.setZero(n, n);
@@ -325,10 +321,9 @@ StepInfo Homeokinesis::Step(const Eigen::Ref<const Eigen::VectorXd>& x,
   const int d = params_.s4delay;
   if (t >= d) {
     const int prev = Column(t - d);
-    const bool apply =
-        t >= params_.EffectiveWarmup() &&
-        (params_.learning_steps < 0 ||
-         state_.stats.steps <= static_cast<std::uint64_t>(params_.learning_steps));
+    const bool apply = t >= params_.EffectiveWarmup() &&
+                       (params_.learning_steps < 0 ||
+                        state_.stats.steps <= static_cast<std::uint64_t>(params_.learning_steps));
     if (params_.form == Form::kSox) {
       LearnSox(state_.x_history.col(prev), state_.y_history.col(prev), state_.x_smooth, apply,
                &info);
@@ -476,8 +471,7 @@ void Homeokinesis::LearnSox(const Eigen::Ref<const Eigen::VectorXd>& x,
     }
     s.C += dC_;
     if (p.damping > 0.0) {
-      dC_ = (p.damping * (p.c_nat * Eigen::MatrixXd::Identity(m, n) - s.C).array().cube())
-                .matrix();
+      dC_ = (p.damping * (p.c_nat * Eigen::MatrixXd::Identity(m, n) - s.C).array().cube()).matrix();
       ClipInPlace(dC_, p.clip_controller);
       s.C += dC_;
     }
@@ -584,8 +578,8 @@ void Homeokinesis::LearnMotorSpace(const Eigen::Ref<const Eigen::VectorXd>& x,
   }
 
   // 11. Model, unless "pain": ‖ξ‖² above pain_factor × its running mean.
-  const bool pain = p.pain_factor > 0.0 && s.xi_sq_pain_mean > 0.0 &&
-                    xi_sq > p.pain_factor * s.xi_sq_pain_mean;
+  const bool pain =
+      p.pain_factor > 0.0 && s.xi_sq_pain_mean > 0.0 && xi_sq > p.pain_factor * s.xi_sq_pain_mean;
   if (s.xi_sq_pain_mean == 0.0) {
     s.xi_sq_pain_mean = xi_sq;
   } else {

@@ -17,12 +17,11 @@
 #ifndef DIREX_SERVICES_CONTROLLER_HOMEOKINESIS_H_
 #define DIREX_SERVICES_CONTROLLER_HOMEOKINESIS_H_
 
+#include <Eigen/Dense>
 #include <cstdint>
 #include <limits>
 #include <random>
 #include <string>
-
-#include <Eigen/Dense>
 
 namespace direx::controller {
 
@@ -173,12 +172,12 @@ class RunningMean {
 // counts in the state, kept without locks or allocation; the controller component
 // reports them (services/runtime/counters.h holds the service's named counters).
 struct HomeokinesisStats {
-  std::uint64_t steps = 0;                // calls of Step
-  std::uint64_t nonfinite_input = 0;      // steps skipped because x was NaN/Inf
-  std::uint64_t nonfinite_internal = 0;   // learning skipped because v/ν/ΔC was not finite
-  std::uint64_t resets = 0;               // state resets (configured or forced)
-  std::uint64_t pinv_fallbacks = 0;       // pseudo-inverse needed the fallback λ
-  std::uint64_t pain_skips = 0;           // motor-space model updates skipped ("pain")
+  std::uint64_t steps = 0;               // calls of Step
+  std::uint64_t nonfinite_input = 0;     // steps skipped because x was NaN/Inf
+  std::uint64_t nonfinite_internal = 0;  // learning skipped because v/ν/ΔC was not finite
+  std::uint64_t resets = 0;              // state resets (configured or forced)
+  std::uint64_t pinv_fallbacks = 0;      // pseudo-inverse needed the fallback λ
+  std::uint64_t pain_skips = 0;          // motor-space model updates skipped ("pain")
 };
 
 // Everything that changes while the controller runs.
@@ -216,8 +215,8 @@ struct State {
 
 // What one call of Step did.
 struct StepInfo {
-  bool skipped = false;   // non-finite input: nothing was learned, y was held (or zeroed)
-  bool learned = false;   // parameters were updated
+  bool skipped = false;  // non-finite input: nothing was learned, y was held (or zeroed)
+  bool learned = false;  // parameters were updated
   double tle = std::numeric_limits<double>::quiet_NaN();
   double xi_sq = std::numeric_limits<double>::quiet_NaN();
 };
@@ -254,8 +253,7 @@ class Homeokinesis {
                 const Eigen::Ref<const Eigen::VectorXd>& x_new, bool apply, StepInfo* info);
   void LearnMotorSpace(const Eigen::Ref<const Eigen::VectorXd>& x,
                        const Eigen::Ref<const Eigen::VectorXd>& y_ex,
-                       const Eigen::Ref<const Eigen::VectorXd>& x_new, bool apply,
-                       StepInfo* info);
+                       const Eigen::Ref<const Eigen::VectorXd>& x_new, bool apply, StepInfo* info);
   bool RecordErrors(double E, double xi_sq, StepInfo* info);
   void Smooth(const Eigen::Ref<const Eigen::VectorXd>& x_raw);
   int Column(std::int64_t step) const;
@@ -266,12 +264,11 @@ class Homeokinesis {
    public:
     PseudoInverse(int rows, int cols);
     // Writes M⁺ (cols×rows). Returns false if the fallback λ had to be used.
-    bool Compute(const Eigen::Ref<const Eigen::MatrixXd>& M, double lambda,
-                 double fallback_lambda, Eigen::MatrixXd* out);
+    bool Compute(const Eigen::Ref<const Eigen::MatrixXd>& M, double lambda, double fallback_lambda,
+                 Eigen::MatrixXd* out);
 
    private:
-    bool Solve(const Eigen::Ref<const Eigen::MatrixXd>& M, double lambda,
-               Eigen::MatrixXd* out);
+    bool Solve(const Eigen::Ref<const Eigen::MatrixXd>& M, double lambda, Eigen::MatrixXd* out);
     Eigen::MatrixXd gram_;
     Eigen::MatrixXd identity_;
     Eigen::PartialPivLU<Eigen::MatrixXd> lu_;

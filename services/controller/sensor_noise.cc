@@ -9,8 +9,7 @@ namespace direx::controller {
 void SensorNoiseParams::Validate() const {
   auto fail = [](const char* name, double value, const char* range) {
     std::ostringstream out;
-    out << "sensor noise: parameter '" << name << "' = " << value << " is out of range "
-        << range;
+    out << "sensor noise: parameter '" << name << "' = " << value << " is out of range " << range;
     throw std::invalid_argument(out.str());
   };
   if (!(strength >= 0.0 && strength <= 10.0)) fail("strength", strength, "[0, 10]");
@@ -25,8 +24,7 @@ const SensorNoiseParams& Validated(const SensorNoiseParams& p) {
 }  // namespace
 
 SensorNoise::SensorNoise(const SensorNoiseParams& params, int num_sensors)
-    : params_(Validated(params)), colored_(Eigen::VectorXd::Zero(num_sensors)),
-      rng_(params.seed) {}
+    : params_(Validated(params)), colored_(Eigen::VectorXd::Zero(num_sensors)), rng_(params.seed) {}
 
 void SensorNoise::Reset(std::uint64_t seed) {
   colored_.setZero();

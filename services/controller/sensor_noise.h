@@ -8,10 +8,9 @@
 #ifndef DIREX_SERVICES_CONTROLLER_SENSOR_NOISE_H_
 #define DIREX_SERVICES_CONTROLLER_SENSOR_NOISE_H_
 
+#include <Eigen/Dense>
 #include <cstdint>
 #include <random>
-
-#include <Eigen/Dense>
 
 namespace direx::controller {
 

@@ -1,12 +1,11 @@
 // direx-demo-ping: sends demo.messages pings, each after the previous one's
 // answer came back, checks every answer (once, in order, intact) and prints a
 // JSON summary with round-trip percentiles on stdout.
-#include <nlohmann/json.hpp>
-
 #include <algorithm>
 #include <condition_variable>
 #include <iostream>
 #include <mutex>
+#include <nlohmann/json.hpp>
 #include <random>
 
 #include "direx/idl/demo.pb.h"
@@ -39,26 +38,29 @@ int main(int argc, char** argv) {
     std::mutex mutex;
     std::condition_variable answered;
     uint64_t last_answer = UINT64_MAX, received = 0, duplicates = 0, out_of_order = 0, corrupt = 0;
-    auto pong = ctx.subscriber<direx::Ping>("pong", [&](const direx::Ping& p, const direx::SampleInfo&) {
-      std::lock_guard<std::mutex> lock(mutex);
-      ++received;
-      const uint64_t expected = last_answer + 1;  // wraps to 0 for the first
-      if (last_answer != UINT64_MAX && p.seq() <= last_answer) {
-        ++duplicates;
-        return;
-      }
-      if (p.seq() != expected) ++out_of_order;
-      if (direx::fnv1a(p.payload()) != p.checksum()) ++corrupt;
-      last_answer = p.seq();
-      answered.notify_all();
-    });
+    auto pong =
+        ctx.subscriber<direx::Ping>("pong", [&](const direx::Ping& p, const direx::SampleInfo&) {
+          std::lock_guard<std::mutex> lock(mutex);
+          ++received;
+          const uint64_t expected = last_answer + 1;  // wraps to 0 for the first
+          if (last_answer != UINT64_MAX && p.seq() <= last_answer) {
+            ++duplicates;
+            return;
+          }
+          if (p.seq() != expected) ++out_of_order;
+          if (direx::fnv1a(p.payload()) != p.checksum()) ++corrupt;
+          last_answer = p.seq();
+          answered.notify_all();
+        });
     auto ping = ctx.publisher<direx::Ping>("ping");
 
     // Discovery, both ways, with a deadline.
-    const auto deadline = std::chrono::milliseconds(static_cast<int64_t>(demo.discovery_timeout_s() * 1000));
-    if (!ping->writer().wait_for_readers(1, deadline) || !pong->reader().wait_for_writers(1, deadline)) {
-      ctx.log().error("no direx-demo-pong answered on domain {} within {} s", ctx.spec().domain_id(),
-                      demo.discovery_timeout_s());
+    const auto deadline =
+        std::chrono::milliseconds(static_cast<int64_t>(demo.discovery_timeout_s() * 1000));
+    if (!ping->writer().wait_for_readers(1, deadline) ||
+        !pong->reader().wait_for_writers(1, deadline)) {
+      ctx.log().error("no direx-demo-pong answered on domain {} within {} s",
+                      ctx.spec().domain_id(), demo.discovery_timeout_s());
       return 1;
     }
     ctx.set_state(direx::Health::READY);
@@ -90,7 +92,9 @@ int main(int argc, char** argv) {
         continue;
       }
       if (seq >= warmup) {
-        rtt_us.push_back(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - sent).count());
+        rtt_us.push_back(
+            std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - sent)
+                .count());
       }
       lock.unlock();
       if (period.count() > 0) {
@@ -109,10 +113,11 @@ int main(int argc, char** argv) {
                  {"corrupt", corrupt},
                  {"bad_payloads", pong->bad_payloads()},
                  {"payload_bytes", demo.payload_bytes()},
-                 {"rtt_us", {{"p50", percentile(rtt_us, 0.5)},
-                             {"p90", percentile(rtt_us, 0.9)},
-                             {"p99", percentile(rtt_us, 0.99)},
-                             {"max", percentile(rtt_us, 1.0)}}}};
+                 {"rtt_us",
+                  {{"p50", percentile(rtt_us, 0.5)},
+                   {"p90", percentile(rtt_us, 0.9)},
+                   {"p99", percentile(rtt_us, 0.99)},
+                   {"max", percentile(rtt_us, 1.0)}}}};
     }
     std::cout << summary.dump() << std::endl;
     if (linger) ctx.wait_for_stop();

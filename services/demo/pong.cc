@@ -1,10 +1,9 @@
 // direx-demo-pong: answers every Ping on `ping` with the same message on
 // `pong`, checking on the way that pings arrive once, in order and intact.
 // On exit it prints a JSON summary line on stdout.
-#include <nlohmann/json.hpp>
-
 #include <iostream>
 #include <map>
+#include <nlohmann/json.hpp>
 
 #include "direx/idl/demo.pb.h"
 #include "services/demo/checksum.h"

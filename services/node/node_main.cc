@@ -18,10 +18,10 @@
 #include "monitor/recorder.h"
 #include "services/controller/controller_component.h"
 #include "services/player/player_component.h"
-#include "services/trainer/trainer_component.h"
 #include "services/runtime/component.h"
 #include "services/runtime/memory_bus.h"
 #include "services/runtime/service.h"
+#include "services/trainer/trainer_component.h"
 #include "sim_server/runner.h"
 
 namespace direx {
@@ -30,7 +30,7 @@ namespace {
 const std::vector<const ComponentKind*>& Kinds() {
   static const std::vector<const ComponentKind*> kinds = {
       &monitor::RecorderKind(), &controller::ControllerKind(), &trainer::TrainerKind(),
-      &player::PlayerKind(),     &sim::SimKind()};
+      &player::PlayerKind(), &sim::SimKind()};
   return kinds;
 }
 
@@ -83,10 +83,9 @@ int main(int argc, char** argv) {
                   "Runs several components in one process on the in-memory bus (the placement of "
                   "`direx run --in-process`).");
   std::vector<std::string> args;
-  service.cli()
-      .add_option("--component", args,
-                  "A component to run, kind[=name][:robots], in start order (repeatable); "
-                  "kinds: recorder, controller, sim");
+  service.cli().add_option("--component", args,
+                           "A component to run, kind[=name][:robots], in start order (repeatable); "
+                           "kinds: recorder, controller, sim");
   std::vector<Slot> slots;
   service.check_spec([&](const ExperimentSpec& spec) {
     slots.clear();

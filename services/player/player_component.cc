@@ -27,8 +27,8 @@ std::vector<TopicDecl> TopicsFor(const ExperimentSpec&) {
       Optional(subscribes<OptionChoice>("options", Qos::kCommand, 0, "primitive k or a blend")),
       Optional(subscribes<MotorCommand>("exploration", Qos::kCommand, 100,
                                         "the controller's proposal, relayed until playing")),
-      publishes<MotorCommand>("motors", Qos::kCommand, 100,
-                              "y_t with player.ownership_strength", /*exclusive_ownership=*/true),
+      publishes<MotorCommand>("motors", Qos::kCommand, 100, "y_t with player.ownership_strength",
+                              /*exclusive_ownership=*/true),
   };
 }
 
@@ -58,12 +58,14 @@ const ComponentKind& PlayerKind() {
         if (p.tour_washout_s() >= play)
           throw std::invalid_argument("player.tour_washout_s must be below player.tour_play_s");
         if (Strength(spec) <= spec.controller().ownership_strength())
-          throw std::invalid_argument("player.ownership_strength (" + std::to_string(Strength(spec)) +
+          throw std::invalid_argument("player.ownership_strength (" +
+                                      std::to_string(Strength(spec)) +
                                       ") must be above controller.ownership_strength (" +
                                       std::to_string(spec.controller().ownership_strength()) + ")");
         if (p.tour() && !p.relay_exploration())
-          throw std::invalid_argument("player.tour needs player.relay_exploration (the tour "
-                                      "takes over at a tick)");
+          throw std::invalid_argument(
+              "player.tour needs player.relay_exploration (the tour "
+              "takes over at a tick)");
       },
       [](ComponentContext& c) -> std::unique_ptr<Component> {
         return std::make_unique<PlayerComponent>(c);
@@ -109,7 +111,8 @@ PlayerComponent::PlayerComponent(ComponentContext& c)
   tour_tick_ = static_cast<uint64_t>(std::llround(train_at / control_dt_));
   const double play = spec_.player().tour_play_s() > 0 ? spec_.player().tour_play_s() : 60.0;
   play_ticks_ = static_cast<uint64_t>(std::llround(play / control_dt_));
-  washout_ticks_ = static_cast<uint64_t>(std::llround(spec_.player().tour_washout_s() / control_dt_));
+  washout_ticks_ =
+      static_cast<uint64_t>(std::llround(spec_.player().tour_washout_s() / control_dt_));
   morph_default_ = static_cast<int>(std::lround(spec_.player().morph_time_s() / control_dt_));
   const std::vector<TopicDecl> table = TopicsFor(spec_);
   motors_ = std::make_unique<Publisher<MotorCommand>>(c.bus, topic_in(table, "motors"),
@@ -127,8 +130,9 @@ PlayerComponent::PlayerComponent(ComponentContext& c)
       c.bus, topic_in(table, "sensors"),
       [this](const SensorSample& s, const SampleInfo&) { OnSensors(s); }, &c.counters);
   log_.info("driving motors with strength {}{}", Strength(spec_),
-            spec_.player().tour() ? ", touring the primitives from " + std::to_string(train_at) + " s"
-                                  : "");
+            spec_.player().tour()
+                ? ", touring the primitives from " + std::to_string(train_at) + " s"
+                : "");
 }
 
 PlayerComponent::~PlayerComponent() {
@@ -210,8 +214,9 @@ void PlayerComponent::Apply(RobotPlayer& r, const OptionChoice& o) {
     log_.warn("robot {}: morph_time_s {} is not finite and >= 0: ignored", r.id, o.morph_time_s());
     return;
   }
-  const int morph = o.morph_time_s() > 0 ? static_cast<int>(std::lround(o.morph_time_s() / control_dt_))
-                                         : morph_default_;
+  const int morph = o.morph_time_s() > 0
+                        ? static_cast<int>(std::lround(o.morph_time_s() / control_dt_))
+                        : morph_default_;
   try {
     if (o.option() >= 0) {
       r.player->Select(o.option(), morph);

@@ -109,8 +109,7 @@ class Writer {
   // Sends already serialized protobuf bytes (replay, bridges, fault tests).
   // With `envelope = false` the bytes are sent as the whole DDS payload,
   // bypassing the direx envelope: only for fault-injection tests.
-  virtual bool write_serialized(std::string_view bytes, uint32_t key = 0,
-                                bool envelope = true) = 0;
+  virtual bool write_serialized(std::string_view bytes, uint32_t key = 0, bool envelope = true) = 0;
   virtual size_t matched_readers() const = 0;
   // Waits until at least `count` readers have matched, or the timeout.
   virtual bool wait_for_readers(size_t count, std::chrono::milliseconds timeout) = 0;

@@ -21,8 +21,8 @@ int run_component_service(const ComponentKind& kind, int argc, char** argv) {
   service.declare_for_spec(kind.topics);
   if (kind.check) service.check_spec(kind.check);
   return service.run(argc, argv, [&](ServiceContext& ctx) {
-    ComponentContext context{ctx.bus(), ctx.spec(), robots, ctx.counters(), ctx.log(),
-                             wait_for_start};
+    ComponentContext context{ctx.bus(),      ctx.spec(), robots,
+                             ctx.counters(), ctx.log(),  wait_for_start};
     std::unique_ptr<Component> component = kind.make(context);
     ctx.set_state(Health::READY);
     Counters& counters = ctx.counters();

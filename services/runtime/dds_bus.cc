@@ -1,5 +1,14 @@
 #include "services/runtime/dds_bus.h"
 
+#include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
+#include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
+#include <fastrtps/utils/IPLocator.h>
+#include <fastrtps/utils/md5.h>
+
+#include <algorithm>
+#include <condition_variable>
+#include <cstdlib>
+#include <cstring>
 #include <fastdds/dds/domain/DomainParticipant.hpp>
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
 #include <fastdds/dds/domain/DomainParticipantListener.hpp>
@@ -13,18 +22,9 @@
 #include <fastdds/dds/topic/Topic.hpp>
 #include <fastdds/dds/topic/TopicDataType.hpp>
 #include <fastdds/dds/topic/TypeSupport.hpp>
-#include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
-#include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
-#include <fastrtps/utils/IPLocator.h>
-#include <fastrtps/utils/md5.h>
-
-#include <algorithm>
-#include <condition_variable>
-#include <cstdlib>
-#include <cstring>
 #include <map>
-#include <set>
 #include <mutex>
+#include <set>
 #include <stdexcept>
 
 #include "services/runtime/syscall_shim.h"
@@ -228,7 +228,8 @@ Policies policies_of(Qos qos) {
 template <class EndpointQos>
 void apply_common(EndpointQos& q, const TopicSpec& topic, int32_t depth) {
   const Policies p = policies_of(topic.qos);
-  q.reliability().kind = p.reliable ? dds::RELIABLE_RELIABILITY_QOS : dds::BEST_EFFORT_RELIABILITY_QOS;
+  q.reliability().kind =
+      p.reliable ? dds::RELIABLE_RELIABILITY_QOS : dds::BEST_EFFORT_RELIABILITY_QOS;
   q.durability().kind =
       p.transient_local ? dds::TRANSIENT_LOCAL_DURABILITY_QOS : dds::VOLATILE_DURABILITY_QOS;
   q.history().kind = dds::KEEP_LAST_HISTORY_QOS;
@@ -283,7 +284,8 @@ struct LocalRegistry {
 
 class DdsWriter final : public Writer, public dds::DataWriterListener {
  public:
-  DdsWriter(TopicSpec topic, LocalRegistry* registry) : topic_(std::move(topic)), registry_(registry) {
+  DdsWriter(TopicSpec topic, LocalRegistry* registry)
+      : topic_(std::move(topic)), registry_(registry) {
     sample_.outgoing = true;
   }
 
@@ -326,7 +328,8 @@ class DdsWriter final : public Writer, public dds::DataWriterListener {
 
   const TopicSpec& topic() const override { return topic_; }
 
-  void on_publication_matched(dds::DataWriter*, const dds::PublicationMatchedStatus& status) override {
+  void on_publication_matched(dds::DataWriter*,
+                              const dds::PublicationMatchedStatus& status) override {
     matched_.set(status.current_count);
   }
 
@@ -386,7 +389,8 @@ class DdsReader final : public Reader, public dds::DataReaderListener {
     }
   }
 
-  void on_subscription_matched(dds::DataReader*, const dds::SubscriptionMatchedStatus& status) override {
+  void on_subscription_matched(dds::DataReader*,
+                               const dds::SubscriptionMatchedStatus& status) override {
     matched_.set(status.current_count);
   }
 
@@ -435,8 +439,8 @@ class DdsBus final : public Bus, public dds::DomainParticipantListener {
       // Fast DDS turns SIMPLE participants into discovery-server clients.
       setenv("ROS_DISCOVERY_SERVER", options.network.discovery_server().c_str(), 1);
     }
-    participant_ = factory->create_participant(options.domain_id, qos, this,
-                                               dds::StatusMask::none());
+    participant_ =
+        factory->create_participant(options.domain_id, qos, this, dds::StatusMask::none());
     if (participant_ == nullptr) {
       throw std::runtime_error("cannot create a DDS participant on domain " +
                                std::to_string(options.domain_id) +
@@ -465,7 +469,8 @@ class DdsBus final : public Bus, public dds::DomainParticipantListener {
     dds::DomainParticipantFactory::get_instance()->delete_participant(participant_);
   }
 
-  std::unique_ptr<Writer> create_writer(const TopicSpec& topic, const WriterOptions& options) override {
+  std::unique_ptr<Writer> create_writer(const TopicSpec& topic,
+                                        const WriterOptions& options) override {
     auto writer = std::make_unique<DdsWriter>(topic, &registry_);
     std::lock_guard<std::mutex> lock(registry_.mutex);
     dds::Topic* dds_topic = topic_for(topic);
@@ -474,8 +479,8 @@ class DdsBus final : public Bus, public dds::DomainParticipantListener {
     // Synchronous: write() sends before it returns, the lowest latency for a
     // lock-step loop. Asynchronous: a Fast DDS thread sends what has queued up,
     // several samples per datagram, for high-rate fan-out (docs/runtime.md).
-    q.publish_mode().kind = options.asynchronous ? dds::ASYNCHRONOUS_PUBLISH_MODE
-                                                 : dds::SYNCHRONOUS_PUBLISH_MODE;
+    q.publish_mode().kind =
+        options.asynchronous ? dds::ASYNCHRONOUS_PUBLISH_MODE : dds::SYNCHRONOUS_PUBLISH_MODE;
     q.ownership_strength().value = static_cast<uint32_t>(std::max(0, options.ownership_strength));
     const Policies p = policies_of(topic.qos);
     if (p.liveliness_lease_s > 0) {
@@ -532,7 +537,8 @@ class DdsBus final : public Bus, public dds::DomainParticipantListener {
   std::string_view kind() const override { return "dds"; }
 
   // DomainParticipantListener.
-  void on_participant_discovery(dds::DomainParticipant*, rtps::ParticipantDiscoveryInfo&& info) override {
+  void on_participant_discovery(dds::DomainParticipant*,
+                                rtps::ParticipantDiscoveryInfo&& info) override {
     std::lock_guard<std::mutex> lock(discovery_mutex_);
     participant_names_[info.info.m_guid.guidPrefix] = info.info.m_participantName.to_string();
   }
@@ -584,7 +590,8 @@ class DdsBus final : public Bus, public dds::DomainParticipantListener {
 
     auto& builtin = qos.wire_protocol().builtin;
     builtin.discovery_config.leaseDuration = seconds(net.participant_lease_s());
-    builtin.discovery_config.leaseDuration_announcementperiod = seconds(net.participant_lease_s() / 4);
+    builtin.discovery_config.leaseDuration_announcementperiod =
+        seconds(net.participant_lease_s() / 4);
     for (const auto& peer : net.initial_peers()) {
       rtps::Locator_t locator;
       const auto colon = peer.find(':');
@@ -592,7 +599,8 @@ class DdsBus final : public Bus, public dds::DomainParticipantListener {
       if (!eprosima::fastrtps::rtps::IPLocator::setIPv4(locator, address)) {
         throw std::invalid_argument("network.initial_peers: not an IPv4 address: '" + peer + "'");
       }
-      if (colon != std::string::npos) locator.port = static_cast<uint32_t>(std::stoul(peer.substr(colon + 1)));
+      if (colon != std::string::npos)
+        locator.port = static_cast<uint32_t>(std::stoul(peer.substr(colon + 1)));
       builtin.initialPeersList.push_back(locator);
     }
     return qos;

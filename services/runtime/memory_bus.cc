@@ -76,7 +76,8 @@ class MemoryReader final : public Reader {
 
 class MemoryBus final : public Bus {
  public:
-  std::unique_ptr<Writer> create_writer(const TopicSpec& topic, const WriterOptions& options) override {
+  std::unique_ptr<Writer> create_writer(const TopicSpec& topic,
+                                        const WriterOptions& options) override {
     auto state = std::make_shared<WriterState>();
     state->topic = topic;
     state->strength = options.ownership_strength;
@@ -129,8 +130,10 @@ class MemoryBus final : public Bus {
     std::lock_guard<std::mutex> lock(mutex_);
     std::vector<LocalEndpoint> out;
     for (const auto& [name, t] : topics_) {
-      for (std::size_t i = 0; i < t.writers.size(); ++i) out.push_back({name, true, t.readers.size()});
-      for (std::size_t i = 0; i < t.readers.size(); ++i) out.push_back({name, false, t.writers.size()});
+      for (std::size_t i = 0; i < t.writers.size(); ++i)
+        out.push_back({name, true, t.readers.size()});
+      for (std::size_t i = 0; i < t.readers.size(); ++i)
+        out.push_back({name, false, t.writers.size()});
     }
     return out;
   }

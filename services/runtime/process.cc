@@ -1,9 +1,8 @@
 #include "services/runtime/process.h"
 
-#include <sys/prctl.h>
-
 #include <fcntl.h>
 #include <signal.h>
+#include <sys/prctl.h>
 #include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -108,7 +107,8 @@ bool Process::wait_for(const std::string* buffer, const std::string& text,
                        std::chrono::milliseconds timeout) {
   std::unique_lock<std::mutex> lock(mutex_);
   const bool* closed = buffer == &out_ ? &out_closed_ : &err_closed_;
-  changed_.wait_for(lock, timeout, [&] { return buffer->find(text) != std::string::npos || *closed; });
+  changed_.wait_for(lock, timeout,
+                    [&] { return buffer->find(text) != std::string::npos || *closed; });
   return buffer->find(text) != std::string::npos;
 }
 

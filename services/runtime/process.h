@@ -49,7 +49,8 @@ class Process {
   std::optional<double> cpu_seconds();
 
  private:
-  bool wait_for(const std::string* buffer, const std::string& text, std::chrono::milliseconds timeout);
+  bool wait_for(const std::string* buffer, const std::string& text,
+                std::chrono::milliseconds timeout);
   void reap(bool block);
 
   std::string program_;

@@ -1,7 +1,6 @@
 #include "services/runtime/service.h"
 
 #include <google/protobuf/descriptor.h>
-#include <nlohmann/json.hpp>
 #include <pthread.h>
 #include <signal.h>
 #include <spdlog/sinks/stdout_color_sinks.h>
@@ -11,6 +10,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <iostream>
+#include <nlohmann/json.hpp>
 #include <set>
 #include <tuple>
 
@@ -161,7 +161,8 @@ void ServiceContext::set_state(Health::State state, const std::string& detail) {
 Health ServiceContext::health_snapshot() {
   std::lock_guard<std::mutex> lock(health_mutex_);
   Health h = health_;
-  h.set_uptime_s(std::chrono::duration<double>(std::chrono::steady_clock::now() - started_).count());
+  h.set_uptime_s(
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - started_).count());
   h.set_publish_time_ns(static_cast<uint64_t>(wall_time_ns()));
   for (const auto& [name, value] : counters_.snapshot()) (*h.mutable_counters())[name] = value;
   return h;
@@ -230,14 +231,18 @@ void add_endpoints(const std::vector<LocalEndpoint>& endpoints, Health& health) 
 
 Service::Service(std::string name, std::string description)
     : name_(std::move(name)), app_(std::move(description), name_) {
-  app_.add_option("--spec", spec_path_, "Experiment spec (protobuf text format, idl/experiment.proto)")
+  app_.add_option("--spec", spec_path_,
+                  "Experiment spec (protobuf text format, idl/experiment.proto)")
       ->check(CLI::ExistingFile);
-  app_.add_option("--set", overrides_, "Override a spec field: path=value (repeatable), "
-                                       "e.g. --set controller.eps_c=0.2 --set robots[0].kind=HEXAPOD");
+  app_.add_option("--set", overrides_,
+                  "Override a spec field: path=value (repeatable), "
+                  "e.g. --set controller.eps_c=0.2 --set robots[0].kind=HEXAPOD");
   app_.add_option("--domain", domain_, "DDS domain id (same as --set domain_id=N)")
       ->check(CLI::Range(0, 232));
-  app_.add_option("--log-level", log_level_, "trace, debug, info, warn, error (default: spec log_level)");
-  app_.add_flag("--describe", describe_, "Print this service's topics, types and QoS as JSON and exit");
+  app_.add_option("--log-level", log_level_,
+                  "trace, debug, info, warn, error (default: spec log_level)");
+  app_.add_flag("--describe", describe_,
+                "Print this service's topics, types and QoS as JSON and exit");
   app_.add_flag("--print-spec", print_spec_, "Print the resolved spec (protobuf text) and exit");
   app_.set_version_flag("--version", DIREX_VERSION);
   for (auto& decl : builtin_topics()) topics_.push_back(std::move(decl));

@@ -25,10 +25,10 @@
 // message it uses. Exit codes: 0 success, 1 runtime failure, 2 bad input.
 #pragma once
 
-#include <CLI/CLI.hpp>
 #include <google/protobuf/descriptor.pb.h>
 #include <spdlog/logger.h>
 
+#include <CLI/CLI.hpp>
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
@@ -159,7 +159,9 @@ class Service {
   // Runs after the spec is resolved, before anything starts: a check that
   // throws (e.g. std::invalid_argument naming the field) is a bad-input error,
   // exit code 2.
-  void check_spec(std::function<void(const ExperimentSpec&)> check) { checks_.push_back(std::move(check)); }
+  void check_spec(std::function<void(const ExperimentSpec&)> check) {
+    checks_.push_back(std::move(check));
+  }
 
   // Parses the command line, resolves the spec, and runs `body` with a DDS
   // bus on the spec's domain. Returns the process exit code.

@@ -45,7 +45,8 @@ class CollectErrors : public google::protobuf::io::ErrorCollector {
     first_ = source_ + ":" + std::to_string(line + 1) + ":" + std::to_string(column + 1) + ": " +
              message;
     if (!line_text.empty()) {
-      first_ += "\n    " + line_text + "\n    " + std::string(static_cast<size_t>(column), ' ') + "^";
+      first_ +=
+          "\n    " + line_text + "\n    " + std::string(static_cast<size_t>(column), ' ') + "^";
     }
   }
   void AddWarning(int, google::protobuf::io::ColumnNumber, const std::string&) override {}
@@ -78,7 +79,8 @@ std::vector<PathSegment> parse_path(std::string_view path, std::string_view assi
   size_t start = 0;
   while (start <= path.size()) {
     const size_t dot = path.find('.', start);
-    std::string_view part = path.substr(start, dot == std::string_view::npos ? path.npos : dot - start);
+    std::string_view part =
+        path.substr(start, dot == std::string_view::npos ? path.npos : dot - start);
     PathSegment seg;
     const size_t bracket = part.find('[');
     seg.name = std::string(part.substr(0, bracket));
@@ -277,9 +279,9 @@ void apply_override(std::string_view assignment, ExperimentSpec& spec) {
                         std::to_string(seg.index) + " of " + field->full_name() + " is beyond " +
                         std::to_string(size) + " (use " + std::to_string(size) + " to append)");
       }
-      Message* element = seg.index == size
-                             ? reflection->AddMessage(message, field)
-                             : reflection->MutableRepeatedMessage(message, field, static_cast<int>(seg.index));
+      Message* element = seg.index == size ? reflection->AddMessage(message, field)
+                                           : reflection->MutableRepeatedMessage(
+                                                 message, field, static_cast<int>(seg.index));
       if (last) {
         CollectErrors errors("--set " + std::string(assignment));
         TextFormat::Parser parser;

@@ -14,6 +14,8 @@
 // except in the child of fork(), which gets a new one: a fork handler bumps a
 // generation number that invalidates the cache. Nothing else is affected: libc
 // calls its own syscall wrapper internally, not through this symbol.
+#include "services/runtime/syscall_shim.h"
+
 #include <dlfcn.h>
 #include <pthread.h>
 #include <sys/syscall.h>
@@ -21,8 +23,6 @@
 
 #include <atomic>
 #include <cstdarg>
-
-#include "services/runtime/syscall_shim.h"
 
 namespace direx {
 namespace {

@@ -55,8 +55,10 @@ learner::SegmenterParams SegmenterFor(const ExperimentSpec& spec, double control
   const TrainerConfig& c = spec.trainer();
   learner::SegmenterParams p;
   if (c.evidence_threshold() > 0) p.evidence_threshold = c.evidence_threshold();
-  p.evidence_tau_steps = std::max(1.0, (c.evidence_tau_s() > 0 ? c.evidence_tau_s() : 0.5) / control_dt);
-  p.window = std::max(10, static_cast<int>(std::lround((c.window_s() > 0 ? c.window_s() : 3.0) / control_dt)));
+  p.evidence_tau_steps =
+      std::max(1.0, (c.evidence_tau_s() > 0 ? c.evidence_tau_s() : 0.5) / control_dt);
+  p.window = std::max(
+      10, static_cast<int>(std::lround((c.window_s() > 0 ? c.window_s() : 3.0) / control_dt)));
   p.max_behaviours = c.max_primitives() > 0 ? static_cast<int>(c.max_primitives()) : 8;
   if (c.aperture() > 0) p.aperture = c.aperture();
   if (c.min_share() > 0) p.min_share = c.min_share();
@@ -328,7 +330,8 @@ void TrainerComponent::Train(RobotTrainer& r) {
       d = monitor::DescribeSphere(r.traj, members[static_cast<std::size_t>(k)], L);
     } else {
       double sp = 0;
-      for (int s : members[static_cast<std::size_t>(k)]) sp += r.traj.speed[static_cast<std::size_t>(s)];
+      for (int s : members[static_cast<std::size_t>(k)])
+        sp += r.traj.speed[static_cast<std::size_t>(s)];
       d.steps = static_cast<int>(members[static_cast<std::size_t>(k)].size());
       d.speed = d.steps > 0 ? sp / d.steps / L : 0;
     }
@@ -376,7 +379,8 @@ void TrainerComponent::Train(RobotTrainer& r) {
     std::vector<int> majority;
     for (std::size_t w = 0; w < cl.window_labels.size(); ++w) {
       std::map<int, int> votes;
-      for (int s = begin + static_cast<int>(w) * window; s < begin + static_cast<int>(w + 1) * window; ++s) {
+      for (int s = begin + static_cast<int>(w) * window;
+           s < begin + static_cast<int>(w + 1) * window; ++s) {
         ++votes[p.labels[static_cast<std::size_t>(s)]];
       }
       int best = -1, best_n = -1;
@@ -406,7 +410,8 @@ void TrainerComponent::Train(RobotTrainer& r) {
     if (!primitive.empty()) (*mm.mutable_labels())["primitive"] = primitive;
     metrics_->publish(mm);
   };
-  for (int k = 0; k < K; ++k) metric("nrmse", p.nrmse[static_cast<std::size_t>(k)], std::to_string(k));
+  for (int k = 0; k < K; ++k)
+    metric("nrmse", p.nrmse[static_cast<std::size_t>(k)], std::to_string(k));
   metric("primitives", K, "");
   metric("distinct_behaviours", distinct, "");
   if (has_omega) {
@@ -416,7 +421,8 @@ void TrainerComponent::Train(RobotTrainer& r) {
   log_.info("robot {}: {} primitives ({} distinct) from {} steps in {:.2f} s; nrmse {}", r.id, K,
             distinct, steps, train_s, [&] {
               std::string s;
-              for (double e : p.nrmse) s += (s.empty() ? "" : ", ") + std::to_string(e).substr(0, 5);
+              for (double e : p.nrmse)
+                s += (s.empty() ? "" : ", ") + std::to_string(e).substr(0, 5);
               return s;
             }());
   if (!out_dir_.empty()) {

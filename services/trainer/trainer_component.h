@@ -20,12 +20,11 @@
 #ifndef DIREX_SERVICES_TRAINER_TRAINER_COMPONENT_H_
 #define DIREX_SERVICES_TRAINER_TRAINER_COMPONENT_H_
 
-#include <nlohmann/json.hpp>
-
 #include <atomic>
 #include <map>
 #include <memory>
 #include <mutex>
+#include <nlohmann/json.hpp>
 #include <set>
 #include <string>
 

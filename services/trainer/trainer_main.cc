@@ -3,9 +3,9 @@
 //
 //   direx-trainer --spec RUN/spec.pbtxt                      (live, started by direx run)
 //   direx-trainer --from-recording RUN/recording.mcap [--spec RUN/spec.pbtxt] [--out DIR]
-#include <CLI/CLI.hpp>
 #include <spdlog/spdlog.h>
 
+#include <CLI/CLI.hpp>
 #include <cstring>
 #include <filesystem>
 #include <iostream>
@@ -21,10 +21,13 @@ int Offline(int argc, char** argv) {
   namespace fs = std::filesystem;
   CLI::App app{"direx-trainer --from-recording: trains on a recording with the live code"};
   std::string recording, spec_path, out;
-  app.add_option("--from-recording", recording, "MCAP recording of a run")->required()->check(CLI::ExistingFile);
+  app.add_option("--from-recording", recording, "MCAP recording of a run")
+      ->required()
+      ->check(CLI::ExistingFile);
   app.add_option("--spec", spec_path, "Experiment spec (default: spec.pbtxt beside the recording)");
-  app.add_option("--out", out, "Folder for model_<robot>.pb and trainer_<robot>.json "
-                               "(default: <recording's folder>/offline)");
+  app.add_option("--out", out,
+                 "Folder for model_<robot>.pb and trainer_<robot>.json "
+                 "(default: <recording's folder>/offline)");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -54,13 +57,15 @@ int Offline(int argc, char** argv) {
   direx::trainer::TrainerComponent trainer(context, out);
   direx::monitor::ReplayOptions options;
   options.as_fast_as_possible = true;
-  options.topics = {"sensors", spec.trainer().motor_topic().empty() ? "motors" : spec.trainer().motor_topic()};
+  options.topics = {"sensors",
+                    spec.trainer().motor_topic().empty() ? "motors" : spec.trainer().motor_topic()};
   options.wait_for_readers_s = 0;
   options.wait_for_acknowledgments_s = 0;
   const auto stats = direx::monitor::Replay(*bus, recording, options);
   trainer.Finish();
   std::cout << "direx-trainer: " << stats.published << " messages replayed in " << stats.wall_s
-            << " s; " << counters["paired_steps"].load() << " steps paired; results in " << out << "\n";
+            << " s; " << counters["paired_steps"].load() << " steps paired; results in " << out
+            << "\n";
   return counters["models_published"].load() > 0 ? 0 : 1;
 }
 

@@ -1,9 +1,9 @@
 // Cost of one homeokinetic control step (output + learning), both forms, sphere and hexapod
 // sizes. Inputs are a pre-generated sensor stream, so the RNG is not timed.
+#include <benchmark/benchmark.h>
+
 #include <random>
 #include <vector>
-
-#include <benchmark/benchmark.h>
 
 #include "services/controller/homeokinesis.h"
 #include "services/controller/sensor_noise.h"

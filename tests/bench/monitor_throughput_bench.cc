@@ -81,14 +81,13 @@ int main(int argc, char** argv) {
       domain = std::atoi(argv[i + 1]);
     else if (a == "--runs")
       runs = std::atoi(argv[i + 1]);
-    else if (a == "--mode" && (std::string(argv[i + 1]) == "sync" ||
-                               std::string(argv[i + 1]) == "async" ||
-                               std::string(argv[i + 1]) == "both"))
+    else if (a == "--mode" &&
+             (std::string(argv[i + 1]) == "sync" || std::string(argv[i + 1]) == "async" ||
+              std::string(argv[i + 1]) == "both"))
       mode = argv[i + 1];
     else {
-      std::cerr
-          << "usage: monitor_throughput_bench [--rate HZ] [--count N] [--domain D] [--runs R]"
-             " [--mode sync|async|both]\n";
+      std::cerr << "usage: monitor_throughput_bench [--rate HZ] [--count N] [--domain D] [--runs R]"
+                   " [--mode sync|async|both]\n";
       return 2;
     }
   }
@@ -104,15 +103,15 @@ int main(int argc, char** argv) {
         ("direx_monitor_bench_" + std::to_string(getpid()) + "_" + std::to_string(run));
     fs::remove_all(dir);
     fs::create_directories(dir);
-    direx::Process recorder((bin / "direx-monitor").string(),
-                            {"record", "--run-dir", (dir / "run").string(), "--topics", "sensors",
-                             "--domain", d});
-    direx::Process hz((bin / "direx-monitor").string(),
-                      {"topic", "hz", "sensors", "--json", "--window", "0.5", "--wait", "30",
-                       "--domain", d});
+    direx::Process recorder(
+        (bin / "direx-monitor").string(),
+        {"record", "--run-dir", (dir / "run").string(), "--topics", "sensors", "--domain", d});
+    direx::Process hz(
+        (bin / "direx-monitor").string(),
+        {"topic", "hz", "sensors", "--json", "--window", "0.5", "--wait", "30", "--domain", d});
     std::vector<std::string> publisher_args = {
-        "--count", std::to_string(count), "--rate", std::to_string(rate), "--batch", "50",
-        "--no-state", "--wait-readers", "2", "--domain", d};
+        "--count",    std::to_string(count), "--rate", std::to_string(rate), "--batch", "50",
+        "--no-state", "--wait-readers",      "2",      "--domain",           d};
     if (async) publisher_args.push_back("--async");
     direx::Process publisher((bin / "direx-monitor-test-publisher").string(), publisher_args);
     const double publisher_cpu = WaitCpuSeconds(publisher);
@@ -138,9 +137,9 @@ int main(int argc, char** argv) {
     // The writer's DDS sequence numbers: 1..sent when nothing is missing.
     std::uint32_t first_sequence = UINT32_MAX, last_sequence = 0;
     direx::monitor::mcap::Reader reader((dir / "run/recording.mcap").string());
-    const auto scan = reader.Scan(
-        [&](const direx::monitor::mcap::Channel& c, const direx::monitor::mcap::Schema*,
-            const direx::monitor::mcap::MessageView& m) {
+    const auto scan =
+        reader.Scan([&](const direx::monitor::mcap::Channel& c, const direx::monitor::mcap::Schema*,
+                        const direx::monitor::mcap::MessageView& m) {
           if (c.topic != "sensors") return;
           ++recorded;
           first_sequence = std::min(first_sequence, m.sequence);

@@ -6,7 +6,17 @@
 //   build/bench/transport_bench [--rounds 10000] [--repeats 3]
 //
 // Prints a Markdown table for docs/BENCHMARKS.md.
+#include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
+#include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <CLI/CLI.hpp>
+#include <algorithm>
+#include <atomic>
+#include <condition_variable>
+#include <cstring>
 #include <fastdds/dds/domain/DomainParticipant.hpp>
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
 #include <fastdds/dds/publisher/DataWriter.hpp>
@@ -17,19 +27,9 @@
 #include <fastdds/dds/subscriber/Subscriber.hpp>
 #include <fastdds/dds/topic/Topic.hpp>
 #include <fastdds/dds/topic/TopicDataType.hpp>
-#include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
-#include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
-#include <nlohmann/json.hpp>
-#include <signal.h>
-#include <sys/wait.h>
-#include <unistd.h>
-
-#include <algorithm>
-#include <atomic>
-#include <condition_variable>
-#include <cstring>
 #include <iostream>
 #include <mutex>
+#include <nlohmann/json.hpp>
 #include <thread>
 
 #include "direx/idl/demo.pb.h"
@@ -101,7 +101,9 @@ class PlainType : public dds::TopicDataType {
 dds::DomainParticipantQos plain_participant_qos(bool shm) {
   dds::DomainParticipantQos qos = dds::PARTICIPANT_QOS_DEFAULT;
   qos.transport().use_builtin_transports = false;
-  if (shm) qos.transport().user_transports.push_back(std::make_shared<eprosima::fastdds::rtps::SharedMemTransportDescriptor>());
+  if (shm)
+    qos.transport().user_transports.push_back(
+        std::make_shared<eprosima::fastdds::rtps::SharedMemTransportDescriptor>());
   auto udp = std::make_shared<eprosima::fastdds::rtps::UDPv4TransportDescriptor>();
   udp->interfaceWhiteList.emplace_back("127.0.0.1");
   qos.transport().user_transports.push_back(udp);
@@ -111,7 +113,8 @@ dds::DomainParticipantQos plain_participant_qos(bool shm) {
 class PlainEndpoint : public dds::DataReaderListener {
  public:
   PlainEndpoint(int domain, bool shm, const std::string& out_topic, const std::string& in_topic) {
-    participant_ = dds::DomainParticipantFactory::get_instance()->create_participant(domain, plain_participant_qos(shm));
+    participant_ = dds::DomainParticipantFactory::get_instance()->create_participant(
+        domain, plain_participant_qos(shm));
     dds::TypeSupport type(new PlainType());
     type.register_type(participant_);
     auto* out = participant_->create_topic(out_topic, type.get_type_name(), dds::TOPIC_QOS_DEFAULT);
@@ -121,11 +124,13 @@ class PlainEndpoint : public dds::DataReaderListener {
     wq.durability().kind = dds::VOLATILE_DURABILITY_QOS;
     wq.history().depth = 1;
     wq.publish_mode().kind = dds::SYNCHRONOUS_PUBLISH_MODE;
-    writer_ = participant_->create_publisher(dds::PUBLISHER_QOS_DEFAULT)->create_datawriter(out, wq);
+    writer_ =
+        participant_->create_publisher(dds::PUBLISHER_QOS_DEFAULT)->create_datawriter(out, wq);
     dds::DataReaderQos rq = dds::DATAREADER_QOS_DEFAULT;
     rq.reliability().kind = dds::RELIABLE_RELIABILITY_QOS;
     rq.history().depth = 1;
-    reader_ = participant_->create_subscriber(dds::SUBSCRIBER_QOS_DEFAULT)->create_datareader(in, rq, this);
+    reader_ = participant_->create_subscriber(dds::SUBSCRIBER_QOS_DEFAULT)
+                  ->create_datareader(in, rq, this);
   }
   ~PlainEndpoint() override {
     participant_->delete_contained_entities();
@@ -145,7 +150,8 @@ class PlainEndpoint : public dds::DataReaderListener {
       }
     }
   }
-  void on_subscription_matched(dds::DataReader*, const dds::SubscriptionMatchedStatus& st) override {
+  void on_subscription_matched(dds::DataReader*,
+                               const dds::SubscriptionMatchedStatus& st) override {
     std::lock_guard<std::mutex> lock(mutex_);
     matched_ = st.current_count;
     cv_.notify_all();
@@ -183,7 +189,9 @@ std::vector<double> plain_ping(int domain, bool shm, int rounds, int warmup) {
   }
   // Also wait for the pong side to match our writer.
   dds::PublicationMatchedStatus st;
-  for (int i = 0; i < 10000 && (ping.writer_->get_publication_matched_status(st), st.current_count == 0); ++i) {
+  for (int i = 0;
+       i < 10000 && (ping.writer_->get_publication_matched_status(st), st.current_count == 0);
+       ++i) {
     std::this_thread::sleep_for(std::chrono::milliseconds(1));
   }
   std::vector<double> rtt;
@@ -193,8 +201,10 @@ std::vector<double> plain_ping(int domain, bool shm, int rounds, int warmup) {
     const auto t0 = Clock::now();
     ping.writer_->write(&s);
     std::unique_lock<std::mutex> lock(ping.mutex_);
-    if (!ping.cv_.wait_for(lock, std::chrono::seconds(5), [&] { return ping.last_ == s.seq; })) continue;
-    if (i >= warmup) rtt.push_back(std::chrono::duration<double, std::micro>(Clock::now() - t0).count());
+    if (!ping.cv_.wait_for(lock, std::chrono::seconds(5), [&] { return ping.last_ == s.seq; }))
+      continue;
+    if (i >= warmup)
+      rtt.push_back(std::chrono::duration<double, std::micro>(Clock::now() - t0).count());
   }
   return rtt;
 }
@@ -206,7 +216,8 @@ Stats direx_dds(const std::string& bin_dir, int domain, bool shm, int rounds, in
   if (!shm) common.insert(common.end(), {"--set", "network.disable_shm=true"});
   direx::testing::Process pong(bin_dir + "/direx-demo-pong", common);
   auto args = common;
-  args.insert(args.end(), {"--set", "demo.messages=" + std::to_string(rounds), "--warmup", std::to_string(warmup)});
+  args.insert(args.end(), {"--set", "demo.messages=" + std::to_string(rounds), "--warmup",
+                           std::to_string(warmup)});
   direx::testing::Process ping(bin_dir + "/direx-demo-ping", args);
   ping.wait_exit(std::chrono::minutes(5));
   pong.signal(SIGTERM);
@@ -217,13 +228,17 @@ Stats direx_dds(const std::string& bin_dir, int domain, bool shm, int rounds, in
 
 Stats memory_bus_rtt(int rounds) {
   auto bus = direx::make_memory_bus();
-  direx::Publisher<direx::Ping> pong_pub(*bus, direx::topic_of<direx::Ping>("pong", direx::Qos::kStream));
-  direx::Subscriber<direx::Ping> pong_sub(*bus, direx::topic_of<direx::Ping>("ping", direx::Qos::kStream),
-                                          [&](const direx::Ping& p, const direx::SampleInfo&) { pong_pub.publish(p); });
+  direx::Publisher<direx::Ping> pong_pub(*bus,
+                                         direx::topic_of<direx::Ping>("pong", direx::Qos::kStream));
+  direx::Subscriber<direx::Ping> pong_sub(
+      *bus, direx::topic_of<direx::Ping>("ping", direx::Qos::kStream),
+      [&](const direx::Ping& p, const direx::SampleInfo&) { pong_pub.publish(p); });
   uint64_t last = UINT64_MAX;
-  direx::Subscriber<direx::Ping> ping_sub(*bus, direx::topic_of<direx::Ping>("pong", direx::Qos::kStream),
-                                          [&](const direx::Ping& p, const direx::SampleInfo&) { last = p.seq(); });
-  direx::Publisher<direx::Ping> ping_pub(*bus, direx::topic_of<direx::Ping>("ping", direx::Qos::kStream));
+  direx::Subscriber<direx::Ping> ping_sub(
+      *bus, direx::topic_of<direx::Ping>("pong", direx::Qos::kStream),
+      [&](const direx::Ping& p, const direx::SampleInfo&) { last = p.seq(); });
+  direx::Publisher<direx::Ping> ping_pub(*bus,
+                                         direx::topic_of<direx::Ping>("ping", direx::Qos::kStream));
   direx::Ping p;
   p.set_payload(std::string(64, 'x'));
   std::vector<double> rtt;
@@ -258,7 +273,8 @@ double memory_bus_throughput(double seconds) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app("direx transport benchmark: direx over DDS vs plain Fast DDS vs in-memory bus", "transport_bench");
+  CLI::App app("direx transport benchmark: direx over DDS vs plain Fast DDS vs in-memory bus",
+               "transport_bench");
   int rounds = 10000, repeats = 3, warmup = 500, domain = 90;
   std::string plain_pong_mode;
   bool shm_flag = true;
@@ -286,8 +302,10 @@ int main(int argc, char** argv) {
       const bool shm = variant == 0;
       const int d = domain + 2 * variant;
       {
-        std::cerr << "repeat " << r + 1 << "/" << repeats << ": plain Fast DDS (" << (shm ? "shm" : "udp") << ")\n";
-        direx::testing::Process pong(argv[0], {"--plain-pong", shm ? "shm" : "udp", "--domain", std::to_string(d)});
+        std::cerr << "repeat " << r + 1 << "/" << repeats << ": plain Fast DDS ("
+                  << (shm ? "shm" : "udp") << ")\n";
+        direx::testing::Process pong(
+            argv[0], {"--plain-pong", shm ? "shm" : "udp", "--domain", std::to_string(d)});
         pong.wait_for_stdout("ready", std::chrono::seconds(10));
         const Stats s = stats_of(plain_ping(d, shm, rounds, warmup));
         pong.signal(SIGTERM);
@@ -296,7 +314,8 @@ int main(int argc, char** argv) {
         rows[2 * variant].p99.push_back(s.p99);
       }
       {
-        std::cerr << "repeat " << r + 1 << "/" << repeats << ": direx (" << (shm ? "shm" : "udp") << ")\n";
+        std::cerr << "repeat " << r + 1 << "/" << repeats << ": direx (" << (shm ? "shm" : "udp")
+                  << ")\n";
         const Stats s = direx_dds(bin_dir, d + 1, shm, rounds, warmup);
         rows[2 * variant + 1].p50.push_back(s.p50);
         rows[2 * variant + 1].p99.push_back(s.p99);
@@ -310,12 +329,15 @@ int main(int argc, char** argv) {
             << ") | p99 µs | p50 runs |\n|---|---|---|---|\n";
   for (const auto& row : rows) {
     std::string runs;
-    for (double v : row.p50) runs += (runs.empty() ? "" : ", ") + std::to_string(static_cast<int>(v));
-    std::cout << "| " << row.name << " | " << median(row.p50) << " | " << median(row.p99) << " | " << runs << " |\n";
+    for (double v : row.p50)
+      runs += (runs.empty() ? "" : ", ") + std::to_string(static_cast<int>(v));
+    std::cout << "| " << row.name << " | " << median(row.p50) << " | " << median(row.p99) << " | "
+              << runs << " |\n";
   }
   std::cout << "\nratio direx / plain, SHM + UDP: " << median(rows[1].p50) / median(rows[0].p50)
             << "; UDP only: " << median(rows[3].p50) / median(rows[2].p50) << "\n";
-  std::cout << "in-memory bus round trip (one process): p50 " << mem.p50 << " µs, p99 " << mem.p99 << " µs\n";
+  std::cout << "in-memory bus round trip (one process): p50 " << mem.p50 << " µs, p99 " << mem.p99
+            << " µs\n";
   std::cout << "in-memory bus one-way throughput: " << mem_tp << " msg/s\n";
   return 0;
 }

@@ -155,8 +155,9 @@ TEST(SweepDesign, AMessageValueThatDoesNotParseNamesItsValue) {
 }
 
 TEST(SweepDesign, ARunThatIsNotAValidSpecIsRefused) {
-  EXPECT_THAT(ErrorOf("sweep { axes { path: \"duration_s\" values: \"10\" values: \"-1\" } }"),
-              HasSubstr("the run with duration_s=-1 is not a valid spec: duration_s = -1: must be in"));
+  EXPECT_THAT(
+      ErrorOf("sweep { axes { path: \"duration_s\" values: \"10\" values: \"-1\" } }"),
+      HasSubstr("the run with duration_s=-1 is not a valid spec: duration_s = -1: must be in"));
 }
 
 TEST(SweepDesign, RefusesWhatIsNotAnAxis) {

@@ -33,7 +33,8 @@ TEST(WiringTest, AcceptsAClosedLoop) {
 }
 
 TEST(WiringTest, RefusesASubscriptionNobodyPublishesNamingTopicTypeAndQos) {
-  const auto errors = CheckWiring({P("sim", {Pub("sensors"), Sub("motors", "direx.MotorCommand")})});
+  const auto errors =
+      CheckWiring({P("sim", {Pub("sensors"), Sub("motors", "direx.MotorCommand")})});
   ASSERT_EQ(errors.size(), 1u);
   EXPECT_THAT(errors[0], HasSubstr("sim subscribes to 'motors' (direx.MotorCommand, stream)"));
   EXPECT_THAT(errors[0], HasSubstr("no service of this run publishes"));
@@ -46,7 +47,8 @@ TEST(WiringTest, AnOptionalSubscriptionMayHaveNoPublisher) {
 }
 
 TEST(WiringTest, RefusesTwoTypesOnOneTopic) {
-  const auto errors = CheckWiring({P("a", {Pub("sensors")}), P("b", {Sub("sensors", "direx.Pose")})});
+  const auto errors =
+      CheckWiring({P("a", {Pub("sensors")}), P("b", {Sub("sensors", "direx.Pose")})});
   ASSERT_EQ(errors.size(), 1u);
   EXPECT_THAT(errors[0], HasSubstr("one topic carries one type"));
 }
@@ -54,7 +56,8 @@ TEST(WiringTest, RefusesTwoTypesOnOneTopic) {
 TEST(WiringTest, RefusesOwnershipKindsThatCannotMatch) {
   Endpoint exclusive = Pub("motors", "direx.MotorCommand");
   exclusive.exclusive_ownership = true;
-  const auto errors = CheckWiring({P("ctl", {exclusive}), P("sim", {Sub("motors", "direx.MotorCommand")})});
+  const auto errors =
+      CheckWiring({P("ctl", {exclusive}), P("sim", {Sub("motors", "direx.MotorCommand")})});
   ASSERT_EQ(errors.size(), 1u);
   EXPECT_THAT(errors[0], HasSubstr("ownership kinds cannot match"));
 }
@@ -78,7 +81,8 @@ TEST(WiringTest, ExpectsEveryPeerAndNamesWhatIsMissing) {
   add("controller", "sensors", false, 1);
   const auto pending = Unmatched(expected, health);
   ASSERT_EQ(pending.size(), 2u);
-  EXPECT_EQ(pending[0], "sim's writer of 'sensors' has matched 1 of 2 readers (controller, recorder)");
+  EXPECT_EQ(pending[0],
+            "sim's writer of 'sensors' has matched 1 of 2 readers (controller, recorder)");
   EXPECT_EQ(pending[1], "recorder's reader of 'sensors': no heartbeat from recorder yet");
   add("recorder", "sensors", false, 1);
   health["sim"].mutable_endpoints(0)->set_matched(2);

@@ -2,19 +2,18 @@
 // DDS (shared memory + loopback UDP). Each test takes its domain from tests/support/domain.h.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
-#include <nlohmann/json.hpp>
 #include <signal.h>
-
 #include <unistd.h>
 
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <random>
 
 #include "direx/idl/demo.pb.h"
 #include "services/runtime/dds_bus.h"
 #include "services/runtime/topic.h"
-#include "tests/support/process.h"
 #include "tests/support/domain.h"
+#include "tests/support/process.h"
 
 namespace direx {
 namespace {
@@ -68,13 +67,15 @@ void stop_cleanly(Process& p) {
   const auto code = p.wait_exit(5s);
   ASSERT_TRUE(code.has_value()) << "did not stop: " << p.describe();
   EXPECT_EQ(*code, 0) << p.describe();
-  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   EXPECT_LT(seconds, kStopBoundS) << "slow stop";
 }
 
 TEST(Demo, ThousandMessagesArriveOnceInOrderIntact) {
   Process pong(binary("direx-demo-pong"), on_domain(D(), {}));
-  Process ping(binary("direx-demo-ping"), on_domain(D(), {"--set", "demo.messages=1000", "--linger"}));
+  Process ping(binary("direx-demo-ping"),
+               on_domain(D(), {"--set", "demo.messages=1000", "--linger"}));
   ASSERT_TRUE(ping.wait_for_stdout("\"sent\"", 60s)) << ping.describe();
   const auto got = summary_of(ping);
   EXPECT_EQ(got["sent"], 1000);
@@ -146,9 +147,9 @@ class SpecErrors : public ::testing::TestWithParam<std::pair<std::string, std::s
 TEST_P(SpecErrors, NameFileLineColumnAndFieldExitTwoAndStartNothing) {
   const auto& [text, expected] = GetParam();
   // One file per case: the cases may run at the same time.
-  const std::string path =
-      ::testing::TempDir() + "bad_spec_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) +
-      "_" + std::to_string(getpid()) + ".pbtxt";
+  const std::string path = ::testing::TempDir() + "bad_spec_" +
+                           std::to_string(::testing::UnitTest::GetInstance()->random_seed()) + "_" +
+                           std::to_string(getpid()) + ".pbtxt";
   std::ofstream(path) << text;
   DdsOptions options;
   options.domain_id = static_cast<uint32_t>(D());
@@ -170,18 +171,23 @@ INSTANTIATE_TEST_SUITE_P(
     Demo, SpecErrors,
     ::testing::Values(
         // A typo'd field: line 3, column 3, and the field's name.
-        std::make_pair(std::string("name: \"x\"\ndemo {\n  mesages: 5\n}\n"),
-                       std::string("3:3: Message type \"direx.DemoConfig\" has no field named \"mesages\"")),
+        std::make_pair(
+            std::string("name: \"x\"\ndemo {\n  mesages: 5\n}\n"),
+            std::string("3:3: Message type \"direx.DemoConfig\" has no field named \"mesages\"")),
         // A syntax error: the unclosed brace is found at the end of input.
         std::make_pair(std::string("seed: 3\ndemo { messages: 5\n"), std::string("3:1:"))),
-    [](const auto& param) { return param.index == 0 ? std::string("Typo") : std::string("Syntax"); });
+    [](const auto& param) {
+      return param.index == 0 ? std::string("Typo") : std::string("Syntax");
+    });
 
 TEST(Demo, PingWithoutResponderFailsAfterItsDiscoveryDeadline) {
-  Process ping(binary("direx-demo-ping"), on_domain(D(), {"--set", "demo.discovery_timeout_s=0.5"}));
+  Process ping(binary("direx-demo-ping"),
+               on_domain(D(), {"--set", "demo.discovery_timeout_s=0.5"}));
   const auto code = ping.wait_exit(20s);
   ASSERT_TRUE(code.has_value());
   EXPECT_EQ(*code, 1);
-  EXPECT_THAT(ping.stderr_text(), HasSubstr("no direx-demo-pong answered on domain " + std::to_string(D())));
+  EXPECT_THAT(ping.stderr_text(),
+              HasSubstr("no direx-demo-pong answered on domain " + std::to_string(D())));
 }
 
 }  // namespace

@@ -2,9 +2,9 @@
 // table as JSON, without starting anything.
 #include <dirent.h>
 #include <gtest/gtest.h>
-#include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <nlohmann/json.hpp>
 
 #include "tests/support/process.h"
 

@@ -11,11 +11,11 @@
 #include <map>
 #include <mutex>
 
-#include "tests/support/domain.h"
 #include "direx/idl/motor.pb.h"
 #include "direx/idl/sensor.pb.h"
 #include "services/runtime/dds_bus.h"
 #include "services/runtime/topic.h"
+#include "tests/support/domain.h"
 #include "tests/support/process.h"
 #include "tests/support/wait.h"
 
@@ -48,16 +48,20 @@ TEST(Failover, WeakerControllerTakesOverWhenTheStrongerIsKilled) {
                                      last_tick = s.tick();
                                    });
   auto args = [](int strength) {
-    return std::vector<std::string>{"--domain", std::to_string(direx::testing::unique_domain_id()), "--log-level", "warn", "--set", "network.participant_lease_s=1",
-                                    "--set", "controller.drive_motors=true",
-                                    "--set", "controller.ownership_strength=" + std::to_string(strength)};
+    return std::vector<std::string>{
+        "--domain",    std::to_string(direx::testing::unique_domain_id()),
+        "--log-level", "warn",
+        "--set",       "network.participant_lease_s=1",
+        "--set",       "controller.drive_motors=true",
+        "--set",       "controller.ownership_strength=" + std::to_string(strength)};
   };
   Process weak(binary("direx-controller"), args(10));
   Process strong(binary("direx-controller"), args(20));
   // Free-running at real time: the run lasts long enough to kill a writer in it.
-  Process sim(binary("direx-sim"), {"--domain", std::to_string(direx::testing::unique_domain_id()), "--log-level", "warn", "--set", "network.participant_lease_s=1",
-                                    "--set", "time_mode=FREE_RUNNING",
-                                    "--set", "sim.real_time_factor=1", "--set", "duration_s=30"});
+  Process sim(binary("direx-sim"),
+              {"--domain", std::to_string(direx::testing::unique_domain_id()), "--log-level",
+               "warn", "--set", "network.participant_lease_s=1", "--set", "time_mode=FREE_RUNNING",
+               "--set", "sim.real_time_factor=1", "--set", "duration_s=30"});
   auto tick = [&] {
     std::lock_guard<std::mutex> lock(mutex);
     return last_tick;

@@ -49,9 +49,10 @@ std::string last_line(const std::string& text) {
 TEST(Launcher, RunsTheSphereExperimentAndLeavesARunFolder) {
   const std::string runs = ::testing::TempDir() + "launcher_runs";
   fs::remove_all(runs);
-  Process direx(binary("direx"),
-                {"run", std::string(DIREX_SOURCE_DIR) + "/deploy/experiments/sphere_homeokinesis.pbtxt",
-                 "--runs-dir", runs, "--duration", "3", "--set", Domain(), "--quiet"});
+  Process direx(
+      binary("direx"),
+      {"run", std::string(DIREX_SOURCE_DIR) + "/deploy/experiments/sphere_homeokinesis.pbtxt",
+       "--runs-dir", runs, "--duration", "3", "--set", Domain(), "--quiet"});
   const auto code = direx.wait_exit(180s);
   ASSERT_TRUE(code.has_value()) << direx.describe();
   ASSERT_EQ(*code, 0) << direx.describe();
@@ -77,10 +78,12 @@ TEST(Launcher, ReportsAServiceThatDiesWithItsStatusAndLog) {
   fs::remove_all(dir);
   fs::create_directories(dir);
   // The wiring is right, but the recorder cannot create its file (exit 1).
-  std::ofstream(dir + "/spec.pbtxt") << "name: \"fails\"\n"
-                                        "services { name: \"recorder\" binary: \"direx-monitor\" "
-                                        "args: \"record\" args: \"--out\" args: \"/proc/direx/none.mcap\" }\n";
-  Process direx(binary("direx"), {"run", dir + "/spec.pbtxt", "--runs-dir", dir, "--set", Domain()});
+  std::ofstream(dir + "/spec.pbtxt")
+      << "name: \"fails\"\n"
+         "services { name: \"recorder\" binary: \"direx-monitor\" "
+         "args: \"record\" args: \"--out\" args: \"/proc/direx/none.mcap\" }\n";
+  Process direx(binary("direx"),
+                {"run", dir + "/spec.pbtxt", "--runs-dir", dir, "--set", Domain()});
   const auto code = direx.wait_exit(60s);
   ASSERT_TRUE(code.has_value()) << direx.describe();
   EXPECT_EQ(*code, 1);
@@ -98,7 +101,8 @@ TEST(Launcher, BadSpecExitsTwoNamingTheField) {
 }
 
 // Runs `direx run SPEC ARGS...` to its end and returns the run folder.
-fs::path RunToEnd(const std::string& spec, std::vector<std::string> args, std::string* log = nullptr) {
+fs::path RunToEnd(const std::string& spec, std::vector<std::string> args,
+                  std::string* log = nullptr) {
   args.insert(args.begin(), {"run", spec});
   Process direx(binary("direx"), args);
   const auto code = direx.wait_exit(240s);
@@ -139,15 +143,19 @@ std::map<std::string, std::vector<std::string>> Payloads(const fs::path& recordi
 // for byte, whether the components run as processes over DDS or in one
 // process on the in-memory bus.
 TEST(Launcher, InProcessAndDistributedRunsGiveTheSameMessages) {
-  const std::string spec = std::string(DIREX_SOURCE_DIR) + "/deploy/experiments/sphere_homeokinesis.pbtxt";
+  const std::string spec =
+      std::string(DIREX_SOURCE_DIR) + "/deploy/experiments/sphere_homeokinesis.pbtxt";
   for (const std::string kind : {"SPHERE", "HEXAPOD"}) {
     const std::string runs = ::testing::TempDir() + "launcher_placements_" + kind;
     fs::remove_all(runs);
     // A lock-step miss (a command later than the timeout) holds the last
     // command and so changes the run: on a loaded machine give it room.
-    const std::vector<std::string> common = {"--runs-dir", runs, "--duration", "3", "--set", Domain(),
-                                             "--set", "robots[0].kind=" + kind, "--set",
-                                             "sim.lockstep_timeout_s=60", "--quiet"};
+    const std::vector<std::string> common = {"--runs-dir", runs,
+                                             "--duration", "3",
+                                             "--set",      Domain(),
+                                             "--set",      "robots[0].kind=" + kind,
+                                             "--set",      "sim.lockstep_timeout_s=60",
+                                             "--quiet"};
     std::vector<std::string> in_process = common;
     in_process.push_back("--in-process");
     const fs::path a = RunToEnd(spec, in_process);
@@ -167,8 +175,9 @@ TEST(Launcher, InProcessAndDistributedRunsGiveTheSameMessages) {
     for (const char* topic : {"sensors", "motors", "exploration", "controller_state"}) {
       ASSERT_EQ(pa.count(topic), 1u) << kind << " " << topic;
       EXPECT_EQ(pa.at(topic).size(), 300u) << kind << " " << topic;
-      EXPECT_TRUE(pa.at(topic) == pb.at(topic)) << kind << " " << topic << ": " << pa.at(topic).size()
-                                                << " vs " << pb.at(topic).size() << " messages";
+      EXPECT_TRUE(pa.at(topic) == pb.at(topic))
+          << kind << " " << topic << ": " << pa.at(topic).size() << " vs " << pb.at(topic).size()
+          << " messages";
     }
   }
 }
@@ -190,8 +199,10 @@ TEST(Launcher, StartBarrierWaitsForASlowReader) {
          "services { name: \"slow\" binary: \"direx-test-slow-reader\" }\n"
          "services { name: \"sim\" binary: \"direx-sim\" }\n";
   std::string log;
-  const fs::path run = RunToEnd(dir + "/spec.pbtxt", {"--runs-dir", dir, "--set", Domain(), "--quiet"}, &log);
-  EXPECT_THAT(ReadFile(run / "logs" / "slow.log"), HasSubstr("ticks 2000 first 0 last 1999")) << log;
+  const fs::path run =
+      RunToEnd(dir + "/spec.pbtxt", {"--runs-dir", dir, "--set", Domain(), "--quiet"}, &log);
+  EXPECT_THAT(ReadFile(run / "logs" / "slow.log"), HasSubstr("ticks 2000 first 0 last 1999"))
+      << log;
   std::ifstream in(run / "summary.json");
   const auto summary = nlohmann::json::parse(in);
   for (const char* topic : {"sensors", "motors", "exploration", "controller_state"}) {
@@ -210,9 +221,10 @@ TEST(Launcher, RefusesAnUnpublishedSubscriptionBeforeMakingAFolder) {
                                         "services { name: \"sim\" binary: \"direx-sim\" }\n";
   Process direx(binary("direx"), {"run", dir + "/spec.pbtxt", "--runs-dir", dir + "/runs"});
   EXPECT_EQ(direx.wait_exit(60s).value_or(-1), 2) << direx.describe();
-  EXPECT_THAT(direx.stderr_text(),
-              HasSubstr("sim subscribes to 'motors' (direx.MotorCommand, command, exclusive ownership), "
-                        "which no service of this run publishes"));
+  EXPECT_THAT(
+      direx.stderr_text(),
+      HasSubstr("sim subscribes to 'motors' (direx.MotorCommand, command, exclusive ownership), "
+                "which no service of this run publishes"));
   EXPECT_FALSE(fs::exists(dir + "/runs"));
 }
 
@@ -238,8 +250,8 @@ TEST(Launcher, RefusesNamesThatWouldEscapeTheRunsAndBinaryFolders) {
 TEST(Launcher, ARunsDirThatCannotBeCreatedIsAClearError) {
   const std::string file = ::testing::TempDir() + "launcher_runs_is_a_file";
   std::ofstream(file) << "not a folder\n";
-  Process direx(binary("direx"), {"run", "--runs-dir", file + "/runs", "--set", Domain(),
-                                  "--set", "controller.drive_motors=true"});
+  Process direx(binary("direx"), {"run", "--runs-dir", file + "/runs", "--set", Domain(), "--set",
+                                  "controller.drive_motors=true"});
   EXPECT_EQ(direx.wait_exit(60s).value_or(-1), 2) << direx.describe();
   EXPECT_THAT(direx.stderr_text(), HasSubstr("cannot create the run folder " + file + "/runs/"));
 }
@@ -260,9 +272,10 @@ std::vector<int> ProcessesWith(const std::string& text) {
 TEST(Launcher, ServicesStopWhenTheLauncherIsKilled) {
   const std::string runs = ::testing::TempDir() + "launcher_killed";
   fs::remove_all(runs);
-  Process direx(binary("direx"),
-                {"run", std::string(DIREX_SOURCE_DIR) + "/deploy/experiments/sphere_homeokinesis.pbtxt",
-                 "--runs-dir", runs, "--duration", "100000", "--set", Domain(), "--quiet"});
+  Process direx(
+      binary("direx"),
+      {"run", std::string(DIREX_SOURCE_DIR) + "/deploy/experiments/sphere_homeokinesis.pbtxt",
+       "--runs-dir", runs, "--duration", "100000", "--set", Domain(), "--quiet"});
   ASSERT_TRUE(direx.wait_for_stderr("services ready", 120s)) << direx.describe();
   ASSERT_EQ(ProcessesWith(runs + "/").size(), 3u);  // recorder, controller, sim
   direx.signal(SIGKILL);

@@ -13,9 +13,9 @@
 #include "direx/idl/health.pb.h"
 #include "services/runtime/dds_bus.h"
 #include "services/runtime/topic.h"
+#include "tests/support/domain.h"
 #include "tests/support/process.h"
 #include "tests/support/wait.h"
-#include "tests/support/domain.h"
 
 namespace direx {
 namespace {
@@ -40,35 +40,43 @@ Trace run_once(int domain, uint64_t seed) {
   options.participant_name = "lockstep-observer";
   auto bus = make_dds_bus(options);
   std::mutex mutex;
-  Subscriber<ControllerState> states(*bus, topic_of<ControllerState>("controller_state", Qos::kStream),
+  Subscriber<ControllerState> states(*bus,
+                                     topic_of<ControllerState>("controller_state", Qos::kStream),
                                      [&](const ControllerState& s, const SampleInfo&) {
                                        std::lock_guard<std::mutex> lock(mutex);
                                        trace.tle_xi[s.tick()] = {s.tle(), s.xi_norm2()};
                                      });
-  Subscriber<Health> health(*bus, topic_of<Health>("health", Qos::kStream), [&](const Health& h, const SampleInfo&) {
-    if (h.service() != "direx-sim") return;
-    std::lock_guard<std::mutex> lock(mutex);
-    auto it = h.counters().find("lockstep_miss");
-    if (it != h.counters().end()) trace.lockstep_misses = it->second;
-  });
-  const std::vector<std::string> common = {"--domain",     std::to_string(domain),
-                                           "--set",        "seed=" + std::to_string(seed),
-                                           "--set",        "duration_s=" + std::to_string(kTicks / 100.0),
-                                           "--set",        "controller.drive_motors=true",
-                                           "--set",        "controller.ownership_strength=10",
-                                           "--log-level",  "warn"};
+  Subscriber<Health> health(*bus, topic_of<Health>("health", Qos::kStream),
+                            [&](const Health& h, const SampleInfo&) {
+                              if (h.service() != "direx-sim") return;
+                              std::lock_guard<std::mutex> lock(mutex);
+                              auto it = h.counters().find("lockstep_miss");
+                              if (it != h.counters().end()) trace.lockstep_misses = it->second;
+                            });
+  const std::vector<std::string> common = {
+      "--domain",    std::to_string(domain),
+      "--set",       "seed=" + std::to_string(seed),
+      "--set",       "duration_s=" + std::to_string(kTicks / 100.0),
+      "--set",       "controller.drive_motors=true",
+      "--set",       "controller.ownership_strength=10",
+      "--log-level", "warn"};
   Process controller(binary("direx-controller"), common);
   // Our reader must know the controller's writer before the first step.
   EXPECT_TRUE(states.reader().wait_for_writers(1, 20s)) << controller.describe();
   const auto start = std::chrono::steady_clock::now();
   Process sim(binary("direx-sim"), common);
   const auto code = sim.wait_exit(120s);
-  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const double wall =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   EXPECT_EQ(code.value_or(-1), 0) << sim.describe();
-  EXPECT_TRUE(wait_until([&] {
-    std::lock_guard<std::mutex> lock(mutex);
-    return trace.tle_xi.size() >= static_cast<size_t>(kTicks);
-  }, 20s)) << trace.tle_xi.size() << " states\n" << controller.describe();
+  EXPECT_TRUE(wait_until(
+      [&] {
+        std::lock_guard<std::mutex> lock(mutex);
+        return trace.tle_xi.size() >= static_cast<size_t>(kTicks);
+      },
+      20s))
+      << trace.tle_xi.size() << " states\n"
+      << controller.describe();
   controller.signal(SIGTERM);
   EXPECT_EQ(controller.wait_exit(5s).value_or(-1), 0) << controller.describe();
   trace.steps_per_second = kTicks / wall;
@@ -91,7 +99,8 @@ TEST(LockStep, SameSeedTwiceGivesBitIdenticalTleTrace) {
     ASSERT_NE(other, second.tle_xi.end()) << "tick " << tick;
     ASSERT_TRUE(bit_identical(values.first, other->second.first))
         << "TLE differs at tick " << tick << ": " << values.first << " vs " << other->second.first;
-    ASSERT_TRUE(bit_identical(values.second, other->second.second)) << "xi differs at tick " << tick;
+    ASSERT_TRUE(bit_identical(values.second, other->second.second))
+        << "xi differs at tick " << tick;
     if (std::isfinite(values.first)) ++finite;
   }
   // The trace is not trivially equal: the controller learned and the TLE moved.

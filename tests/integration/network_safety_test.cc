@@ -11,8 +11,8 @@
 
 #include <set>
 
-#include "tests/support/process.h"
 #include "tests/support/domain.h"
+#include "tests/support/process.h"
 
 namespace direx {
 namespace {
@@ -55,7 +55,8 @@ long captured(Process& capture) {
 
 void run_demo(int domain) {
   Process pong(binary("direx-demo-pong"), {"--domain", std::to_string(domain)});
-  Process ping(binary("direx-demo-ping"), {"--domain", std::to_string(domain), "--set", "demo.messages=200"});
+  Process ping(binary("direx-demo-ping"),
+               {"--domain", std::to_string(domain), "--set", "demo.messages=200"});
   ASSERT_EQ(ping.wait_exit(60s).value_or(-1), 0) << ping.describe();
   pong.signal(SIGTERM);
   pong.wait_exit(5s);
@@ -75,7 +76,8 @@ TEST(NetworkSafety, NoDdsTrafficLeavesLoopback) {
   std::vector<std::string> names;
   for (const auto& name : interfaces_up()) {
     if (name == "lo") continue;
-    auto p = std::make_unique<Process>(tcpdump, std::vector<std::string>{"-i", name, "-n", "-l", kFilter});
+    auto p = std::make_unique<Process>(tcpdump,
+                                       std::vector<std::string>{"-i", name, "-n", "-l", kFilter});
     if (!p->wait_for_stderr("listening on", 10s)) continue;  // e.g. an interface without IPv4
     captures.push_back(std::move(p));
     names.push_back(name);
@@ -83,7 +85,8 @@ TEST(NetworkSafety, NoDdsTrafficLeavesLoopback) {
   if (captures.empty()) GTEST_SKIP() << "no non-loopback interface to watch";
   run_demo(direx::testing::unique_domain_id());
   for (size_t i = 0; i < captures.size(); ++i) {
-    EXPECT_EQ(captured(*captures[i]), 0) << "DDS traffic on " << names[i] << ":\n" << captures[i]->stdout_text();
+    EXPECT_EQ(captured(*captures[i]), 0) << "DDS traffic on " << names[i] << ":\n"
+                                         << captures[i]->stdout_text();
   }
 }
 

@@ -3,10 +3,10 @@
 // saved, byte for byte. Short settings: 20 s of exploration, 3 primitives x 5 s.
 // Each test takes its domain from tests/support/domain.h.
 #include <gtest/gtest.h>
-#include <nlohmann/json.hpp>
 
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <sstream>
 
 #include "tests/support/domain.h"
@@ -35,11 +35,21 @@ std::string LastLine(const std::string& text) {
 
 fs::path RunPrimitives(const std::string& runs, bool in_process) {
   std::vector<std::string> args = {
-      "run", std::string(DIREX_SOURCE_DIR) + "/deploy/experiments/sphere_primitives.pbtxt",
-      "--runs-dir", runs, "--quiet",
-      "--set", "domain_id=" + std::to_string(direx::testing::unique_domain_id()),
-      "--set", "trainer.train_at_s=20", "--set", "trainer.max_primitives=3",
-      "--set", "player.tour_play_s=5", "--set", "duration_s=40"};
+      "run",
+      std::string(DIREX_SOURCE_DIR) + "/deploy/experiments/sphere_primitives.pbtxt",
+      "--runs-dir",
+      runs,
+      "--quiet",
+      "--set",
+      "domain_id=" + std::to_string(direx::testing::unique_domain_id()),
+      "--set",
+      "trainer.train_at_s=20",
+      "--set",
+      "trainer.max_primitives=3",
+      "--set",
+      "player.tour_play_s=5",
+      "--set",
+      "duration_s=40"};
   if (in_process) args.push_back("--in-process");
   Process direx(binary("direx"), args);
   const auto code = direx.wait_exit(300s);

@@ -1,10 +1,10 @@
 // Nothing lost at scale: a 10 s lock-step run of 64 spheres over DDS records
 // every sample of each per-step stream (64,000 each). Long (label `long`).
 #include <gtest/gtest.h>
-#include <nlohmann/json.hpp>
 
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 
 #include "tests/support/domain.h"
 #include "tests/support/process.h"

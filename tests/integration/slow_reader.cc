@@ -11,7 +11,8 @@
 
 int main(int argc, char** argv) {
   using namespace direx;
-  Service service("direx-test-slow-reader", "Joins late: creates its sensors reader after a delay.");
+  Service service("direx-test-slow-reader",
+                  "Joins late: creates its sensors reader after a delay.");
   int delay_ms = 3000;
   service.cli().add_option("--delay-ms", delay_ms, "Delay before the reader exists");
   service.declare(subscribes<SensorSample>("sensors", Qos::kStream, 100, "counted"));
@@ -21,14 +22,16 @@ int main(int argc, char** argv) {
     ctx.wait_for_stop(std::chrono::milliseconds(delay_ms));
     std::mutex mutex;
     std::set<uint64_t> ticks;
-    auto sensors = ctx.subscriber<SensorSample>("sensors", [&](const SensorSample& s, const SampleInfo&) {
-      std::lock_guard<std::mutex> lock(mutex);
-      ticks.insert(s.tick());
-    });
+    auto sensors =
+        ctx.subscriber<SensorSample>("sensors", [&](const SensorSample& s, const SampleInfo&) {
+          std::lock_guard<std::mutex> lock(mutex);
+          ticks.insert(s.tick());
+        });
     ctx.wait_for_stop();
     sensors.reset();
-    std::cout << "ticks " << ticks.size() << " first " << (ticks.empty() ? -1 : static_cast<long>(*ticks.begin()))
-              << " last " << (ticks.empty() ? -1 : static_cast<long>(*ticks.rbegin())) << std::endl;
+    std::cout << "ticks " << ticks.size() << " first "
+              << (ticks.empty() ? -1 : static_cast<long>(*ticks.begin())) << " last "
+              << (ticks.empty() ? -1 : static_cast<long>(*ticks.rbegin())) << std::endl;
     return 0;
   });
 }

@@ -313,7 +313,8 @@ Eigen::RowVectorXd ScaledPeriodic(std::vector<double> v, int length) {
 
 // The first five distinct patterns of Jaeger's memory-management demo.
 std::vector<Eigen::RowVectorXd> MemoryPatterns() {
-  return {Sine(200, 10.0), Sine(200, 15.0), ScaledPeriodic({-0.4564, 0.6712, -2.3953, -2.1594}, 200),
+  return {Sine(200, 10.0), Sine(200, 15.0),
+          ScaledPeriodic({-0.4564, 0.6712, -2.3953, -2.1594}, 200),
           ScaledPeriodic({0.5329, 0.9621, 0.1845, 0.5099, 0.3438, 0.7697}, 200),
           ScaledPeriodic({0.8029, 0.4246, 0.2041, 0.0671, 0.1986, 0.2724, 0.5988}, 200)};
 }
@@ -410,7 +411,8 @@ TEST(ConceptorNetwork, EarlyPatternsStillRegenerateAfterLaterLoads) {
     }
     const double quota = Quota(net);
     const Eigen::MatrixXd D = net.D;
-    for (size_t j = 0; j < 3; ++j) LoadIncrementally(net, patterns[j], "again", 1000.0, MemoryLoading());
+    for (size_t j = 0; j < 3; ++j)
+      LoadIncrementally(net, patterns[j], "again", 1000.0, MemoryLoading());
     EXPECT_LT(MaxAbs(net.D - D), 1e-3 * MaxAbs(D)) << "seed " << seed;
     EXPECT_NEAR(Quota(net), quota, 1e-3) << "seed " << seed;
     // sine10 10, sine15 15, then periods 4 + 6 + 7 directions.
@@ -440,7 +442,8 @@ std::vector<Eigen::RowVectorXd> MemorySequence(int length) {
       Sine(length, 11.0),
       ScaledPeriodic({0.9, -0.0214, 0.0380, -0.9, 0.0666}, length)};
   std::vector<Eigen::RowVectorXd> out;
-  for (int i : {0, 1, 2, 3, 4, 0, 1, 2, 5, 6, 7, 8, 9, 10, 11, 12}) out.push_back(d[static_cast<size_t>(i)]);
+  for (int i : {0, 1, 2, 3, 4, 0, 1, 2, 5, 6, 7, 8, 9, 10, 11, 12})
+    out.push_back(d[static_cast<size_t>(i)]);
   return out;
 }
 

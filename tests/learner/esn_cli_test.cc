@@ -100,9 +100,9 @@ ApiResult ConceptorsThroughApi(const std::vector<Eigen::MatrixXd>& patterns, std
     names.push_back("p" + std::to_string(names.size()));
   }
   std::vector<DrivenStates> driven;
-  ConceptorNetwork net = LoadPatterns(MakeReservoir(p), train, names,
-                                      std::vector<double>(patterns.size(), 10.0), proto.loading,
-                                      &driven);
+  ConceptorNetwork net =
+      LoadPatterns(MakeReservoir(p), train, names, std::vector<double>(patterns.size(), 10.0),
+                   proto.loading, &driven);
   ApiResult r;
   const auto grid = ApertureGrid(proto.min_aperture, proto.max_aperture, 4);
   for (size_t j = 0; j < patterns.size(); ++j) {
@@ -125,7 +125,7 @@ TEST(EsnCli, ConceptorsFromCsvAndNpyEqualTheCppApi) {
   const Eigen::MatrixXd sines = ThreeSines(length);
   WriteCsv(Temp("sines.csv"), sines, {"p6.3", "p13.7", "p21.1"});
   const CliRun run = DirexEsn("--first-seed 3 conceptor --patterns-file " + Temp("sines.csv") +
-                           " --dims-per-pattern 1 --output " + Temp("sines_out.npy"));
+                              " --dims-per-pattern 1 --output " + Temp("sines_out.npy"));
   ASSERT_EQ(run.status, 0) << run.err;
   const ApiResult api =
       ConceptorsThroughApi({sines.row(0), sines.row(1), sines.row(2)}, 3, horizon);
@@ -143,7 +143,7 @@ TEST(EsnCli, ConceptorsFromCsvAndNpyEqualTheCppApi) {
   const Eigen::MatrixXd two = TwoDimensional(length);
   WriteNpy(Temp("two.npy"), two);
   const CliRun run2 = DirexEsn("--first-seed 3 conceptor --patterns-file " + Temp("two.npy") +
-                            " --output " + Temp("two_out.csv"));
+                               " --output " + Temp("two_out.csv"));
   ASSERT_EQ(run2.status, 0) << run2.err;
   const ApiResult api2 = ConceptorsThroughApi({two}, 3, horizon);
   EXPECT_EQ(Printed(run2.out, Temp("two.npy") + ":1+", "nrmse "), api2.nrmse[0]);
@@ -154,10 +154,11 @@ TEST(EsnCli, ConceptorsFromCsvAndNpyEqualTheCppApi) {
 TEST(EsnCli, SavedEsnRegeneratesTheSameSteps) {
   const Eigen::MatrixXd two = TwoDimensional(1200);
   WriteCsv(Temp("esn.csv"), two);
-  const CliRun run = DirexEsn("esn --input " + Temp("esn.csv") +
-                           " --train 800 --test 300 --leak 1 --rho 0.8 --input-scaling 0.2 --bias-scaling 0.2 "
-                           "--ridge 1e-10 --readout-input 1 --output " + Temp("esn_out.npy") +
-                           " --save " + Temp("esn.pb"));
+  const CliRun run =
+      DirexEsn("esn --input " + Temp("esn.csv") +
+               " --train 800 --test 300 --leak 1 --rho 0.8 --input-scaling 0.2 --bias-scaling 0.2 "
+               "--ridge 1e-10 --readout-input 1 --output " +
+               Temp("esn_out.npy") + " --save " + Temp("esn.pb"));
   ASSERT_EQ(run.status, 0) << run.err;
   // The same through the API: train on washout (100) + 800, generate 300.
   EsnParams p;
@@ -180,7 +181,7 @@ TEST(EsnCli, SavedEsnRegeneratesTheSameSteps) {
   // The saved model, warmed up on the training part, continues identically.
   WriteCsv(Temp("warm.csv"), two.leftCols(900));
   const CliRun regen = DirexEsn("regenerate --model " + Temp("esn.pb") + " --warmup " +
-                             Temp("warm.csv") + " --steps 300 --output " + Temp("regen.npy"));
+                                Temp("warm.csv") + " --steps 300 --output " + Temp("regen.npy"));
   ASSERT_EQ(regen.status, 0) << regen.err;
   EXPECT_EQ(ReadSeries(Temp("regen.npy")).values, y);
 }
@@ -194,13 +195,13 @@ TEST(EsnCli, InputToTargetMappingIsMultiDimensional) {
   WriteNpy(Temp("u.npy"), u);
   WriteCsv(Temp("y.csv"), y);
   const CliRun run = DirexEsn("esn --input " + Temp("u.npy") + " --target " + Temp("y.csv") +
-                           " --test 200 --save " + Temp("map.pb"));
+                              " --test 200 --save " + Temp("map.pb"));
   ASSERT_EQ(run.status, 0) << run.err;
   EXPECT_NE(run.out.find("dims 2 -> 1"), std::string::npos) << run.out;
   EXPECT_LT(Printed(run.out, "nrmse", " "), 0.05);
   // The saved mapping runs on input alone and is scored against a target file.
-  const CliRun again = DirexEsn("regenerate --model " + Temp("map.pb") + " --input " + Temp("u.npy") +
-                             " --target " + Temp("y.csv"));
+  const CliRun again = DirexEsn("regenerate --model " + Temp("map.pb") + " --input " +
+                                Temp("u.npy") + " --target " + Temp("y.csv"));
   ASSERT_EQ(again.status, 0) << again.err;
   EXPECT_LT(Printed(again.out, "nrmse", " "), 0.05);
 }
@@ -209,7 +210,8 @@ TEST(EsnCli, InputToTargetMappingIsMultiDimensional) {
 void ExpectBadFile(const std::string& args, const std::vector<std::string>& words) {
   const CliRun r = DirexEsn(args);
   EXPECT_EQ(r.status, 2) << args << "\n" << r.out << r.err;
-  for (const auto& w : words) EXPECT_NE(r.err.find(w), std::string::npos) << "'" << w << "' in " << r.err;
+  for (const auto& w : words)
+    EXPECT_NE(r.err.find(w), std::string::npos) << "'" << w << "' in " << r.err;
 }
 
 std::string Text(const std::string& name, const std::string& text) {
@@ -219,7 +221,8 @@ std::string Text(const std::string& name, const std::string& text) {
 
 TEST(EsnCli, BadFilesNameFileLineAndColumn) {
   std::string csv = "a,b\n";
-  for (int t = 0; t < 300; ++t) csv += std::to_string(std::sin(t * 0.3)) + "," + std::to_string(t % 7) + "\n";
+  for (int t = 0; t < 300; ++t)
+    csv += std::to_string(std::sin(t * 0.3)) + "," + std::to_string(t % 7) + "\n";
   const std::string ragged = Text("ragged.csv", csv + "0.5\n");
   ExpectBadFile("esn --input " + ragged, {ragged + ", line 302, column 2: ragged row"});
   const std::string nan = Text("nan.csv", "x\n0.1\n0.2\nnan\n0.4\n");
@@ -233,8 +236,9 @@ TEST(EsnCli, BadFilesNameFileLineAndColumn) {
   // Wrong dimensions: patterns of 1 and 2 dimensions in one reservoir.
   WriteCsv(Temp("one.csv"), ThreeSines(700).topRows(1));
   WriteCsv(Temp("two.csv"), ThreeSines(700).topRows(2));
-  ExpectBadFile("conceptor --patterns-file " + Temp("one.csv") + " --patterns-file " + Temp("two.csv"),
-                {Temp("two.csv") + ": patterns of 2 dimensions, but " + Temp("one.csv") + " has 1"});
+  ExpectBadFile(
+      "conceptor --patterns-file " + Temp("one.csv") + " --patterns-file " + Temp("two.csv"),
+      {Temp("two.csv") + ": patterns of 2 dimensions, but " + Temp("one.csv") + " has 1"});
 }
 
 TEST(EsnCli, ModelsOfTheWrongShapeAreNamed) {

@@ -5,15 +5,17 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
-#include <fstream>
 #include <cstring>
+#include <fstream>
 #include <limits>
 #include <sstream>
 
 namespace direx::learner {
 namespace {
 
-std::string TempPath(const std::string& name) { return ::testing::TempDir() + "/series_io_" + name; }
+std::string TempPath(const std::string& name) {
+  return ::testing::TempDir() + "/series_io_" + name;
+}
 
 std::string WriteText(const std::string& name, const std::string& text) {
   const std::string path = TempPath(name);
@@ -40,8 +42,8 @@ std::string Bytes(std::initializer_list<T> values) {
 
 // Expects a SeriesFileError whose message names the file and the position.
 template <typename F>
-void ExpectFileError(F f, const std::string& path, long line, long column,
-                     const std::string& words, const char* line_word = "line") {
+void ExpectFileError(F f, const std::string& path, long line, long column, const std::string& words,
+                     const char* line_word = "line") {
   try {
     f();
     FAIL() << "no error for " << path;
@@ -108,15 +110,15 @@ TEST(SeriesIo, NpyRoundTripIsBitExactAndCOrder) {
 }
 
 TEST(SeriesIo, NpyFloat32OneDimensionalAndFortranOrder) {
-  const Series f = ReadNpy(WriteNpyBytes(
-      "f4.npy", "{'descr': '<f4', 'fortran_order': False, 'shape': (3,), }",
-      Bytes<float>({0.5f, -1.25f, 2.0f})));
+  const Series f =
+      ReadNpy(WriteNpyBytes("f4.npy", "{'descr': '<f4', 'fortran_order': False, 'shape': (3,), }",
+                            Bytes<float>({0.5f, -1.25f, 2.0f})));
   ASSERT_EQ(f.values.rows(), 1);
   EXPECT_EQ(f.values(0, 1), -1.25);
   // Fortran order (T=2, D=2): column 0 first.
-  const Series g = ReadNpy(WriteNpyBytes(
-      "fortran.npy", "{'descr': '<f8', 'fortran_order': True, 'shape': (2, 2), }",
-      Bytes<double>({1, 2, 3, 4})));
+  const Series g = ReadNpy(
+      WriteNpyBytes("fortran.npy", "{'descr': '<f8', 'fortran_order': True, 'shape': (2, 2), }",
+                    Bytes<double>({1, 2, 3, 4})));
   EXPECT_EQ(g.values(0, 1), 2.0);  // (t=1, d=0)
   EXPECT_EQ(g.values(1, 0), 3.0);  // (t=0, d=1)
 }
@@ -146,29 +148,29 @@ TEST(SeriesIo, EmptyFilesAreErrors) {
   ExpectFileError([&] { ReadCsv(header); }, header, 0, 0, "no data rows after the header");
   const std::string npy = WriteText("empty.npy", "");
   ExpectFileError([&] { ReadSeries(npy); }, npy, 0, 0, "empty file");
-  const std::string zero = WriteNpyBytes(
-      "zero.npy", "{'descr': '<f8', 'fortran_order': False, 'shape': (0, 2), }", "");
+  const std::string zero =
+      WriteNpyBytes("zero.npy", "{'descr': '<f8', 'fortran_order': False, 'shape': (0, 2), }", "");
   ExpectFileError([&] { ReadNpy(zero); }, zero, 0, 0, "empty array");
   ExpectFileError([&] { ReadCsv(TempPath("missing.csv")); }, TempPath("missing.csv"), 0, 0,
                   "cannot open");
 }
 
 TEST(SeriesIo, BadNpyFilesNameTheProblem) {
-  const std::string nan = WriteNpyBytes(
-      "nan.npy", "{'descr': '<f8', 'fortran_order': False, 'shape': (2, 3), }",
-      Bytes<double>({1, 2, 3, 4, 5, std::numeric_limits<double>::quiet_NaN()}));
+  const std::string nan =
+      WriteNpyBytes("nan.npy", "{'descr': '<f8', 'fortran_order': False, 'shape': (2, 3), }",
+                    Bytes<double>({1, 2, 3, 4, 5, std::numeric_limits<double>::quiet_NaN()}));
   ExpectFileError([&] { ReadNpy(nan); }, nan, 2, 3, "NaN", "row");
-  const std::string int64 = WriteNpyBytes(
-      "i8.npy", "{'descr': '<i8', 'fortran_order': False, 'shape': (2,), }",
-      Bytes<std::int64_t>({1, 2}));
+  const std::string int64 =
+      WriteNpyBytes("i8.npy", "{'descr': '<i8', 'fortran_order': False, 'shape': (2,), }",
+                    Bytes<std::int64_t>({1, 2}));
   ExpectFileError([&] { ReadNpy(int64); }, int64, 0, 0, "dtype '<i8' not supported");
-  const std::string truncated = WriteNpyBytes(
-      "short.npy", "{'descr': '<f8', 'fortran_order': False, 'shape': (4, 2), }",
-      Bytes<double>({1, 2, 3}));
+  const std::string truncated =
+      WriteNpyBytes("short.npy", "{'descr': '<f8', 'fortran_order': False, 'shape': (4, 2), }",
+                    Bytes<double>({1, 2, 3}));
   ExpectFileError([&] { ReadNpy(truncated); }, truncated, 0, 0, "data size 24 bytes, expected 64");
-  const std::string cube = WriteNpyBytes(
-      "cube.npy", "{'descr': '<f8', 'fortran_order': False, 'shape': (1, 1, 1), }",
-      Bytes<double>({1}));
+  const std::string cube =
+      WriteNpyBytes("cube.npy", "{'descr': '<f8', 'fortran_order': False, 'shape': (1, 1, 1), }",
+                    Bytes<double>({1}));
   ExpectFileError([&] { ReadNpy(cube); }, cube, 0, 0, "3-D array");
   const std::string csv = WriteText("not.npy", "1,2\n");
   ExpectFileError([&] { ReadNpy(csv); }, csv, 0, 0, "not a .npy file");

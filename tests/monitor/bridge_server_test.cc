@@ -46,7 +46,8 @@ class RawClient {
     const std::string request =
         "GET / HTTP/1.1\r\nHost: 127.0.0.1\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
         "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n"
-        "Sec-WebSocket-Protocol: " + subprotocol + "\r\n\r\n";
+        "Sec-WebSocket-Protocol: " +
+        subprotocol + "\r\n\r\n";
     Send(request);
     // The status line and headers, byte by byte up to the blank line.
     char c;
@@ -149,9 +150,9 @@ TEST(BridgeServer, ASlowClientLosesMessagesButNeverSlowsThePublisher) {
   RawClient client(server.port(), "foxglove.websocket.v1");
   ASSERT_NE(client.response().find("101"), std::string::npos) << client.response();
   EXPECT_NE(client.response().find("foxglove.websocket.v1"), std::string::npos);
-  client.SendText(nlohmann::json{{"op", "subscribe"},
-                                 {"subscriptions", {{{"id", 7}, {"channelId", channel}}}}}
-                      .dump());
+  client.SendText(
+      nlohmann::json{{"op", "subscribe"}, {"subscriptions", {{{"id", 7}, {"channelId", channel}}}}}
+          .dump());
   ASSERT_TRUE(wait_until([&] { return server.HasSubscribers(channel); }, 10s));
 
   // 64 MiB at a client that reads nothing: Publish returns at once every time.
@@ -162,9 +163,11 @@ TEST(BridgeServer, ASlowClientLosesMessagesButNeverSlowsThePublisher) {
   for (int i = 0; i < kMessages; ++i) {
     const auto a = std::chrono::steady_clock::now();
     server.Publish(channel, static_cast<std::uint64_t>(i), payload);
-    slowest_s = std::max(slowest_s, std::chrono::duration<double>(std::chrono::steady_clock::now() - a).count());
+    slowest_s = std::max(
+        slowest_s, std::chrono::duration<double>(std::chrono::steady_clock::now() - a).count());
   }
-  const double total_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const double total_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   // Copying 64 MiB once takes well under this, even on a busy machine.
   EXPECT_LT(total_s, 5.0);
   EXPECT_LT(slowest_s, 0.5);
@@ -183,7 +186,8 @@ TEST(BridgeServer, ASlowClientLosesMessagesButNeverSlowsThePublisher) {
 TEST(BridgeServer, SetsParametersThroughItsSetterAndReportsARefusal) {
   BridgeServer server(LocalAnyPort());
   server.SetParameters({{"learning_rate", 0.1}}, [](const Parameter& p) -> std::string {
-    if (p.value < 0 || p.value > 1) return "learning_rate must be in [0, 1], got " + std::to_string(p.value);
+    if (p.value < 0 || p.value > 1)
+      return "learning_rate must be in [0, 1], got " + std::to_string(p.value);
     return "";
   });
   RawClient client(server.port(), "foxglove.websocket.v1", 1 << 16);
@@ -192,7 +196,8 @@ TEST(BridgeServer, SetsParametersThroughItsSetterAndReportsARefusal) {
   const auto& caps = info["capabilities"];
   EXPECT_NE(std::find(caps.begin(), caps.end(), "parameters"), caps.end()) << info.dump();
 
-  client.SendText(R"({"op":"setParameters","id":"a","parameters":[{"name":"learning_rate","value":5}]})");
+  client.SendText(
+      R"({"op":"setParameters","id":"a","parameters":[{"name":"learning_rate","value":5}]})");
   const auto status = client.ReadOp("status");
   EXPECT_EQ(status["level"], 2) << status.dump();
   EXPECT_NE(status["message"].get<std::string>().find("must be in [0, 1]"), std::string::npos);
@@ -200,7 +205,8 @@ TEST(BridgeServer, SetsParametersThroughItsSetterAndReportsARefusal) {
   EXPECT_EQ(values["id"], "a");
   EXPECT_EQ(values["parameters"][0]["value"], 0.1) << values.dump();
 
-  client.SendText(R"({"op":"setParameters","id":"b","parameters":[{"name":"learning_rate","value":0.25}]})");
+  client.SendText(
+      R"({"op":"setParameters","id":"b","parameters":[{"name":"learning_rate","value":0.25}]})");
   values = client.ReadOp("parameterValues");
   EXPECT_EQ(values["id"], "b");
   EXPECT_EQ(values["parameters"][0]["value"], 0.25) << values.dump();

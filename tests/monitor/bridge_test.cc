@@ -34,7 +34,8 @@ using direx::testing::Process;
 using nlohmann::json;
 
 const std::string kJs = std::string(DIREX_SOURCE_DIR) + "/tests/monitor/js";
-const std::string kSpec = std::string(DIREX_SOURCE_DIR) + "/deploy/experiments/sphere_homeokinesis.pbtxt";
+const std::string kSpec =
+    std::string(DIREX_SOURCE_DIR) + "/deploy/experiments/sphere_homeokinesis.pbtxt";
 
 std::vector<std::string> Lines(const std::string& text) {
   std::vector<std::string> out;
@@ -117,18 +118,22 @@ TEST(Bridge, FoxgloveClientDecodesEveryMessageOfALockStepRunAndOfItsReplay) {
     std::ifstream in(kSpec);
     std::stringstream text;
     text << in.rdbuf();
-    std::ofstream(spec) << text.str() << "\n"
-                        << "services { name: \"bridge\" binary: \"direx-monitor\" args: \"bridge\" "
-                           "args: \"--port\" args: \"0\" args: \"--wait-subscriber\" "
-                           "args: \"--port-file\" args: \"" << port_file << "\" }\n"
-                        << "services { name: \"monitor\" binary: \"direx-monitor\" args: \"record\" }\n"
-                        << "services { name: \"controller\" binary: \"direx-controller\" }\n"
-                        << "services { name: \"sim\" binary: \"direx-sim\" }\n";
+    std::ofstream(spec)
+        << text.str() << "\n"
+        << "services { name: \"bridge\" binary: \"direx-monitor\" args: \"bridge\" "
+           "args: \"--port\" args: \"0\" args: \"--wait-subscriber\" "
+           "args: \"--port-file\" args: \""
+        << port_file << "\" }\n"
+        << "services { name: \"monitor\" binary: \"direx-monitor\" args: \"record\" }\n"
+        << "services { name: \"controller\" binary: \"direx-controller\" }\n"
+        << "services { name: \"sim\" binary: \"direx-sim\" }\n";
   }
   const std::string runs = dir + "/runs";
-  Process run(binary("direx"), {"run", spec, "--runs-dir", runs, "--duration", "3", "--quiet", "--set",
-                                "domain_id=" + std::to_string(direx::testing::unique_domain_id())});
-  ASSERT_TRUE(direx::testing::wait_until([&] { return fs::exists(port_file) || !run.running(); }, 60s));
+  Process run(binary("direx"),
+              {"run", spec, "--runs-dir", runs, "--duration", "3", "--quiet", "--set",
+               "domain_id=" + std::to_string(direx::testing::unique_domain_id())});
+  ASSERT_TRUE(
+      direx::testing::wait_until([&] { return fs::exists(port_file) || !run.running(); }, 60s));
   ASSERT_TRUE(fs::exists(port_file)) << run.describe();
   int port = 0;
   std::ifstream(port_file) >> port;
@@ -139,7 +144,8 @@ TEST(Bridge, FoxgloveClientDecodesEveryMessageOfALockStepRunAndOfItsReplay) {
   ASSERT_TRUE(client->wait_for_stdout("\"event\":\"subscribed\"", 60s)) << client->describe();
   const json subscribed = LastLineStarting(client->stdout_text(), "{\"event\":\"subscribed\"");
   EXPECT_FALSE(subscribed["server"]["metadata"]["partition"].get<std::string>().empty());
-  for (const char* topic : {"sensors", "controller_state", "motors", "poses", "health", "sim_control"}) {
+  for (const char* topic :
+       {"sensors", "controller_state", "motors", "poses", "health", "sim_control"}) {
     EXPECT_NE(std::find(subscribed["advertised"].begin(), subscribed["advertised"].end(), topic),
               subscribed["advertised"].end())
         << topic << " not advertised: " << subscribed.dump();
@@ -154,7 +160,8 @@ TEST(Bridge, FoxgloveClientDecodesEveryMessageOfALockStepRunAndOfItsReplay) {
 
   // Exactly what the sim and the controller published (the recording has it all).
   EXPECT_TRUE(client->wait_for_stdout(CountsLine(recorded), 60s))
-      << "expected " << CountsLine(recorded) << "\n" << LastLine(client->stdout_text()) << "\n"
+      << "expected " << CountsLine(recorded) << "\n"
+      << LastLine(client->stdout_text()) << "\n"
       << client->stderr_text();
   const json live = Stopped(*client);
   EXPECT_EQ(live["errors"], 0) << live.dump();
@@ -171,20 +178,29 @@ TEST(Bridge, FoxgloveClientDecodesEveryMessageOfALockStepRunAndOfItsReplay) {
   EXPECT_EQ(json::parse(last_json)["dropped"], 0) << last_json;
 
   // The recording replayed with its timing, at twice the speed.
-  std::vector<std::string> replay_args{"bridge", "--port", "0", "--replay", recording.string(),
-                                       "--rate", "2", "--wait-subscriber", "--set",
-                                       "domain_id=" + std::to_string(direx::testing::unique_domain_id())};
+  std::vector<std::string> replay_args{
+      "bridge",
+      "--port",
+      "0",
+      "--replay",
+      recording.string(),
+      "--rate",
+      "2",
+      "--wait-subscriber",
+      "--set",
+      "domain_id=" + std::to_string(direx::testing::unique_domain_id())};
   Process replay(binary("direx-monitor"), replay_args);
   const int replay_port = StartedPort(replay);
   ASSERT_GT(replay_port, 0);
-  auto replay_client = Node({kJs + "/foxglove_client.mjs",
-                             "ws://127.0.0.1:" + std::to_string(replay_port), "sensors",
-                             "controller_state"});
+  auto replay_client =
+      Node({kJs + "/foxglove_client.mjs", "ws://127.0.0.1:" + std::to_string(replay_port),
+            "sensors", "controller_state"});
   ASSERT_TRUE(replay_client->wait_for_stdout("\"event\":\"subscribed\"", 60s))
       << replay_client->describe();
   ASSERT_TRUE(replay.wait_for_stdout("\"replayed\":", 60s)) << replay.describe();
   EXPECT_TRUE(replay_client->wait_for_stdout(CountsLine(recorded), 60s))
-      << "expected " << CountsLine(recorded) << "\n" << LastLine(replay_client->stdout_text());
+      << "expected " << CountsLine(recorded) << "\n"
+      << LastLine(replay_client->stdout_text());
   const json replayed = Stopped(*replay_client);
   EXPECT_EQ(replayed["errors"], 0) << replayed.dump();
   EXPECT_EQ(replayed["ticks_out_of_order"], 0) << replayed.dump();
@@ -205,7 +221,8 @@ std::optional<Msg> Find(const fs::path& recording, const std::string& topic, Mat
   reader.Scan([&](const mcap::Channel& c, const mcap::Schema*, const mcap::MessageView& m) {
     if (c.topic != topic || found) return;
     Msg msg;
-    if (msg.ParseFromArray(m.data.data(), static_cast<int>(m.data.size())) && match(msg)) found = msg;
+    if (msg.ParseFromArray(m.data.data(), static_cast<int>(m.data.size())) && match(msg))
+      found = msg;
   });
   return found;
 }
@@ -223,9 +240,17 @@ TEST(Bridge, LivePageInChromiumPlotsDrawsPausesStepsAndResumesARun) {
   // page; it is stopped when the page is done.
   const std::string runs = ::testing::TempDir() + "bridge_page_runs";
   fs::remove_all(runs);
-  std::vector<std::string> run_args{"run",    kSpec,   "--runs-dir", runs,
-                                    "--duration", "600", "--quiet", "--set",
-                                    "time_mode=FREE_RUNNING", "--set", "sim.real_time_factor=1"};
+  std::vector<std::string> run_args{"run",
+                                    kSpec,
+                                    "--runs-dir",
+                                    runs,
+                                    "--duration",
+                                    "600",
+                                    "--quiet",
+                                    "--set",
+                                    "time_mode=FREE_RUNNING",
+                                    "--set",
+                                    "sim.real_time_factor=1"};
   run_args.insert(run_args.end(), where.begin(), where.end());
   Process run(binary("direx"), run_args);
 
@@ -261,9 +286,9 @@ TEST(Bridge, LivePageInChromiumPlotsDrawsPausesStepsAndResumesARun) {
   const fs::path recording = folders[0] / "recording.mcap";
   const auto tick = r["plotted"]["tick"].get<std::uint64_t>();
   EXPECT_EQ(tick, paused);
-  const auto state = Find<ControllerState>(recording, "controller_state", [&](const ControllerState& s) {
-    return s.robot_id() == 0 && s.tick() == tick;
-  });
+  const auto state = Find<ControllerState>(
+      recording, "controller_state",
+      [&](const ControllerState& s) { return s.robot_id() == 0 && s.tick() == tick; });
   ASSERT_TRUE(state.has_value()) << "no controller_state of tick " << tick;
   EXPECT_EQ(r["plotted"]["tle"].get<double>(), state->tle());
   EXPECT_EQ(r["plotted"]["tleMean"].get<double>(), state->tle_mean());

@@ -132,7 +132,10 @@ TEST_F(RecorderTest, KeepsPayloadsThatDoNotDecodeOutOfTheRecording) {
     s.set_tick(static_cast<std::uint64_t>(i));
     sensors.publish(s);
     // A length-delimited field 1 of 16 bytes with only 3 behind it: truncated.
-    sensors.writer().write_serialized(std::string("\x0a\x10" "abc", 5));
+    sensors.writer().write_serialized(
+        std::string("\x0a\x10"
+                    "abc",
+                    5));
   }
   recorder.Stop();
   EXPECT_EQ(recorder.stats().written, 200u);

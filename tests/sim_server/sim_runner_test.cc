@@ -11,7 +11,6 @@
 #include <thread>
 #include <vector>
 
-#include "tests/support/domain.h"
 #include "direx/idl/episode.pb.h"
 #include "direx/idl/motor.pb.h"
 #include "direx/idl/pose.pb.h"
@@ -21,6 +20,7 @@
 #include "services/runtime/memory_bus.h"
 #include "services/runtime/topic.h"
 #include "sim_server/runner.h"
+#include "tests/support/domain.h"
 
 namespace direx::sim {
 namespace {

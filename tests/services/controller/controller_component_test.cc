@@ -38,7 +38,8 @@ SensorSample Sample(uint32_t robot, uint64_t tick, int n, double phase) {
   s.set_tick(tick);
   s.set_episode(1);
   s.set_num_motors(3);
-  for (int i = 0; i < n; ++i) s.add_values(0.3 * std::sin(0.05 * static_cast<double>(tick) + phase + i));
+  for (int i = 0; i < n; ++i)
+    s.add_values(0.3 * std::sin(0.05 * static_cast<double>(tick) + phase + i));
   return s;
 }
 
@@ -84,8 +85,8 @@ TEST(ControllerComponentTest, AnswersEveryTickOnceWithTheDerivedSeed) {
 
   // The same controller and noise, built by hand from derive_seed, give the same y_t.
   const ExperimentSpec spec = SphereSpec(false);
-  Homeokinesis reference(
-      ParamsFromConfig(spec.controller(), kSensors, 3, 0.01, derive_seed(spec.seed(), "controller", 0)));
+  Homeokinesis reference(ParamsFromConfig(spec.controller(), kSensors, 3, 0.01,
+                                          derive_seed(spec.seed(), "controller", 0)));
   SensorNoise noise(NoiseFromConfig(spec.controller(), derive_seed(spec.seed(), "sensor_noise", 0)),
                     kSensors);
   Eigen::VectorXd x(kSensors), y = Eigen::VectorXd::Zero(3);
@@ -201,8 +202,9 @@ TEST(ControllerComponentTest, DrivesMotorsWithItsOwnershipStrength) {
   Harness h(SphereSpec(true));
   std::vector<MotorCommand> motors;
   const auto table = ControllerKind().topics(h.spec);
-  Subscriber<MotorCommand> sub(*h.bus, topic_in(table, "motors"),
-                               [&](const MotorCommand& m, const SampleInfo&) { motors.push_back(m); });
+  Subscriber<MotorCommand> sub(
+      *h.bus, topic_in(table, "motors"),
+      [&](const MotorCommand& m, const SampleInfo&) { motors.push_back(m); });
   // A weaker writer on the same topic is not the owner: only the controller's commands pass.
   Publisher<MotorCommand> weak(*h.bus, topic_in(table, "motors"), WriterOptions{1});
   MotorCommand other;

@@ -1,10 +1,10 @@
 #include "services/controller/controller_config.h"
 
-#include <stdexcept>
-
 #include <gmock/gmock.h>
 #include <google/protobuf/text_format.h>
 #include <gtest/gtest.h>
+
+#include <stdexcept>
 
 namespace direx::controller {
 namespace {
@@ -29,18 +29,18 @@ TEST(ControllerConfig, UnsetFieldsKeepDefaults) {
 }
 
 TEST(ControllerConfig, ExplicitZeroIsKept) {
-  const Params p = ParamsFromConfig(Parse("eps_c: 0 sox { use_extended_model: false }"), 6, 3,
-                                    0.01, 1);
+  const Params p =
+      ParamsFromConfig(Parse("eps_c: 0 sox { use_extended_model: false }"), 6, 3, 0.01, 1);
   EXPECT_EQ(p.sox.eps_c, 0.0);
   EXPECT_FALSE(p.sox.use_extended_model);
   EXPECT_EQ(p.sox.causeaware, 0.0);  // spec default without the extended model
 }
 
 TEST(ControllerConfig, MotorSpaceFields) {
-  const Params p = ParamsFromConfig(
-      Parse("form: MOTOR_SPACE eps_c: 0.2 init_feedback_strength: 1.1 "
-            "motor { root_e: 3 adapt_rate: 0.001 use_sd: true }"),
-      6, 3, 0.01, 1);
+  const Params p =
+      ParamsFromConfig(Parse("form: MOTOR_SPACE eps_c: 0.2 init_feedback_strength: 1.1 "
+                             "motor { root_e: 3 adapt_rate: 0.001 use_sd: true }"),
+                       6, 3, 0.01, 1);
   EXPECT_EQ(p.form, Form::kMotorSpace);
   EXPECT_EQ(p.motor.eps_c, 0.2);
   EXPECT_EQ(p.motor.c_init, 1.1);

@@ -1,9 +1,9 @@
 // Counts heap allocations inside the control step: there must be none (DESIGN "Performance").
 // This binary replaces malloc and operator new (tests/support/alloc_counter.h), so it
 // holds only this test.
-#include <random>
-
 #include <gtest/gtest.h>
+
+#include <random>
 
 #include "services/controller/homeokinesis.h"
 #include "services/controller/sensor_noise.h"

@@ -1,6 +1,9 @@
 // Tests of the homeokinetic controller library (specs/homeokinesis.md §1.7).
 #include "services/controller/homeokinesis.h"
 
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <functional>
 #include <limits>
@@ -8,9 +11,6 @@
 #include <random>
 #include <stdexcept>
 #include <string>
-
-#include <gmock/gmock.h>
-#include <gtest/gtest.h>
 
 namespace direx::controller {
 namespace {
@@ -139,10 +139,13 @@ TEST_P(SoxGradient, AnalyticUpdateMatchesFiniteDifferences) {
     const VectorXd dh = hk.state().h - h0;
     const MatrixXd expected_dC = -0.5 * p.sox.eps_c * grad_C;
     const VectorXd expected_dh = -0.5 * p.sox.eps_c * grad_h.col(0);
-    EXPECT_LT((dC - expected_dC).norm(), 1e-6 * expected_dC.norm() + 1e-12)
-        << "analytic\n" << dC << "\nnumeric\n" << expected_dC;
+    EXPECT_LT((dC - expected_dC).norm(), 1e-6 * expected_dC.norm() + 1e-12) << "analytic\n"
+                                                                            << dC << "\nnumeric\n"
+                                                                            << expected_dC;
     EXPECT_LT((dh - expected_dh).norm(), 1e-6 * expected_dh.norm() + 1e-12)
-        << "analytic\n" << dh.transpose() << "\nnumeric\n" << expected_dh.transpose();
+        << "analytic\n"
+        << dh.transpose() << "\nnumeric\n"
+        << expected_dh.transpose();
     EXPECT_GT(expected_dC.norm(), 1e-8);  // the check is not vacuous
   }
 }
@@ -195,10 +198,13 @@ TEST_P(MotorGradient, AnalyticUpdateMatchesFiniteDifferences) {
     const VectorXd dh = hk.state().h - h0;
     const MatrixXd expected_dC = -0.5 * p.motor.eps_c * grad_C;
     const VectorXd expected_dh = -0.5 * p.motor.eps_c * grad_h.col(0);
-    EXPECT_LT((dC - expected_dC).norm(), 1e-6 * expected_dC.norm() + 1e-12)
-        << "analytic\n" << dC << "\nnumeric\n" << expected_dC;
+    EXPECT_LT((dC - expected_dC).norm(), 1e-6 * expected_dC.norm() + 1e-12) << "analytic\n"
+                                                                            << dC << "\nnumeric\n"
+                                                                            << expected_dC;
     EXPECT_LT((dh - expected_dh).norm(), 1e-6 * expected_dh.norm() + 1e-12)
-        << "analytic\n" << dh.transpose() << "\nnumeric\n" << expected_dh.transpose();
+        << "analytic\n"
+        << dh.transpose() << "\nnumeric\n"
+        << expected_dh.transpose();
     EXPECT_GT(expected_dC.norm(), 1e-8);
   }
 }
@@ -254,27 +260,26 @@ TEST_P(Validation, MessageNamesParameter) {
 
 INSTANTIATE_TEST_SUITE_P(
     Params, Validation,
-    ::testing::Values(
-        BadParam{"num_sensors", [](Params& p) { p.num_sensors = 0; }},
-        BadParam{"num_motors", [](Params& p) { p.num_motors = -2; }},
-        BadParam{"s4delay", [](Params& p) { p.s4delay = 0; }},
-        BadParam{"s4avg", [](Params& p) { p.s4avg = 10; }},
-        BadParam{"warmup_steps", [](Params& p) { p.warmup_steps = -5; }},
-        BadParam{"running_mean_s", [](Params& p) { p.running_mean_s = 0; }},
-        BadParam{"control_dt", [](Params& p) { p.control_dt = std::nan(""); }},
-        BadParam{"pinv_lambda", [](Params& p) { p.pinv_lambda = -1; }},
-        BadParam{"sox.eps_c", [](Params& p) { p.sox.eps_c = 7; }},
-        BadParam{"sox.eps_a", [](Params& p) { p.sox.eps_a = -0.1; }},
-        BadParam{"sox.sense", [](Params& p) { p.sox.sense = 9; }},
-        BadParam{"sox.creativity", [](Params& p) { p.sox.creativity = 2; }},
-        BadParam{"sox.damping", [](Params& p) { p.sox.damping = 0.5; }},
-        BadParam{"sox.causeaware", [](Params& p) { p.sox.causeaware = 1; }},
-        BadParam{"sox.clip_controller", [](Params& p) { p.sox.clip_controller = 0; }},
-        BadParam{"motor.eps_c", [](Params& p) { p.motor.eps_c = 6; }},
-        BadParam{"motor.squash_size", [](Params& p) { p.motor.squash_size = -1; }},
-        BadParam{"motor.root_e", [](Params& p) { p.motor.root_e = 4; }},
-        BadParam{"motor.adapt_rate", [](Params& p) { p.motor.adapt_rate = 1; }},
-        BadParam{"motor.pain_rate", [](Params& p) { p.motor.pain_rate = 0; }}),
+    ::testing::Values(BadParam{"num_sensors", [](Params& p) { p.num_sensors = 0; }},
+                      BadParam{"num_motors", [](Params& p) { p.num_motors = -2; }},
+                      BadParam{"s4delay", [](Params& p) { p.s4delay = 0; }},
+                      BadParam{"s4avg", [](Params& p) { p.s4avg = 10; }},
+                      BadParam{"warmup_steps", [](Params& p) { p.warmup_steps = -5; }},
+                      BadParam{"running_mean_s", [](Params& p) { p.running_mean_s = 0; }},
+                      BadParam{"control_dt", [](Params& p) { p.control_dt = std::nan(""); }},
+                      BadParam{"pinv_lambda", [](Params& p) { p.pinv_lambda = -1; }},
+                      BadParam{"sox.eps_c", [](Params& p) { p.sox.eps_c = 7; }},
+                      BadParam{"sox.eps_a", [](Params& p) { p.sox.eps_a = -0.1; }},
+                      BadParam{"sox.sense", [](Params& p) { p.sox.sense = 9; }},
+                      BadParam{"sox.creativity", [](Params& p) { p.sox.creativity = 2; }},
+                      BadParam{"sox.damping", [](Params& p) { p.sox.damping = 0.5; }},
+                      BadParam{"sox.causeaware", [](Params& p) { p.sox.causeaware = 1; }},
+                      BadParam{"sox.clip_controller", [](Params& p) { p.sox.clip_controller = 0; }},
+                      BadParam{"motor.eps_c", [](Params& p) { p.motor.eps_c = 6; }},
+                      BadParam{"motor.squash_size", [](Params& p) { p.motor.squash_size = -1; }},
+                      BadParam{"motor.root_e", [](Params& p) { p.motor.root_e = 4; }},
+                      BadParam{"motor.adapt_rate", [](Params& p) { p.motor.adapt_rate = 1; }},
+                      BadParam{"motor.pain_rate", [](Params& p) { p.motor.pain_rate = 0; }}),
     [](const ::testing::TestParamInfo<BadParam>& param_info) {
       std::string name = param_info.param.name;
       for (char& c : name)

@@ -1,10 +1,10 @@
 #include "services/controller/sensor_noise.h"
 
-#include <cmath>
-#include <stdexcept>
-
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+
+#include <cmath>
+#include <stdexcept>
 
 namespace direx::controller {
 namespace {

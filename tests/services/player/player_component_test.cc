@@ -83,7 +83,8 @@ struct Harness {
     models = std::make_unique<Publisher<Model>>(*bus, topic_in(table, "models"));
     options = std::make_unique<Publisher<OptionChoice>>(*bus, topic_in(table, "options"));
     motors = std::make_unique<Subscriber<MotorCommand>>(
-        *bus, topic_in(table, "motors"), [this](const MotorCommand& m, const SampleInfo&) { out.push_back(m); });
+        *bus, topic_in(table, "motors"),
+        [this](const MotorCommand& m, const SampleInfo&) { out.push_back(m); });
     ComponentContext context{*bus, spec, {}, counters, *log};
     component = std::make_unique<PlayerComponent>(context);
   }
@@ -163,9 +164,9 @@ TEST(PlayerComponent, ABadModelOrOptionIsCountedAndTheRobotKeepsItsBehaviour) {
   Eigen::VectorXd y(kMotors);
   for (uint64_t t = 1; t < 400; ++t) {
     if (t == 50) h.models->publish(ModelOf(Network(kSensors + 1), 2));  // wrong dimensions
-    if (t == 100) h.Choose(7);                                         // no primitive 7
-    if (t == 150) h.Choose(-1, {std::nan(""), 0.5});                   // NaN weights
-    if (t == 200) h.Choose(-1, {0.5, 0.5, 0.0});                       // one weight too many
+    if (t == 100) h.Choose(7);                                          // no primitive 7
+    if (t == 150) h.Choose(-1, {std::nan(""), 0.5});                    // NaN weights
+    if (t == 200) h.Choose(-1, {0.5, 0.5, 0.0});                        // one weight too many
     h.Sense(t, 0);
     reference.Step(X(t, 0), y);
     ASSERT_EQ(h.out.size(), t + 1);

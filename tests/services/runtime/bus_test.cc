@@ -175,22 +175,26 @@ void exclusive_ownership_strongest_wins(Bus& bus_a, Bus& bus_b) {
     p.set_seq(1000 + round);
     weak->publish(p);
   }
-  ASSERT_TRUE(wait_until([&] {
-    std::lock_guard<std::mutex> lock(mutex);
-    return !seen.empty() && seen.back() == 2049;
-  }, 5s));
+  ASSERT_TRUE(wait_until(
+      [&] {
+        std::lock_guard<std::mutex> lock(mutex);
+        return !seen.empty() && seen.back() == 2049;
+      },
+      5s));
   {
     std::lock_guard<std::mutex> lock(mutex);
     for (size_t i = seen.size() - 10; i < seen.size(); ++i) EXPECT_GE(seen[i], 2000u);
   }
   // The strong writer leaves: the weak one takes over.
   strong.reset();
-  ASSERT_TRUE(wait_until([&] {
-    p.set_seq(3000);
-    weak->publish(p);
-    std::lock_guard<std::mutex> lock(mutex);
-    return seen.back() == 3000;
-  }, 5s));
+  ASSERT_TRUE(wait_until(
+      [&] {
+        p.set_seq(3000);
+        weak->publish(p);
+        std::lock_guard<std::mutex> lock(mutex);
+        return seen.back() == 3000;
+      },
+      5s));
 }
 
 TEST(MemoryBus, ExclusiveOwnershipStrongestWriterWinsAndFailsOver) {
@@ -208,7 +212,8 @@ void garbage_is_counted_and_good_messages_still_arrive(Bus& bus) {
   const auto topic = topic_of<Ping>("ping", Qos::kStream);
   std::atomic<int> good{0};
   Counters counters;
-  Subscriber<Ping> sub(bus, topic, [&](const Ping&, const SampleInfo&) { good++; }, &counters);
+  Subscriber<Ping> sub(
+      bus, topic, [&](const Ping&, const SampleInfo&) { good++; }, &counters);
   Publisher<Ping> pub(bus, topic);
   ASSERT_TRUE(pub.writer().wait_for_readers(1, 5s));
   ASSERT_TRUE(sub.reader().wait_for_writers(1, 5s));
@@ -312,15 +317,17 @@ TEST(DdsBus, DiscoveryReportsRemoteEndpoints) {
   auto b = dds_bus(kDomain(), "observer");
   const auto topic = topic_of<SensorSample>("sensors", Qos::kStream);
   Publisher<SensorSample> pub(*a, topic);
-  EXPECT_TRUE(wait_until([&] {
-    for (const auto& e : b->discovered_endpoints()) {
-      if (e.topic == "sensors" && e.is_writer && e.type == "direx.SensorSample" && e.keyed &&
-          e.participant_name == "announcer") {
-        return true;
-      }
-    }
-    return false;
-  }, 5s));
+  EXPECT_TRUE(wait_until(
+      [&] {
+        for (const auto& e : b->discovered_endpoints()) {
+          if (e.topic == "sensors" && e.is_writer && e.type == "direx.SensorSample" && e.keyed &&
+              e.participant_name == "announcer") {
+            return true;
+          }
+        }
+        return false;
+      },
+      5s));
 }
 
 TEST(MemoryBus, RejectsSecondTypeOnOneTopic) {

@@ -14,7 +14,8 @@ TEST(Process, ReportsTheChildsCpuTimeAfterItExits) {
   // A busy shell loop: a few hundred ms of CPU in the child, none in us.
   Process busy("/bin/sh", {"-c", "i=0; while [ $i -lt 300000 ]; do i=$((i+1)); done"});
   ASSERT_EQ(busy.wait_exit(std::chrono::seconds(60)), 0);
-  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const double wall =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   const auto cpu = busy.cpu_seconds();
   ASSERT_TRUE(cpu.has_value());
   EXPECT_GT(*cpu, 0.05);

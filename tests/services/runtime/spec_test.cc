@@ -39,7 +39,7 @@ TEST(Spec, DefaultsComeFromTheDefaultsFileAndGetOneSphere) {
 TEST(Spec, FileOverridesDefaultsEvenWithZero) {
   const auto path = write_temp("zero.pbtxt", "demo { messages: 0 }\nduration_s: 3.5\n");
   const ExperimentSpec spec = load_spec(path, {});
-  EXPECT_EQ(spec.demo().messages(), 0u);     // explicit zero is kept
+  EXPECT_EQ(spec.demo().messages(), 0u);        // explicit zero is kept
   EXPECT_EQ(spec.demo().payload_bytes(), 64u);  // untouched default
   EXPECT_EQ(spec.duration_s(), 3.5);
 }
@@ -59,13 +59,14 @@ TEST(Spec, SyntaxErrorNamesFileLineAndColumn) {
 }
 
 TEST(Spec, MissingFileIsNamed) {
-  EXPECT_THAT(error_of([] { load_spec("/nonexistent/x.pbtxt", {}); }), HasSubstr("/nonexistent/x.pbtxt"));
+  EXPECT_THAT(error_of([] { load_spec("/nonexistent/x.pbtxt", {}); }),
+              HasSubstr("/nonexistent/x.pbtxt"));
 }
 
 TEST(Spec, OverridesSetNestedRepeatedAndEnumFields) {
-  const ExperimentSpec spec =
-      load_spec("", {"demo.messages=7", "robots[0].kind=HEXAPOD", "robots[1].id=5",
-                     "network.interfaces=127.0.0.1, 127.0.0.2", "name=run a", "sim.sphere={diameter: 2}"});
+  const ExperimentSpec spec = load_spec(
+      "", {"demo.messages=7", "robots[0].kind=HEXAPOD", "robots[1].id=5",
+           "network.interfaces=127.0.0.1, 127.0.0.2", "name=run a", "sim.sphere={diameter: 2}"});
   EXPECT_EQ(spec.demo().messages(), 7u);
   ASSERT_EQ(spec.robots_size(), 2);
   EXPECT_EQ(spec.robots(0).kind(), HEXAPOD);

@@ -1,6 +1,8 @@
 // The gettid cache (services/runtime/syscall_shim.cc) must answer exactly what
 // the kernel would, in every thread and after fork, and forward every other
 // system call unchanged, errno included.
+#include "services/runtime/syscall_shim.h"
+
 #include <dlfcn.h>
 #include <fcntl.h>
 #include <gtest/gtest.h>
@@ -12,8 +14,6 @@
 #include <set>
 #include <thread>
 #include <vector>
-
-#include "services/runtime/syscall_shim.h"
 
 namespace direx {
 namespace {

@@ -62,7 +62,8 @@ struct Harness {
     sensors = std::make_unique<Publisher<SensorSample>>(*bus, topic_in(table, "sensors"));
     motors = std::make_unique<Publisher<MotorCommand>>(*bus, topic_in(table, "motors"));
     models = std::make_unique<Subscriber<Model>>(
-        *bus, topic_in(table, "models"), [this](const Model& m, const SampleInfo&) { got.push_back(m); });
+        *bus, topic_in(table, "models"),
+        [this](const Model& m, const SampleInfo&) { got.push_back(m); });
     metrics = std::make_unique<Subscriber<Metric>>(
         *bus, topic_in(table, "metrics"),
         [this](const Metric& m, const SampleInfo&) { metric_names.push_back(m.name()); });
@@ -83,8 +84,8 @@ struct Harness {
 };
 
 fs::path TempDir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("direx-trainer-test-" + name + "-" +
-                                                  std::to_string(::getpid()));
+  const fs::path d =
+      fs::temp_directory_path() / ("direx-trainer-test-" + name + "-" + std::to_string(::getpid()));
   fs::remove_all(d);
   fs::create_directories(d);
   return d;
