@@ -27,6 +27,8 @@ void Validate(const SegmenterParams& p) {
   Require(p.washout >= 0, "washout must be >= 0");
   Require(p.max_behaviours >= 1 && p.max_behaviours <= 64, "max_behaviours must be in [1, 64]");
   Require(std::isfinite(p.aperture) && p.aperture > 0, "aperture must be > 0");
+  Require(std::isfinite(p.evidence_aperture) && p.evidence_aperture >= 0,
+          "evidence_aperture must be >= 0 (0: aperture)");
   Require(std::isfinite(p.min_share) && p.min_share >= 0 && p.min_share < 1,
           "min_share must be in [0, 1)");
   Require(std::isfinite(p.ridge) && p.ridge >= 0, "ridge must be >= 0");
@@ -50,6 +52,8 @@ PrimitiveTrainer::PrimitiveTrainer(const EsnParams& esn, int sensors, int motors
   evidence_ = Eigen::VectorXd::Zero(params_.max_behaviours);
   window_states_ = Eigen::MatrixXd::Zero(n, params_.window);
   y_prev_ = Eigen::VectorXd::Zero(motors);
+  mean_ = Eigen::VectorXd::Zero(n);
+  centred_ = Eigen::VectorXd::Zero(n);
   u_ = Eigen::VectorXd::Zero(sensors + motors);
 }
 
@@ -74,10 +78,17 @@ void PrimitiveTrainer::Add(const Eigen::Ref<const Eigen::VectorXd>& sensors,
   y_prev_ = motors;
 
   Step(reservoir_, state_, u_);
-  const Eigen::VectorXd& x = state_.x;
 
   labels_.push_back(-1);
   if (t < params_.washout) return;
+  const Eigen::VectorXd* seen = &state_.x;
+  if (params_.centre) {
+    ++mean_count_;
+    mean_ += (state_.x - mean_) / static_cast<double>(mean_count_);
+    centred_ = state_.x - mean_;
+    seen = &centred_;
+  }
+  const Eigen::VectorXd& x = *seen;
   window_states_.col(t % params_.window) = x;
   const double energy = x.squaredNorm();
   const int k_count = behaviours();
@@ -86,7 +97,7 @@ void PrimitiveTrainer::Add(const Eigen::Ref<const Eigen::VectorXd>& sensors,
     const double rate = 1.0 / params_.evidence_tau_steps;
     for (int k = 0; k < k_count; ++k) {
       scratch_.noalias() = conceptors_[static_cast<std::size_t>(k)] * x;
-      const double e = x.dot(scratch_) / energy;
+      const double e = x.dot(scratch_) / energy / self_evidence_[static_cast<std::size_t>(k)];
       evidence_[k] += rate * (e - evidence_[k]);
       if (best < 0 || evidence_[k] > evidence_[best]) best = k;
     }
@@ -102,7 +113,14 @@ void PrimitiveTrainer::Add(const Eigen::Ref<const Eigen::VectorXd>& sensors,
 
 void PrimitiveTrainer::NewBehaviour(int last_step) {
   const Eigen::MatrixXd R = Correlation(window_states_);
-  conceptors_.push_back(ConceptorFromCorrelation(R, params_.aperture));
+  conceptors_.push_back(ConceptorFromCorrelation(
+      R, params_.evidence_aperture > 0 ? params_.evidence_aperture : params_.aperture));
+  // The evidence is relative to what the conceptor gives the states it was made from
+  // (their energy-weighted mean evidence, tr(C R) / tr(R)), so that the threshold means
+  // "explained as well as its own window" at any aperture.
+  const double trace = R.trace();
+  const double self = trace > 0 ? (conceptors_.back() * R).trace() / trace : 1.0;
+  self_evidence_.push_back(self > 1e-12 ? self : 1.0);
   const int k = behaviours() - 1;
   for (int s = last_step - params_.window + 1; s <= last_step; ++s) {
     labels_[static_cast<std::size_t>(s)] = k;
@@ -113,28 +131,51 @@ void PrimitiveTrainer::NewBehaviour(int last_step) {
 }
 
 TrainedPrimitives PrimitiveTrainer::Train() const {
+  return TrainOn(labels_, behaviours(), found_at_);
+}
+
+TrainedPrimitives PrimitiveTrainer::Train(const std::vector<int>& labels) const {
+  Require(
+      static_cast<int>(labels.size()) == steps(),
+      "labels: " + std::to_string(labels.size()) + " for " + std::to_string(steps()) + " steps");
+  int count = 0;
+  for (int l : labels) {
+    Require(l >= -1 && l < params_.max_behaviours,
+            "label " + std::to_string(l) + " outside [-1, max_behaviours)");
+    count = std::max(count, l + 1);
+  }
+  std::vector<int> found(static_cast<std::size_t>(count), -1);
+  for (int t = 0; t < steps(); ++t) {
+    const int l = labels[static_cast<std::size_t>(t)];
+    if (l >= 0 && found[static_cast<std::size_t>(l)] < 0) found[static_cast<std::size_t>(l)] = t;
+  }
+  return TrainOn(labels, count, found);
+}
+
+TrainedPrimitives PrimitiveTrainer::TrainOn(const std::vector<int>& labels_in, int behaviour_count,
+                                            const std::vector<int>& found_at) const {
   const int T = steps();
   const int n = reservoir_.params.reservoir_size;
   const int counted = std::max(1, T - params_.washout);
   // Keep the behaviours with their share of the stream, in the order found.
-  std::vector<int> count(static_cast<std::size_t>(behaviours()), 0);
-  for (int l : labels_) {
+  std::vector<int> count(static_cast<std::size_t>(behaviour_count), 0);
+  for (int l : labels_in) {
     if (l >= 0) ++count[static_cast<std::size_t>(l)];
   }
   std::vector<int> index(count.size(), -1);
   TrainedPrimitives out;
   int kept = 0;
   for (std::size_t k = 0; k < count.size(); ++k) {
-    if (static_cast<double>(count[k]) >= params_.min_share * counted) {
+    if (count[k] > 0 && static_cast<double>(count[k]) >= params_.min_share * counted) {
       index[k] = kept++;
       out.steps.push_back(count[k]);
-      out.found_at_step.push_back(found_at_[k]);
+      out.found_at_step.push_back(found_at[k]);
     }
   }
   if (kept == 0) throw std::runtime_error("no behaviour found in " + std::to_string(T) + " steps");
-  out.labels.resize(labels_.size());
-  for (std::size_t s = 0; s < labels_.size(); ++s) {
-    out.labels[s] = labels_[s] >= 0 ? index[static_cast<std::size_t>(labels_[s])] : -1;
+  out.labels.resize(labels_in.size());
+  for (std::size_t s = 0; s < labels_in.size(); ++s) {
+    out.labels[s] = labels_in[s] >= 0 ? index[static_cast<std::size_t>(labels_in[s])] : -1;
   }
 
   // Pass 1: the native reservoir over the stream; each primitive's correlation over its

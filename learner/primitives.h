@@ -4,7 +4,8 @@
 // the step before). `PrimitiveTrainer` cuts the stream into behaviours by conceptor
 // evidence as it arrives: the smoothed evidence of conceptor C_k for the state x is
 // e_k = xᵀ C_k x / xᵀ x (the share of the state's energy inside behaviour k's state
-// ellipsoid, Jaeger 2014 §3.12); a step is explained when max_k e_k reaches a
+// ellipsoid, Jaeger 2014 §3.12), relative to the same share for the window C_k was made
+// from; a step is explained when max_k e_k reaches a
 // threshold, and `window` consecutive unexplained steps become a new behaviour with
 // the conceptor of their states. `Train` then recomputes each behaviour's conceptor
 // from all its steps and fits one readout y_t = W_out x_t over the states driven
@@ -36,6 +37,11 @@ struct SegmenterParams {
   int washout = 100;                ///< first steps of the stream, never labelled
   int max_behaviours = 8;
   double aperture = 10.0;
+  /// Evidence on x − (running mean of all states so far) instead of x: the shared part of
+  /// every state (bias, mean posture) no longer explains every window.
+  bool centre = false;
+  /// Aperture of the segmentation conceptors; 0 = `aperture` (stored conceptors always use it).
+  double evidence_aperture = 0.0;
   /// A behaviour with fewer than this share of the stream's steps is dropped by Train.
   double min_share = 0.02;
   double ridge = 1e-4;  ///< readout ridge on X Xᵀ / L
@@ -70,6 +76,7 @@ class PrimitiveTrainer {
   void reserve(int steps);
 
   int steps() const { return static_cast<int>(labels_.size()); }
+  const SegmenterParams& params() const { return params_; }
   int behaviours() const { return static_cast<int>(conceptors_.size()); }
   /// Online labels so far (−1 = not explained yet).
   const std::vector<int>& labels() const { return labels_; }
@@ -77,9 +84,15 @@ class PrimitiveTrainer {
   /// Final conceptors, readout and per-primitive NRMSE. Deterministic in the stream.
   /// Throws std::runtime_error if no behaviour survives.
   TrainedPrimitives Train() const;
+  /// The same training with labels from elsewhere (one per step, −1 = none, at most
+  /// `max_behaviours` labels), e.g. a descriptor-based segmentation. Throws
+  /// std::invalid_argument on a wrong size or label.
+  TrainedPrimitives Train(const std::vector<int>& labels) const;
 
  private:
   void NewBehaviour(int last_step);
+  TrainedPrimitives TrainOn(const std::vector<int>& labels, int behaviours,
+                            const std::vector<int>& found_at) const;
 
   EsnModel reservoir_;
   int sensors_, motors_;
@@ -88,9 +101,12 @@ class PrimitiveTrainer {
   Eigen::MatrixXd Y_;  ///< motors, m x capacity
   std::vector<int> labels_;
   std::vector<int> found_at_;
-  std::vector<Eigen::MatrixXd> conceptors_;
+  std::vector<Eigen::MatrixXd> conceptors_;  ///< segmentation conceptors (evidence only)
+  std::vector<double> self_evidence_;        ///< per conceptor: tr(C R) / tr(R) of its window
   EsnState state_;
   Eigen::VectorXd evidence_, scratch_;
+  Eigen::VectorXd mean_, centred_;  ///< running mean of the states after washout; x − mean
+  long mean_count_ = 0;
   Eigen::MatrixXd window_states_;  ///< ring buffer of the last `window` states, N x window
   Eigen::VectorXd y_prev_, u_;
   int unexplained_ = 0;

@@ -35,7 +35,7 @@ direx_library(direx_monitor_metrics
 direx_library(direx_monitor_behaviour
   SOURCES behaviour.cc descriptors.cc
   DEPS Eigen3::Eigen
-  TESTS behaviour_test.cc)
+  TESTS behaviour_test.cc descriptors_test.cc)
 
 # report.md with gnuplot plots from a run folder, and its behaviour summary.
 direx_library(direx_monitor_report

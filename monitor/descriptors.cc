@@ -103,6 +103,16 @@ int CountDistinct(const std::vector<Descriptor>& ds) {
   return static_cast<int>(kept.size());
 }
 
+bool IsRoll(const Descriptor& d) { return d.coherence >= kRollCoherence && d.speed >= kRollSpeed; }
+
+int CountDistinctRolls(const std::vector<Descriptor>& ds) {
+  std::vector<Descriptor> rolls;
+  for (const Descriptor& d : ds) {
+    if (IsRoll(d)) rolls.push_back(d);
+  }
+  return CountDistinct(rolls);
+}
+
 bool Reproduces(const Descriptor& replay, const Descriptor& target, double speed_tol,
                 double axis_tol_deg) {
   if (!(target.speed > 0)) return false;
@@ -200,6 +210,124 @@ Clustering ClusterWindows(const Trajectory& traj, int begin, int end, int window
     }
   }
   return out;
+}
+
+std::vector<int> AxisClusterLabels(const Trajectory& traj, int begin, int end, int k,
+                                   double max_angle_deg, double smooth_steps, double body_length_m,
+                                   std::uint64_t seed, int omega_offset) {
+  RequireOmega(traj, omega_offset);
+  if (k < 1 || !(max_angle_deg > 0) || !(smooth_steps >= 1) || !(body_length_m > 0))
+    throw std::invalid_argument("AxisClusterLabels: bad arguments");
+  const int T = static_cast<int>(traj.steps());
+  begin = std::max(0, begin);
+  end = std::min(end, T);
+  std::vector<int> labels(static_cast<std::size_t>(T), -1);
+  using V3 = std::array<double, 3>;
+  auto unit = [](V3 v) {
+    const double n = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+    if (n > 1e-12) {
+      for (double& c : v) c /= n;
+    }
+    return std::pair<V3, bool>{v, n > 1e-12};
+  };
+  auto dot = [](const V3& a, const V3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; };
+  // The smoothed direction of every rolling step.
+  std::vector<V3> f;
+  std::vector<int> at;
+  V3 ema{0, 0, 0};
+  const double rate = 1.0 / smooth_steps;
+  const std::size_t ns = static_cast<std::size_t>(traj.num_sensors);
+  for (int t = begin; t < end; ++t) {
+    const double* w =
+        &traj.sensors[static_cast<std::size_t>(t) * ns + static_cast<std::size_t>(omega_offset)];
+    const auto [dir, ok] = unit({w[0], w[1], w[2]});
+    if (!ok) continue;
+    for (std::size_t i = 0; i < 3; ++i) ema[i] += rate * (dir[i] - ema[i]);
+    const auto [smooth, moving] = unit(ema);
+    if (!moving || traj.speed[static_cast<std::size_t>(t)] < kRollSpeed * body_length_m) continue;
+    f.push_back(smooth);
+    at.push_back(t);
+  }
+  const int n = static_cast<int>(f.size());
+  if (n == 0) return labels;
+  k = std::min(k, n);
+  std::mt19937_64 rng(seed);
+  std::vector<V3> best_c;
+  double best_score = -std::numeric_limits<double>::infinity();
+  std::vector<int> assign(static_cast<std::size_t>(n), 0);
+  for (int restart = 0; restart < 10; ++restart) {
+    std::vector<V3> c{
+        f[static_cast<std::size_t>(std::uniform_int_distribution<int>(0, n - 1)(rng))]};
+    while (static_cast<int>(c.size()) < k) {
+      std::vector<double> d(static_cast<std::size_t>(n));
+      for (int i = 0; i < n; ++i) {
+        double m = std::numeric_limits<double>::infinity();
+        for (const V3& cc : c) m = std::min(m, 1.0 - dot(f[static_cast<std::size_t>(i)], cc));
+        d[static_cast<std::size_t>(i)] = std::max(0.0, m);
+      }
+      std::discrete_distribution<int> pick(d.begin(), d.end());
+      c.push_back(f[static_cast<std::size_t>(pick(rng))]);
+    }
+    double score = 0;
+    for (int iter = 0; iter < 50; ++iter) {
+      bool changed = false;
+      score = 0;
+      std::vector<V3> sum(static_cast<std::size_t>(k), V3{0, 0, 0});
+      for (int i = 0; i < n; ++i) {
+        int arg = 0;
+        for (int j = 1; j < k; ++j) {
+          if (dot(f[static_cast<std::size_t>(i)], c[static_cast<std::size_t>(j)]) >
+              dot(f[static_cast<std::size_t>(i)], c[static_cast<std::size_t>(arg)]))
+            arg = j;
+        }
+        changed = changed || assign[static_cast<std::size_t>(i)] != arg;
+        assign[static_cast<std::size_t>(i)] = arg;
+        score += dot(f[static_cast<std::size_t>(i)], c[static_cast<std::size_t>(arg)]);
+        for (std::size_t q = 0; q < 3; ++q)
+          sum[static_cast<std::size_t>(arg)][q] += f[static_cast<std::size_t>(i)][q];
+      }
+      for (int j = 0; j < k; ++j) {
+        const auto [u, ok] = unit(sum[static_cast<std::size_t>(j)]);
+        if (ok) c[static_cast<std::size_t>(j)] = u;
+      }
+      if (!changed && iter > 0) break;
+    }
+    if (score > best_score) {
+      best_score = score;
+      best_c = c;
+    }
+  }
+  // Label the steps within the angle of their nearest direction; number by size.
+  const double min_cos = std::cos(max_angle_deg * M_PI / 180.0);
+  std::vector<int> raw(static_cast<std::size_t>(n), -1), count(static_cast<std::size_t>(k), 0);
+  for (int i = 0; i < n; ++i) {
+    int arg = 0;
+    for (int j = 1; j < k; ++j) {
+      if (dot(f[static_cast<std::size_t>(i)], best_c[static_cast<std::size_t>(j)]) >
+          dot(f[static_cast<std::size_t>(i)], best_c[static_cast<std::size_t>(arg)]))
+        arg = j;
+    }
+    if (dot(f[static_cast<std::size_t>(i)], best_c[static_cast<std::size_t>(arg)]) >= min_cos) {
+      raw[static_cast<std::size_t>(i)] = arg;
+      ++count[static_cast<std::size_t>(arg)];
+    }
+  }
+  std::vector<int> order(static_cast<std::size_t>(k));
+  for (int j = 0; j < k; ++j) order[static_cast<std::size_t>(j)] = j;
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
+    return count[static_cast<std::size_t>(a)] > count[static_cast<std::size_t>(b)];
+  });
+  std::vector<int> rank(static_cast<std::size_t>(k), -1);
+  for (int r = 0; r < k; ++r) {
+    if (count[static_cast<std::size_t>(order[static_cast<std::size_t>(r)])] > 0)
+      rank[static_cast<std::size_t>(order[static_cast<std::size_t>(r)])] = r;
+  }
+  for (int i = 0; i < n; ++i) {
+    if (raw[static_cast<std::size_t>(i)] >= 0)
+      labels[static_cast<std::size_t>(at[static_cast<std::size_t>(i)])] =
+          rank[static_cast<std::size_t>(raw[static_cast<std::size_t>(i)])];
+  }
+  return labels;
 }
 
 double AdjustedRandIndex(const std::vector<int>& a, const std::vector<int>& b) {

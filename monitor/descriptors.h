@@ -41,6 +41,15 @@ bool Distinct(const Descriptor& a, const Descriptor& b);
 // The size of a largest set of pairwise distinct descriptors, found greedily in the given
 // order (callers order by share).
 int CountDistinct(const std::vector<Descriptor>& ds);
+// A behaviour that is one roll: its axis holds (coherence ≥ 0.8) and it moves (≥ 0.2 L/s).
+// A mixture of rolls has a mean axis that no roll has, and noise has distinct mean axes
+// too (docs/RESULTS.md, the noise-driven control), so only rolls are compared for
+// "distinct behaviours found".
+constexpr double kRollCoherence = 0.8;
+constexpr double kRollSpeed = 0.2;
+bool IsRoll(const Descriptor& d);
+// CountDistinct over the descriptors that are rolls.
+int CountDistinctRolls(const std::vector<Descriptor>& ds);
 // A replay reproduces `target` when its speed is within `speed_tol` (relative) and its
 // axis within `axis_tol_deg`.
 bool Reproduces(const Descriptor& replay, const Descriptor& target, double speed_tol = 0.15,
@@ -57,6 +66,18 @@ struct Clustering {
 Clustering ClusterWindows(const Trajectory& traj, int begin, int end, int window_steps,
                           double body_length_m, int max_k, std::uint64_t seed,
                           int omega_offset = 3);
+
+// Segmentation by the rolling axis itself (the trainer's `AXIS_CLUSTERS`, a control for
+// the conceptor-evidence cut: behaviours that are pure rolls by construction). The
+// body-frame rolling direction ω/|ω| is smoothed (EMA over `smooth_steps`), the steps
+// that roll (planar speed ≥ kRollSpeed body lengths/s) are clustered on the unit sphere
+// into `k` directions (spherical k-means, k-means++ seeding with `seed`, 10 restarts),
+// and a step is labelled with its direction when it lies within `max_angle_deg` of it
+// (−1 otherwise, and for steps outside [begin, end)). Labels are numbered by size, largest
+// first; a direction with no step within the angle gets no label.
+std::vector<int> AxisClusterLabels(const Trajectory& traj, int begin, int end, int k,
+                                   double max_angle_deg, double smooth_steps, double body_length_m,
+                                   std::uint64_t seed, int omega_offset = 3);
 
 // Adjusted Rand index of two labelings of the same items (labels < 0 are left out of both).
 double AdjustedRandIndex(const std::vector<int>& a, const std::vector<int>& b);

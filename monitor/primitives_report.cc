@@ -152,6 +152,7 @@ nlohmann::json summarize_primitives(const std::string& run_dir_arg,
     std::vector<Descriptor> targets;
     for (int k = 0; k < K; ++k) targets.push_back(Target(model.primitives(k)));
     r["distinct_behaviours"] = sphere ? CountDistinct(targets) : K;
+    r["distinct_rolls"] = sphere ? CountDistinctRolls(targets) : K;
     r["replayed"] = replayed;
     r["reproduced"] = reproduced;
     r["best_replay_speed"] = best_speed;
@@ -160,6 +161,11 @@ nlohmann::json summarize_primitives(const std::string& run_dir_arg,
       md << "\nReproduced " << reproduced << " of " << replayed << " played; best replay speed "
          << Fmt(best_speed) << " L/s against homeokinesis' " << Fmt(explore.speed)
          << " L/s over its exploration.\n";
+    }
+    if (sphere) {
+      md << "Distinct behaviours: " << r["distinct_rolls"].get<int>()
+         << " that are one roll (coherence >= " << kRollCoherence << ", >= " << kRollSpeed
+         << " L/s); " << r["distinct_behaviours"].get<int>() << " counting mixtures.\n";
     }
     dat.close();
     if (replayed > 0) {

@@ -63,6 +63,8 @@ learner::SegmenterParams SegmenterFor(const ExperimentSpec& spec, double control
   if (c.aperture() > 0) p.aperture = c.aperture();
   if (c.min_share() > 0) p.min_share = c.min_share();
   if (c.loading().ridge_out() > 0) p.ridge = c.loading().ridge_out();
+  p.centre = c.evidence() == TrainerConfig::CENTRED;
+  p.evidence_aperture = c.evidence_aperture();
   return p;
 }
 
@@ -290,20 +292,39 @@ void TrainerComponent::Train(RobotTrainer& r) {
   r.trained = true;
   r.sensors.clear();
   r.motors.clear();
+  const RobotSpec* spec_robot = RobotOf(spec_, r.id);
+  const bool sphere = spec_robot == nullptr || spec_robot->kind() == SPHERE;
+  const bool has_omega = sphere && r.traj.num_sensors >= 6;
+  const double L = BodyLength(spec_, r.id);
+  const TrainerConfig& config = spec_.trainer();
+  const bool by_axis = config.segmentation() == TrainerConfig::AXIS_CLUSTERS;
+  if (by_axis && !has_omega) {
+    log_.error(
+        "robot {}: trainer.segmentation AXIS_CLUSTERS needs a sphere with angular "
+        "velocity sensors; training skipped",
+        r.id);
+    return;
+  }
   const auto t0 = std::chrono::steady_clock::now();
   learner::TrainedPrimitives p;
   try {
-    p = r.trainer->Train();
+    if (by_axis) {
+      const int k = config.max_primitives() > 0 ? static_cast<int>(config.max_primitives()) : 8;
+      const double angle = config.cluster_max_angle_deg() > 0 ? config.cluster_max_angle_deg() : 20;
+      const int steps = r.trainer->steps();
+      p = r.trainer->Train(
+          monitor::AxisClusterLabels(r.traj, r.trainer->params().washout, steps, k, angle,
+                                     r.trainer->params().evidence_tau_steps, L,
+                                     derive_seed(spec_.seed(), "trainer_axis", r.id)));
+    } else {
+      p = r.trainer->Train();
+    }
   } catch (const std::exception& e) {
     log_.error("robot {}: training on {} steps failed: {}", r.id, r.trainer->steps(), e.what());
     return;
   }
   const double train_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  const RobotSpec* spec_robot = RobotOf(spec_, r.id);
-  const bool sphere = spec_robot == nullptr || spec_robot->kind() == SPHERE;
-  const bool has_omega = sphere && r.traj.num_sensors >= 6;
-  const double L = BodyLength(spec_, r.id);
   const int K = static_cast<int>(p.network.primitives.size());
   const int steps = static_cast<int>(p.labels.size());
 
@@ -366,6 +387,7 @@ void TrainerComponent::Train(RobotTrainer& r) {
   for (int k : order) by_share.push_back(descriptors[static_cast<std::size_t>(k)]);
   const int distinct = has_omega ? monitor::CountDistinct(by_share) : K;
   report["distinct_behaviours"] = distinct;
+  report["distinct_rolls"] = has_omega ? monitor::CountDistinctRolls(by_share) : K;
   // Baseline: windowed descriptors clustered (5 s windows), agreement with the
   // evidence labels (each window's majority label).
   double ari = std::nan("");
@@ -394,6 +416,13 @@ void TrainerComponent::Train(RobotTrainer& r) {
                           {"k", cl.k},
                           {"bic", cl.bic},
                           {"adjusted_rand_index", ari}};
+  }
+  report["segmentation"] = by_axis ? "axis_clusters" : "evidence";
+  if (by_axis) {
+    // How the conceptor-evidence cut (which ran on the same stream) agrees with the rolls.
+    report["evidence_vs_axis_adjusted_rand_index"] =
+        monitor::AdjustedRandIndex(r.trainer->labels(), p.labels);
+    report["evidence_behaviours"] = r.trainer->behaviours();
   }
   report["train_wall_s"] = train_s;
   r.report = report;

@@ -101,6 +101,48 @@ TEST(PrimitiveTrainer, RefusesBadSamplesAndParams) {
   EXPECT_THROW(trainer.Train(), std::runtime_error);  // nothing found yet
 }
 
+// Labels from elsewhere (a descriptor-based cut) train the same way: the truth's labels give
+// two primitives whose steps are the truth's, and the order of the labels is kept.
+TEST(PrimitiveTrainer, TrainsOnLabelsFromElsewhere) {
+  const PrimitiveTrainer trainer = Stream(3);
+  std::vector<int> truth(6000);
+  for (int t = 0; t < 6000; ++t) truth[static_cast<std::size_t>(t)] = t < 50 ? -1 : 1 - Truth(t);
+  const TrainedPrimitives p = trainer.Train(truth);
+  ASSERT_EQ(p.network.primitives.size(), 2u);
+  EXPECT_EQ(p.labels, truth);
+  EXPECT_EQ(p.steps[0], 2000);  // label 0 = behaviour B here
+  EXPECT_EQ(p.found_at_step[0], 2000);
+  EXPECT_EQ(p.found_at_step[1], 50);
+  for (double e : p.nrmse) EXPECT_LT(e, 0.25);
+  std::vector<int> bad = truth;
+  bad[10] = Seg().max_behaviours;
+  EXPECT_THROW(trainer.Train(bad), std::invalid_argument);
+  EXPECT_THROW(trainer.Train(std::vector<int>(10, 0)), std::invalid_argument);
+}
+
+// The evidence is relative to the window a conceptor was made from, so a small aperture
+// (a conceptor that gives its own states little energy) still recognises its behaviour.
+TEST(PrimitiveTrainer, RecognisesABehaviourAtASmallEvidenceAperture) {
+  SegmenterParams seg = Seg();
+  seg.evidence_aperture = 0.5;
+  PrimitiveTrainer trainer(Esn(5), kSensors, kMotors, seg);
+  Eigen::VectorXd x, y;
+  for (int t = 0; t < 6000; ++t) {
+    Sample(Truth(t), t, x, y);
+    trainer.Add(x, y);
+  }
+  EXPECT_EQ(trainer.behaviours(), 2);
+  int agree = 0, labelled = 0;
+  for (int t = 0; t < 6000; ++t) {
+    const int l = trainer.labels()[static_cast<std::size_t>(t)];
+    if (l < 0) continue;
+    ++labelled;
+    agree += l == Truth(t);
+  }
+  EXPECT_GT(labelled, 5000);
+  EXPECT_GT(agree, 0.95 * labelled);
+}
+
 // Driven by a behaviour's sensors, the player under that behaviour's conceptor gives its
 // motors; under the other conceptor it does clearly worse.
 TEST(PrimitivePlayer, RegeneratesEachBehavioursMotorsFromItsSensors) {
