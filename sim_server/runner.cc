@@ -93,10 +93,12 @@ struct SimRunner::Impl {
     std::vector<double> incoming;
     bool incoming_reset = false;  // MotorCommand.reset_after
     uint64_t incoming_reset_seed = 0;
+    std::string incoming_source;  // MotorCommand.source
     // Command applied this iteration, and whether a new episode follows it.
     std::vector<double> command;
     bool reset_after = false;
     uint64_t reset_seed = 0;
+    std::string source;  // of the command applied; empty when the last was held
     SensorSample sample;
     PoseFrame frame;
   };
@@ -112,6 +114,8 @@ struct SimRunner::Impl {
       const RobotKind kind = r.kind() == HEXAPOD ? RobotKind::kHexapod : RobotKind::kSphere;
       robot->world = std::make_unique<World>(spec.sim(), kind, robot->seed);
       robot->incoming.reserve(64);
+      robot->incoming_source.reserve(64);
+      robot->source.reserve(64);
       robot->command.assign(static_cast<std::size_t>(robot->world->numMotors()), 0.0);
       robot->sample.set_robot_id(r.id());
       robot->sample.set_num_motors(static_cast<uint32_t>(robot->world->numMotors()));
@@ -156,6 +160,7 @@ struct SimRunner::Impl {
       r.incoming.assign(m.values().begin(), m.values().end());
       r.incoming_reset = m.reset_after();
       r.incoming_reset_seed = m.reset_seed();
+      r.incoming_source.assign(m.source());
       r.command_tick = m.tick();
       r.fresh = true;
     }
@@ -272,6 +277,7 @@ struct SimRunner::Impl {
       ts->set_body_height(t.body_height);
       setVec(ts->mutable_up(), t.up);
       setEnergy(s.mutable_energy(), w.energy());
+      s.set_command_source(r.source);
       s.set_achieved_rtf(achieved);
       s.set_lag_s(lag);
       s.set_publish_time_ns(static_cast<uint64_t>(wall_time_ns()));
@@ -295,24 +301,43 @@ struct SimRunner::Impl {
   }
 
   // Lock-step: every robot's command for its current tick, or the held one.
+  //
+  // A writer of `motors` that is lost while the sim waits (its participant's lease
+  // expired: kill -9 of the player) ends the wait at once: the commands the next
+  // strongest writer sent for this tick were dropped by exclusive ownership while the
+  // lost one owned the topic, and it answers only the next tick. So the robot is handed
+  // back within the lease, not after sim.lockstep_timeout_s (300 s in the primitives
+  // experiment). The wait polls the writer count every kWriterPoll only when slow.
   void collectLockStep(const std::function<bool()>& stop) {
+    constexpr auto kWriterPoll = std::chrono::milliseconds(20);
     const Clock::time_point deadline =
         Clock::now() + std::chrono::duration_cast<Clock::duration>(
                            std::chrono::duration<double>(options.lockstep_timeout_s));
+    const std::size_t writers = motors->reader().matched_writers();
+    bool writer_lost = false;
     std::unique_lock<std::mutex> lock(mutex);
     for (auto& rp : robots) {
       Robot& r = *rp;
       const uint64_t tick = r.world->tick();
-      const bool got = cv.wait_until(lock, deadline,
-                                     [&] { return (r.fresh && r.command_tick == tick) || stop(); });
+      auto ready = [&] { return (r.fresh && r.command_tick == tick) || stop(); };
+      bool got = ready();
+      while (!got && !writer_lost && Clock::now() < deadline) {
+        got = cv.wait_until(lock, std::min(deadline, Clock::now() + kWriterPoll), ready);
+        if (!got && motors->reader().matched_writers() < writers) {
+          writer_lost = true;
+          ++counters["lockstep_writer_lost"];
+        }
+      }
       if (got && r.fresh && r.command_tick == tick) {
         r.command.assign(r.incoming.begin(), r.incoming.end());
         r.reset_after = r.incoming_reset;
         r.reset_seed = r.incoming_reset_seed;
+        r.source.assign(r.incoming_source);
         r.fresh = false;
       } else {
         ++counters["lockstep_miss"];
         r.command = r.world->command();  // hold the last
+        r.source.clear();
       }
     }
   }
@@ -326,10 +351,12 @@ struct SimRunner::Impl {
         r.command.assign(r.incoming.begin(), r.incoming.end());
         r.reset_after = r.incoming_reset;
         r.reset_seed = r.incoming_reset_seed;
+        r.source.assign(r.incoming_source);
         r.fresh = false;
       } else {
         ++counters["stale_ticks"];
         r.command = r.world->command();
+        r.source.clear();
       }
     }
   }

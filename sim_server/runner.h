@@ -13,8 +13,13 @@
 // robot one control period.
 // * Lock-step: wait for the MotorCommand with tick == t of every robot, up to
 //   lockstep_timeout_s (one deadline per iteration); on a timeout hold the last
-//   command and count `lockstep_miss`. With the same spec, seeds and commands the
-//   sensor stream is bit-identical across runs.
+//   command and count `lockstep_miss`. A writer of `motors` lost during the wait
+//   (its participant's lease expired) ends the wait at once (`lockstep_writer_lost`):
+//   the next strongest writer answers the next tick, so ownership passes within the
+//   lease. With the same spec, seeds and commands the sensor stream is bit-identical
+//   across runs.
+// Every sample names the writer whose command the step before it applied
+// (SensorSample.command_source; empty when the last command was held).
 // * Free-running: use the latest command of each robot whatever its tick (count
 //   `stale_ticks` when none arrived), pace to real_time_factor (0 = as fast as
 //   possible) and report the achieved factor and the lag in every sample.

@@ -5,3 +5,21 @@ target_compile_options(transport_bench PRIVATE ${DIREX_WARNINGS})
 target_link_libraries(transport_bench PRIVATE direx_runtime direx_test_support CLI11::CLI11)
 target_compile_definitions(transport_bench PRIVATE DIREX_DEFAULT_BIN_DIR="${CMAKE_BINARY_DIR}/bin")
 set_target_properties(transport_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)
+
+# The primitive player and the trainer (issue 13; docs/BENCHMARKS.md "Primitives").
+add_executable(player_loop_bench player_loop_bench.cc)
+target_compile_options(player_loop_bench PRIVATE ${DIREX_WARNINGS})
+target_link_libraries(player_loop_bench PRIVATE direx_player_component direx_sim_runner
+                      direx_test_support CLI11::CLI11)
+target_compile_definitions(player_loop_bench PRIVATE DIREX_DEFAULT_BIN_DIR="${CMAKE_BINARY_DIR}/bin"
+                                                     DIREX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+set_target_properties(player_loop_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)
+add_dependencies(player_loop_bench direx-sim direx-player)
+
+add_executable(trainer_live_bench trainer_live_bench.cc)
+target_compile_options(trainer_live_bench PRIVATE ${DIREX_WARNINGS})
+target_link_libraries(trainer_live_bench PRIVATE direx_runtime direx_test_support CLI11::CLI11)
+target_compile_definitions(trainer_live_bench PRIVATE DIREX_DEFAULT_BIN_DIR="${CMAKE_BINARY_DIR}/bin"
+                                                      DIREX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+set_target_properties(trainer_live_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)
+add_dependencies(trainer_live_bench direx-sim direx-controller direx-trainer)

@@ -26,10 +26,13 @@ add_dependencies(launcher_test direx direx-node direx-sim direx-controller direx
                  direx-test-slow-reader)
 
 # Explore, train, tour (docs/primitives.md), in one process and over DDS.
-direx_test(primitives_run_test primitives_run_test.cc DEPS direx_test_support nlohmann_json::nlohmann_json
+direx_test(primitives_run_test primitives_run_test.cc DEPS direx_test_support direx_idl nlohmann_json::nlohmann_json
            LABELS integration)
 add_dependencies(primitives_run_test direx direx-node direx-sim direx-controller direx-monitor
                  direx-trainer direx-player)
+# The player's motors win over the controller's; kill -9 hands the robot back.
+direx_test(ownership_test ownership_test.cc DEPS direx_test_support direx_learner LABELS integration)
+add_dependencies(ownership_test direx-sim direx-controller direx-player)
 direx_test(sweep_test sweep_test.cc DEPS direx_test_support LABELS integration)
 add_dependencies(sweep_test direx direx-node direx-sim direx-controller direx-monitor)
 direx_test(sweep_slurm_test sweep_slurm_test.cc DEPS direx_test_support LABELS integration)

@@ -1,14 +1,18 @@
 // The primitives experiment end to end (docs/primitives.md): explore, train, tour, in
 // one process and over DDS; the trainer on the recording gives the model the live run
 // saved, byte for byte. Short settings: 20 s of exploration, 3 primitives x 5 s.
+// In both placements the monitor records the NRMSE of every primitive from the trainer's
+// `metrics` (metrics.csv, summary.json) and report.md shows it, equal to the model's.
 // Each test takes its domain from tests/support/domain.h.
 #include <gtest/gtest.h>
 
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "direx/idl/model.pb.h"
 #include "tests/support/domain.h"
 #include "tests/support/process.h"
 
@@ -31,6 +35,47 @@ std::string LastLine(const std::string& text) {
   std::string t = text;
   while (!t.empty() && t.back() == '\n') t.pop_back();
   return t.substr(t.find_last_of('\n') + 1);
+}
+
+// The report's number format (monitor/report.cc).
+std::string Num(double v) {
+  std::ostringstream s;
+  s.precision(4);
+  s << v;
+  return s.str();
+}
+
+// Every primitive's NRMSE as the trainer published it on `metrics` (the model's value):
+// in metrics.csv, in summary.json and in report.md's table.
+void ExpectNrmseRecorded(const fs::path& run) {
+  Model model;
+  ASSERT_TRUE(model.ParseFromString(ReadFile(run / "model_0.pb"))) << run;
+  ASSERT_GT(model.primitives_size(), 0);
+  std::map<std::string, double> csv;  // primitive -> last value
+  std::istringstream rows(ReadFile(run / "metrics.csv"));
+  for (std::string line; std::getline(rows, line);) {
+    std::vector<std::string> f;
+    std::istringstream fields(line);
+    for (std::string x; std::getline(fields, x, ',');) f.push_back(x);
+    if (f.size() == 5 && f[1] == "0" && f[2] == "nrmse") csv[f[3]] = std::stod(f[4]);
+  }
+  std::ifstream summary_in(run / "summary.json");
+  ASSERT_TRUE(summary_in) << "no summary.json in " << run;
+  const auto summary = nlohmann::json::parse(summary_in);
+  const std::string report = ReadFile(run / "report.md");
+  const auto table = report.find("## NRMSE per primitive");
+  ASSERT_NE(table, std::string::npos) << run;
+  for (int k = 0; k < model.primitives_size(); ++k) {
+    const std::string key = std::to_string(k);
+    const double nrmse = model.primitives(k).nrmse();
+    ASSERT_EQ(csv.count(key), 1u) << "metrics.csv has no nrmse of primitive " << k << " in " << run;
+    EXPECT_NEAR(csv[key], nrmse, 1e-9 * std::max(1.0, nrmse)) << "primitive " << k;
+    ASSERT_TRUE(summary["nrmse"]["0"].contains(key)) << summary["nrmse"].dump();
+    EXPECT_DOUBLE_EQ(summary["nrmse"]["0"][key].get<double>(), nrmse) << "primitive " << k;
+    EXPECT_NE(report.find("| 0 | " + key + " | " + Num(nrmse) + " |", table), std::string::npos)
+        << "report.md shows no NRMSE " << Num(nrmse) << " for primitive " << k;
+  }
+  EXPECT_EQ(csv.size(), static_cast<std::size_t>(model.primitives_size()));
 }
 
 fs::path RunPrimitives(const std::string& runs, bool in_process) {
@@ -73,7 +118,7 @@ TEST(Primitives, ExploresTrainsToursAndTheRecordingGivesTheSameModel) {
   EXPECT_GE(k, 1);
   EXPECT_EQ(report["replayed"].get<int>(), k) << report.dump(2);
   EXPECT_NE(ReadFile(in_process / "report.md").find("## Primitives, robot 0"), std::string::npos);
-  EXPECT_NE(ReadFile(in_process / "report.md").find("## NRMSE per primitive"), std::string::npos);
+  ExpectNrmseRecorded(in_process);
 
   // Offline, on the recording: the same bytes.
   Process offline(binary("direx-trainer"),
@@ -91,6 +136,7 @@ TEST(Primitives, ExploresTrainsToursAndTheRecordingGivesTheSameModel) {
   std::ifstream din(distributed / "primitives.json");
   ASSERT_TRUE(din);
   EXPECT_EQ(nlohmann::json::parse(din)["0"], report);
+  ExpectNrmseRecorded(distributed);
 }
 
 }  // namespace
