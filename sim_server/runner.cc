@@ -307,13 +307,14 @@ struct SimRunner::Impl {
   // strongest writer sent for this tick were dropped by exclusive ownership while the
   // lost one owned the topic, and it answers only the next tick. So the robot is handed
   // back within the lease, not after sim.lockstep_timeout_s (300 s in the primitives
-  // experiment). The wait polls the writer count every kWriterPoll only when slow.
+  // experiment). "Lost" is against the writers matched at the end of the last
+  // iteration; the wait polls the count every kWriterPoll only when slow.
   void collectLockStep(const std::function<bool()>& stop) {
     constexpr auto kWriterPoll = std::chrono::milliseconds(20);
     const Clock::time_point deadline =
         Clock::now() + std::chrono::duration_cast<Clock::duration>(
                            std::chrono::duration<double>(options.lockstep_timeout_s));
-    const std::size_t writers = motors->reader().matched_writers();
+    const std::size_t writers = motor_writers;
     bool writer_lost = false;
     std::unique_lock<std::mutex> lock(mutex);
     for (auto& rp : robots) {
@@ -340,6 +341,8 @@ struct SimRunner::Impl {
         r.source.clear();
       }
     }
+    lock.unlock();
+    motor_writers = motors->reader().matched_writers();
   }
 
   // Free-running: the latest command of each robot.
@@ -394,6 +397,7 @@ struct SimRunner::Impl {
           !motors->reader().wait_for_writers(1, timeout))
         ++counters["start_without_peers"];
     }
+    motor_writers = motors->reader().matched_writers();
     restartPacing();
     const Clock::time_point t0 = Clock::now();
     uint64_t ticks0 = 0;
@@ -450,6 +454,7 @@ struct SimRunner::Impl {
   uint64_t budget = 0;  // STEP while paused
   uint64_t iterations = 0;
   uint64_t pace_ticks = 0;
+  std::size_t motor_writers = 0;  // writers of `motors` matched after the last iteration
   Clock::time_point pace_origin;
   std::vector<Pose> pose_buffer;
 

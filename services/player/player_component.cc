@@ -83,8 +83,9 @@ struct PlayerComponent::RobotPlayer {
   uint64_t model_version = 0;
   bool playing = false;  // an option chose what to play
   uint64_t first_episode = 0, episode = 0;
-  bool waiting = false;  // `sample` not answered yet
-  SensorSample sample;
+  bool waiting = false;  // the sample of `tick` not answered yet
+  uint64_t tick = 0;     // of the last sample; its x_t is in `x` (copied, not the
+                         // message: a copy of a SensorSample allocates its submessages)
   std::map<std::pair<uint64_t, uint64_t>, std::vector<double>> exploration;  // (episode, tick)
   std::vector<OptionChoice> queued;  // for a later tick of this episode
   int tour_k = -1;                   // primitive the tour plays (−1: not started)
@@ -190,7 +191,7 @@ void PlayerComponent::OnOption(const OptionChoice& o) {
   if (served_.count(o.robot_id()) == 0) return;
   std::lock_guard<std::mutex> lock(mutex_);
   RobotPlayer& r = PlayerFor(o.robot_id());
-  if (o.tick() > 0 && r.waiting && o.tick() > r.sample.tick()) {
+  if (o.tick() > 0 && r.waiting && o.tick() > r.tick) {
     r.queued.push_back(o);
     return;
   }
@@ -277,7 +278,9 @@ void PlayerComponent::OnSensors(const SensorSample& s) {
       log_.info("robot {}: tour plays primitive {} in episode {}", r.id, r.tour_k, s.episode());
     }
   }
-  r.sample = s;
+  r.tick = s.tick();
+  for (int i = 0; i < r.n; ++i) r.x[i] = s.values(i);
+  if (!r.x.allFinite()) r.x = r.x.unaryExpr([](double v) { return std::isfinite(v) ? v : 0.0; });
   r.waiting = true;
   TryAnswer(r);
 }
@@ -296,7 +299,7 @@ void PlayerComponent::Publish(RobotPlayer& r, uint64_t tick, bool reset, uint64_
 
 void PlayerComponent::TryAnswer(RobotPlayer& r) {
   if (!r.waiting) return;
-  const uint64_t tick = r.sample.tick();
+  const uint64_t tick = r.tick;
   for (auto it = r.queued.begin(); it != r.queued.end();) {
     if (it->tick() <= tick) {
       Apply(r, *it);
@@ -305,8 +308,6 @@ void PlayerComponent::TryAnswer(RobotPlayer& r) {
       ++it;
     }
   }
-  for (int i = 0; i < r.n; ++i) r.x[i] = r.sample.values(i);
-  if (!r.x.allFinite()) r.x = r.x.unaryExpr([](double v) { return std::isfinite(v) ? v : 0.0; });
   const PlayerConfig& config = spec_.player();
   auto tour_seed = [&](int k) {
     return derive_seed(spec_.seed(), "player_tour", static_cast<uint64_t>(r.id) * 1000 + k);

@@ -30,6 +30,9 @@ struct WriterState {
 struct TopicState {
   std::string type;
   std::vector<std::shared_ptr<ReaderState>> readers;
+  // `readers` as a publish sees it: replaced when a reader comes or goes, so that a
+  // publish takes a reference instead of copying the list (no allocation per sample).
+  std::shared_ptr<const std::vector<std::shared_ptr<ReaderState>>> delivery;
   std::vector<std::shared_ptr<WriterState>> writers;
   // Latched history: last payload per (writer, key).
   std::map<std::pair<const WriterState*, uint32_t>, std::pair<std::string, SampleInfo>> latched;
@@ -101,6 +104,7 @@ class MemoryBus final : public Bus {
       std::lock_guard<std::mutex> lock(mutex_);
       TopicState& t = topic_state(topic);
       t.readers.push_back(state);
+      t.delivery = std::make_shared<const std::vector<std::shared_ptr<ReaderState>>>(t.readers);
       if (is_latched(topic.qos)) {
         for (const auto& [key, sample] : t.latched) history.push_back(sample);
       }
@@ -146,7 +150,7 @@ class MemoryBus final : public Bus {
     info.reception_time_ns = info.source_time_ns;
     info.writer = writer.guid;
     info.writer_sequence = ++writer.sequence;
-    std::vector<std::shared_ptr<ReaderState>> readers;
+    std::shared_ptr<const std::vector<std::shared_ptr<ReaderState>>> readers;
     {
       std::lock_guard<std::mutex> lock(mutex_);
       TopicState& t = topics_.at(writer.topic.name);
@@ -156,9 +160,10 @@ class MemoryBus final : public Bus {
         }
       }
       if (is_latched(writer.topic.qos)) t.latched[{&writer, key}] = {std::string(payload), info};
-      readers = t.readers;
+      readers = t.delivery;
     }
-    for (const auto& reader : readers) deliver_to(*reader, payload, info);
+    if (readers == nullptr) return true;
+    for (const auto& reader : *readers) deliver_to(*reader, payload, info);
     return true;
   }
 
@@ -186,6 +191,7 @@ class MemoryBus final : public Bus {
     t.readers.erase(std::remove_if(t.readers.begin(), t.readers.end(),
                                    [&](const auto& r) { return r.get() == reader; }),
                     t.readers.end());
+    t.delivery = std::make_shared<const std::vector<std::shared_ptr<ReaderState>>>(t.readers);
   }
 
  private:

@@ -2,8 +2,12 @@
 // allocation), at the sphere's size with angular-velocity sensors (6 sensors, 3 motors):
 //   Library/N     learner::PrimitivePlayer::Step, one primitive selected
 //   Morphing/N    the same during a cross-fade (C recomputed every step)
-//   Component/N   the player component on the in-memory bus: a SensorSample published,
-//                 decoded, played, the MotorCommand encoded and delivered to a reader
+//   Component/N   the player component on the in-memory bus: a SensorSample (with the
+//                 task signals and energy audit the sim sends) published, decoded,
+//                 played, the MotorCommand encoded and delivered to a reader
+//   Relay         the same messages through a subscriber that answers at once (no
+//                 player): what the bus and the messages cost; Component − Relay is the
+//                 player's part
 // Each reports `allocs_per_step`, counted around the timed loop
 // (tests/support/alloc_counter.h). The network is a random one of N units
 // (tests/support/player_model.h): the cost depends on N, not on what was trained.
@@ -29,6 +33,16 @@ Eigen::VectorXd X(uint64_t t) {
   return x;
 }
 
+// X(0..1023), made before any timed loop.
+const std::vector<Eigen::VectorXd>& Xs() {
+  static const std::vector<Eigen::VectorXd> xs = [] {
+    std::vector<Eigen::VectorXd> v;
+    for (uint64_t t = 0; t < 1024; ++t) v.push_back(X(t));
+    return v;
+  }();
+  return xs;
+}
+
 void Report(benchmark::State& bench, long allocations) {
   bench.counters["allocs_per_step"] =
       static_cast<double>(allocations) / static_cast<double>(bench.iterations());
@@ -41,8 +55,7 @@ void BM_Library(benchmark::State& bench, bool morphing) {
   direx::learner::PrimitivePlayer player(net, kSensors, kMotors);
   player.Select(0, 0);
   if (morphing) player.Select(1, 1 << 30);
-  std::vector<Eigen::VectorXd> xs;
-  for (uint64_t t = 0; t < 1024; ++t) xs.push_back(X(t));
+  const std::vector<Eigen::VectorXd>& xs = Xs();
   Eigen::VectorXd y(kMotors);
   for (int t = 0; t < 100; ++t) player.Step(xs[static_cast<std::size_t>(t)], y);
   std::size_t t = 0;
@@ -53,6 +66,68 @@ void BM_Library(benchmark::State& bench, bool morphing) {
     ++t;
   }
   Report(bench, direx::test::Allocations() - before);
+}
+
+// A SensorSample as the sim fills it (sim_server/runner.cc).
+direx::SensorSample Sample() {
+  direx::SensorSample s;
+  s.set_robot_id(0);
+  s.set_episode(1);
+  s.set_num_motors(kMotors);
+  s.set_sim_time(1.0);
+  s.mutable_values()->Resize(kSensors, 0.0);
+  auto vec = [](direx::Vec3* v) { v->set_x(0.1), v->set_y(0.2), v->set_z(0.3); };
+  direx::TaskSignals* t = s.mutable_task();
+  vec(t->mutable_position());
+  vec(t->mutable_velocity());
+  vec(t->mutable_angular_velocity());
+  vec(t->mutable_up());
+  t->set_heading(0.5);
+  t->set_body_height(0.25);
+  s.mutable_energy()->set_mechanical(1.0);
+  s.mutable_energy()->set_kinetic(0.5);
+  s.mutable_energy()->mutable_actuator_work()->Resize(kMotors, 0.1);
+  s.set_publish_time_ns(1);
+  return s;
+}
+
+void BM_Relay(benchmark::State& bench) {
+  using namespace direx;
+  ExperimentSpec spec;
+  spec.add_robots()->set_id(0);
+  auto bus = make_memory_bus();
+  const auto table = player::PlayerKind().topics(spec);
+  Publisher<SensorSample> sensors(*bus, topic_in(table, "sensors"));
+  Publisher<MotorCommand> answer(*bus, topic_in(table, "motors"), WriterOptions{20});
+  MotorCommand command;
+  command.set_robot_id(0);
+  command.set_source("direx-player");
+  command.mutable_values()->Resize(kMotors, 0.0);
+  Subscriber<SensorSample> relay(*bus, topic_in(table, "sensors"),
+                                 [&](const SensorSample& s, const SampleInfo&) {
+                                   for (int i = 0; i < kMotors; ++i)
+                                     command.set_values(i, 0.5 * s.values(i));
+                                   command.set_tick(s.tick());
+                                   answer.publish(command);
+                                 });
+  uint64_t answered = 0;
+  Subscriber<MotorCommand> motors(*bus, topic_in(table, "motors"),
+                                  [&](const MotorCommand& m, const SampleInfo&) {
+                                    answered = m.tick();
+                                  });
+  SensorSample s = Sample();
+  uint64_t t = 0;
+  auto sense = [&] {
+    const Eigen::VectorXd& x = Xs()[t & 1023];
+    s.set_tick(t++);
+    for (int i = 0; i < kSensors; ++i) s.set_values(i, x[i]);
+    sensors.publish(s);
+  };
+  for (int i = 0; i < 200; ++i) sense();
+  const long before = direx::test::Allocations();
+  for (auto _ : bench) sense();
+  Report(bench, direx::test::Allocations() - before);
+  if (answered != t - 1) bench.SkipWithError("a step went unanswered");
 }
 
 void BM_Component(benchmark::State& bench) {
@@ -75,14 +150,9 @@ void BM_Component(benchmark::State& bench) {
                                   });
   ComponentContext context{*bus, spec, {}, counters, *log};
   player::PlayerComponent component(context);
-  SensorSample s;
-  s.set_robot_id(0);
-  s.set_episode(1);
-  s.set_num_motors(kMotors);
-  s.mutable_values()->Resize(kSensors, 0.0);
-  s.mutable_task()->mutable_position()->set_x(0);
+  SensorSample s = Sample();
   auto sense = [&](uint64_t t) {
-    const Eigen::VectorXd x = X(t & 1023);
+    const Eigen::VectorXd& x = Xs()[t & 1023];
     s.set_tick(t);
     for (int i = 0; i < kSensors; ++i) s.set_values(i, x[i]);
     sensors.publish(s);
@@ -108,6 +178,7 @@ void BM_Component(benchmark::State& bench) {
 BENCHMARK_CAPTURE(BM_Library, Library, false)->Arg(100)->Arg(200)->Arg(400);
 BENCHMARK_CAPTURE(BM_Library, Morphing, true)->Arg(200);
 BENCHMARK(BM_Component)->Arg(200);
+BENCHMARK(BM_Relay);
 
 }  // namespace
 

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -21,6 +22,7 @@
 #include "services/runtime/topic.h"
 #include "sim_server/runner.h"
 #include "tests/support/domain.h"
+#include "tests/support/wait.h"
 
 namespace direx::sim {
 namespace {
@@ -171,6 +173,64 @@ TEST(SimRunnerTest, TheStrongestLiveWriterDrivesAndFailsOver) {
   runner.run([&] { return runner.iterations() >= 10; });
   EXPECT_EQ(runner.world(1).command(), std::vector<double>(3, -1.0));
   EXPECT_EQ(counters["lockstep_miss"].load(), 0u);
+}
+
+// A writer that answers the ticks before `stall_at` under its name, then goes quiet.
+struct NamedWriter {
+  NamedWriter(Bus& bus, int32_t strength, std::string name, uint64_t stall_at)
+      : motors(bus, topic("motors"), WriterOptions{strength}),
+        sensors(bus, topic("sensors"), [this, name, stall_at](const SensorSample& s,
+                                                              const SampleInfo&) {
+          if (s.tick() >= stall_at) {
+            stalled = true;
+            return;
+          }
+          MotorCommand m;
+          m.set_robot_id(s.robot_id());
+          m.set_tick(s.tick());
+          m.set_source(name);
+          for (uint32_t i = 0; i < s.num_motors(); ++i) m.add_values(0.1);
+          motors.publish(m);
+        }) {}
+  std::atomic<bool> stalled{false};
+  Publisher<MotorCommand> motors;
+  Subscriber<SensorSample> sensors;
+};
+
+TEST(SimRunnerTest, AWriterLostDuringALockStepWaitHandsOverAtTheNextTick) {
+  auto bus = make_memory_bus();
+  direx::Counters counters;
+  std::mutex mutex;
+  std::vector<std::string> sources;  // per tick
+  Subscriber<SensorSample> seen(*bus, topic("sensors"), [&](const SensorSample& s,
+                                                            const SampleInfo&) {
+    std::lock_guard<std::mutex> lock(mutex);
+    sources.push_back(s.command_source());
+  });
+  NamedWriter weak(*bus, 1, "weak", 1000);
+  auto strong = std::make_unique<NamedWriter>(*bus, 9, "strong", 5);
+  RunnerOptions o = quick();
+  o.lockstep_timeout_s = 60;  // the hand-over must not wait for it
+  o.max_ticks = 10;
+  SimRunner runner(*bus, spec({RobotKind::kSphere}), {}, o, counters);
+  std::thread loop([&] { runner.run(never); });
+  // The strong writer dies while the sim waits for its command of tick 5.
+  const bool stalled = direx::testing::wait_until([&] { return strong->stalled.load(); },
+                                                  std::chrono::seconds(30));
+  const auto lost = std::chrono::steady_clock::now();
+  strong.reset();
+  loop.join();
+  ASSERT_TRUE(stalled);
+  EXPECT_LT(std::chrono::steady_clock::now() - lost, std::chrono::seconds(5));
+  EXPECT_EQ(counters["lockstep_writer_lost"].load(), 1u);
+  EXPECT_EQ(counters["lockstep_miss"].load(), 1u);
+  std::lock_guard<std::mutex> lock(mutex);
+  // Sample t names the writer of step t - 1: tick 5 was held, tick 6 on the weak one's.
+  ASSERT_EQ(sources.size(), 10u);
+  EXPECT_EQ(sources[0], "");
+  for (int t = 1; t <= 5; ++t) EXPECT_EQ(sources[t], "strong") << t;
+  EXPECT_EQ(sources[6], "") << "step 5 holds the last command";
+  for (int t = 7; t < 10; ++t) EXPECT_EQ(sources[t], "weak") << t;
 }
 
 TEST(SimRunnerTest, ControlsResetPauseAndStep) {
