@@ -124,13 +124,17 @@ int main(int argc, char** argv) {
         if (c->faulted()) return true;
       return false;
     };
-    auto stop = [&] { return done.load() || ctx.stop_requested() || faulted(); };
-    std::vector<std::thread> threads;
+    // The other components stop one at a time, in reverse start order, once the drivers
+    // are done: what one publishes as it stops (the trainer's model and metrics at the
+    // end of the stream) still reaches those started before it (the recorder).
+    std::vector<std::unique_ptr<std::atomic<bool>>> stopping;
+    std::vector<std::thread> threads(slots.size());
     for (std::size_t i = 0; i < slots.size(); ++i) {
+      stopping.push_back(std::make_unique<std::atomic<bool>>(false));
       if (slots[i].kind->drives_time) continue;
-      threads.emplace_back([&, i] {
+      threads[i] = std::thread([&, i] {
         try {
-          components[i]->run(stop);
+          components[i]->run([&, i] { return stopping[i]->load() || faulted(); });
         } catch (const std::exception& e) {
           counters[i]->report_fault(e.what());
         }
@@ -154,7 +158,10 @@ int main(int argc, char** argv) {
       }
     }
     done = true;
-    for (auto& t : threads) t.join();
+    for (std::size_t i = slots.size(); i-- > 0;) {
+      stopping[i]->store(true);
+      if (threads[i].joinable()) threads[i].join();
+    }
     reporter.join();
     publish_counters();
     ctx.set_state(Health::STOPPING, "time drivers done or stop requested");
