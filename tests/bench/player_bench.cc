@@ -111,10 +111,9 @@ void BM_Relay(benchmark::State& bench) {
                                    answer.publish(command);
                                  });
   uint64_t answered = 0;
-  Subscriber<MotorCommand> motors(*bus, topic_in(table, "motors"),
-                                  [&](const MotorCommand& m, const SampleInfo&) {
-                                    answered = m.tick();
-                                  });
+  Subscriber<MotorCommand> motors(
+      *bus, topic_in(table, "motors"),
+      [&](const MotorCommand& m, const SampleInfo&) { answered = m.tick(); });
   SensorSample s = Sample();
   uint64_t t = 0;
   auto sense = [&] {
@@ -136,7 +135,8 @@ void BM_Component(benchmark::State& bench) {
   ExperimentSpec spec;
   spec.add_robots()->set_id(0);
   spec.mutable_controller()->set_ownership_strength(10);
-  auto log = std::make_shared<spdlog::logger>("bench", std::make_shared<spdlog::sinks::null_sink_mt>());
+  auto log =
+      std::make_shared<spdlog::logger>("bench", std::make_shared<spdlog::sinks::null_sink_mt>());
   auto bus = make_memory_bus();
   Counters counters;
   const auto table = player::PlayerKind().topics(spec);
@@ -144,10 +144,9 @@ void BM_Component(benchmark::State& bench) {
   Publisher<Model> models(*bus, topic_in(table, "models"));
   Publisher<OptionChoice> options(*bus, topic_in(table, "options"));
   uint64_t answered = 0;
-  Subscriber<MotorCommand> motors(*bus, topic_in(table, "motors"),
-                                  [&](const MotorCommand& m, const SampleInfo&) {
-                                    answered = m.tick();
-                                  });
+  Subscriber<MotorCommand> motors(
+      *bus, topic_in(table, "motors"),
+      [&](const MotorCommand& m, const SampleInfo&) { answered = m.tick(); });
   ComponentContext context{*bus, spec, {}, counters, *log};
   player::PlayerComponent component(context);
   SensorSample s = Sample();

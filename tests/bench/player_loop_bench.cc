@@ -11,6 +11,8 @@
 //
 //   build/bench/player_loop_bench [--steps 20000] [--rounds 3] [--reservoir 200]
 #include <signal.h>
+#include <spdlog/sinks/null_sink.h>
+#include <spdlog/spdlog.h>
 
 #include <CLI/CLI.hpp>
 #include <atomic>
@@ -18,8 +20,6 @@
 #include <iostream>
 #include <mutex>
 #include <optional>
-#include <spdlog/sinks/null_sink.h>
-#include <spdlog/spdlog.h>
 #include <thread>
 
 #include "direx/idl/model.pb.h"
@@ -47,9 +47,13 @@ struct Result {
 };
 
 std::vector<std::string> Sets(int steps) {
-  return {"time_mode=LOCK_STEP", "sim.lockstep_timeout_s=0.05",
-          "duration_s=" + std::to_string(steps / 100 + 600), "player.ownership_strength=20",
-          "controller.ownership_strength=10", "player.tour=false", "player.relay_exploration=false"};
+  return {"time_mode=LOCK_STEP",
+          "sim.lockstep_timeout_s=0.05",
+          "duration_s=" + std::to_string(steps / 100 + 600),
+          "player.ownership_strength=20",
+          "controller.ownership_strength=10",
+          "player.tour=false",
+          "player.relay_exploration=false"};
 }
 
 // Drives the loop on `bus` (where the sim and the player already are): the model, the
@@ -100,16 +104,20 @@ std::optional<Result> Measure(Bus& bus, int steps, int reservoir) {
   if (!wait_for([&] { return seen.size() > last; }, std::chrono::seconds(600))) return std::nullopt;
   std::lock_guard<std::mutex> lock(mutex);
   Result r;
-  r.steps_per_s = steps / std::chrono::duration<double>(seen[last].second - seen[first].second).count();
+  r.steps_per_s =
+      steps / std::chrono::duration<double>(seen[last].second - seen[first].second).count();
   for (std::size_t i = first; i <= last; ++i) {
-    if (seen[i].first.empty()) ++r.held;
-    else if (seen[i].first != "direx-player") ++r.controller;
+    if (seen[i].first.empty())
+      ++r.held;
+    else if (seen[i].first != "direx-player")
+      ++r.controller;
   }
   return r;
 }
 
 std::optional<Result> InProcess(const ExperimentSpec& spec, int steps, int reservoir) {
-  auto log = std::make_shared<spdlog::logger>("bench", std::make_shared<spdlog::sinks::null_sink_mt>());
+  auto log =
+      std::make_shared<spdlog::logger>("bench", std::make_shared<spdlog::sinks::null_sink_mt>());
   auto bus = make_memory_bus();
   Counters sim_counters, player_counters;
   ComponentContext player_context{*bus, spec, {}, player_counters, *log};
@@ -126,7 +134,7 @@ std::optional<Result> InProcess(const ExperimentSpec& spec, int steps, int reser
 
 std::optional<Result> OverDds(const std::string& spec_path, int steps, int reservoir) {
   const int domain = testing::unique_domain_id();
-  std::vector<std::string> args = {"--spec", spec_path, "--domain", std::to_string(domain),
+  std::vector<std::string> args = {"--spec",      spec_path, "--domain", std::to_string(domain),
                                    "--log-level", "warn"};
   for (const std::string& s : Sets(steps)) {
     args.push_back("--set");
@@ -155,7 +163,8 @@ std::optional<Result> OverDds(const std::string& spec_path, int steps, int reser
 int main(int argc, char** argv) {
   CLI::App app{"lock-step sim + player: in-process vs over DDS, interleaved"};
   int steps = 20000, rounds = 3, reservoir = 200;
-  std::string spec_path = std::string(DIREX_SOURCE_DIR) + "/deploy/experiments/sphere_primitives.pbtxt";
+  std::string spec_path =
+      std::string(DIREX_SOURCE_DIR) + "/deploy/experiments/sphere_primitives.pbtxt";
   app.add_option("--steps", steps, "timed steps per run");
   app.add_option("--rounds", rounds, "rounds (each: in-process, then over DDS)");
   app.add_option("--reservoir", reservoir, "reservoir size N");

@@ -2,8 +2,9 @@
 // at real time (100 Hz), direx-controller driving, direx-trainer training at
 // --train-at simulated seconds, as processes over DDS with the spec of
 // deploy/experiments/sphere_primitives.pbtxt. This process watches:
-//   stream lag   at each of the trainer's health heartbeats (1 Hz), the newest tick the
-//                sim has published minus the steps the trainer has paired, in seconds;
+//   stream lag   at each of the trainer's health heartbeats (1 Hz), the ticks this
+//                process has received minus the steps the trainer has paired, in
+//                seconds (an upper bound: the heartbeat is a little older than the tick);
 //   model lag    from the arrival of x at the training tick to the arrival of the model
 //                (pairing the last steps, training, serializing, sending).
 //
@@ -48,29 +49,32 @@ int main(int argc, char** argv) {
   uint64_t newest_tick = 0;
   std::optional<Clock::time_point> train_tick_at, model_at;
   std::vector<double> lags;  // stream lag at each heartbeat before the training tick
-  Subscriber<SensorSample> sensors(
-      *bus, topic_of<SensorSample>("sensors", Qos::kStream),
-      [&](const SensorSample& s, const SampleInfo&) {
+  Subscriber<SensorSample> sensors(*bus, topic_of<SensorSample>("sensors", Qos::kStream),
+                                   [&](const SensorSample& s, const SampleInfo&) {
+                                     std::lock_guard<std::mutex> lock(mutex);
+                                     if (s.episode() != 1) return;
+                                     newest_tick = std::max(newest_tick, s.tick());
+                                     if (s.tick() == train_tick && !train_tick_at)
+                                       train_tick_at = Clock::now();
+                                   });
+  Subscriber<Health> health(
+      *bus, topic_of<Health>("health", Qos::kStream), [&](const Health& h, const SampleInfo&) {
+        if (h.service() != "direx-trainer") return;
+        const auto it = h.counters().find("paired_steps");
+        if (it == h.counters().end()) return;
         std::lock_guard<std::mutex> lock(mutex);
-        if (s.episode() != 1) return;
-        newest_tick = std::max(newest_tick, s.tick());
-        if (s.tick() == train_tick && !train_tick_at) train_tick_at = Clock::now();
+        if (newest_tick == 0 || newest_tick >= train_tick) return;
+        // Ticks 0..newest published, `paired` of them paired.
+        const int64_t behind =
+            static_cast<int64_t>(newest_tick) + 1 - static_cast<int64_t>(it->second);
+        lags.push_back(static_cast<double>(std::max<int64_t>(0, behind)) * dt);
       });
-  Subscriber<Health> health(*bus, topic_of<Health>("health", Qos::kStream),
-                            [&](const Health& h, const SampleInfo&) {
-                              if (h.service() != "direx-trainer") return;
-                              const auto it = h.counters().find("paired_steps");
-                              if (it == h.counters().end()) return;
-                              std::lock_guard<std::mutex> lock(mutex);
-                              if (newest_tick == 0 || newest_tick >= train_tick) return;
-                              lags.push_back(static_cast<double>(newest_tick - it->second) * dt);
-                            });
   Subscriber<Model> models(*bus, topic_of<Model>("models", Qos::kBulk),
                            [&](const Model&, const SampleInfo&) {
                              std::lock_guard<std::mutex> lock(mutex);
                              if (!model_at) model_at = Clock::now();
                            });
-  std::vector<std::string> args = {"--spec", spec_path, "--domain", std::to_string(domain),
+  std::vector<std::string> args = {"--spec",      spec_path, "--domain", std::to_string(domain),
                                    "--log-level", "warn"};
   for (const std::string& s :
        {std::string("time_mode=FREE_RUNNING"), std::string("sim.real_time_factor=1"),

@@ -121,9 +121,9 @@ TEST(Ownership, PlayerWinsAndKillNineHandsTheRobotBackWithinTheLease) {
     std::lock_guard<std::mutex> lock(mutex);
     std::map<std::string, int> sources;
     for (std::size_t i = *taken; i <= *taken + 300; ++i) ++sources[steps[i].source];
-    EXPECT_EQ(sources["direx-player"], 301) << "steps by source: controller "
-                                           << sources["direx-controller"] << ", held "
-                                           << sources[""];
+    EXPECT_EQ(sources["direx-player"], 301)
+        << "steps by source: controller " << sources["direx-controller"] << ", held "
+        << sources[""];
   }
 
   // kill -9: the robot goes back to the controller within the lease plus a margin.
@@ -132,9 +132,9 @@ TEST(Ownership, PlayerWinsAndKillNineHandsTheRobotBackWithinTheLease) {
   player.signal(SIGKILL);
   ASSERT_EQ(player.wait_exit(5s).value_or(-1), 128 + SIGKILL);
   std::optional<std::size_t> back;
-  ASSERT_TRUE(wait_until(
-      [&] { return (back = first_from("direx-controller", before_kill)).has_value(); },
-      std::chrono::milliseconds(static_cast<int>((kLeaseS + 30) * 1000))))
+  ASSERT_TRUE(
+      wait_until([&] { return (back = first_from("direx-controller", before_kill)).has_value(); },
+                 std::chrono::milliseconds(static_cast<int>((kLeaseS + 30) * 1000))))
       << "the controller never drove again; " << sim.describe();
   Step handed;
   {

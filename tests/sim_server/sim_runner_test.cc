@@ -179,19 +179,19 @@ TEST(SimRunnerTest, TheStrongestLiveWriterDrivesAndFailsOver) {
 struct NamedWriter {
   NamedWriter(Bus& bus, int32_t strength, std::string name, uint64_t stall_at)
       : motors(bus, topic("motors"), WriterOptions{strength}),
-        sensors(bus, topic("sensors"), [this, name, stall_at](const SensorSample& s,
-                                                              const SampleInfo&) {
-          if (s.tick() >= stall_at) {
-            stalled = true;
-            return;
-          }
-          MotorCommand m;
-          m.set_robot_id(s.robot_id());
-          m.set_tick(s.tick());
-          m.set_source(name);
-          for (uint32_t i = 0; i < s.num_motors(); ++i) m.add_values(0.1);
-          motors.publish(m);
-        }) {}
+        sensors(bus, topic("sensors"),
+                [this, name, stall_at](const SensorSample& s, const SampleInfo&) {
+                  if (s.tick() >= stall_at) {
+                    stalled = true;
+                    return;
+                  }
+                  MotorCommand m;
+                  m.set_robot_id(s.robot_id());
+                  m.set_tick(s.tick());
+                  m.set_source(name);
+                  for (uint32_t i = 0; i < s.num_motors(); ++i) m.add_values(0.1);
+                  motors.publish(m);
+                }) {}
   std::atomic<bool> stalled{false};
   Publisher<MotorCommand> motors;
   Subscriber<SensorSample> sensors;
@@ -202,11 +202,11 @@ TEST(SimRunnerTest, AWriterLostDuringALockStepWaitHandsOverAtTheNextTick) {
   direx::Counters counters;
   std::mutex mutex;
   std::vector<std::string> sources;  // per tick
-  Subscriber<SensorSample> seen(*bus, topic("sensors"), [&](const SensorSample& s,
-                                                            const SampleInfo&) {
-    std::lock_guard<std::mutex> lock(mutex);
-    sources.push_back(s.command_source());
-  });
+  Subscriber<SensorSample> seen(*bus, topic("sensors"),
+                                [&](const SensorSample& s, const SampleInfo&) {
+                                  std::lock_guard<std::mutex> lock(mutex);
+                                  sources.push_back(s.command_source());
+                                });
   NamedWriter weak(*bus, 1, "weak", 1000);
   auto strong = std::make_unique<NamedWriter>(*bus, 9, "strong", 5);
   RunnerOptions o = quick();
@@ -215,8 +215,8 @@ TEST(SimRunnerTest, AWriterLostDuringALockStepWaitHandsOverAtTheNextTick) {
   SimRunner runner(*bus, spec({RobotKind::kSphere}), {}, o, counters);
   std::thread loop([&] { runner.run(never); });
   // The strong writer dies while the sim waits for its command of tick 5.
-  const bool stalled = direx::testing::wait_until([&] { return strong->stalled.load(); },
-                                                  std::chrono::seconds(30));
+  const bool stalled =
+      direx::testing::wait_until([&] { return strong->stalled.load(); }, std::chrono::seconds(30));
   const auto lost = std::chrono::steady_clock::now();
   strong.reset();
   loop.join();

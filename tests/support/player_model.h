@@ -38,8 +38,8 @@ inline learner::ConceptorNetwork SmallPlayerNetwork(int sensors, int motors, int
   return net;
 }
 
-inline Model SmallPlayerModel(uint32_t robot, int sensors, int motors, int reservoir,
-                              uint64_t seed, uint64_t version = 1, int primitives = 2) {
+inline Model SmallPlayerModel(uint32_t robot, int sensors, int motors, int reservoir, uint64_t seed,
+                              uint64_t version = 1, int primitives = 2) {
   Model m;
   learner::ToProto(SmallPlayerNetwork(sensors, motors, reservoir, seed, primitives), &m);
   m.set_robot_id(robot);
