@@ -48,7 +48,7 @@ int main(int argc, char** argv) {
   std::mutex mutex;
   uint64_t newest_tick = 0;
   std::optional<Clock::time_point> train_tick_at, model_at;
-  std::vector<double> lags;  // stream lag at each heartbeat before the training tick
+  std::vector<std::pair<uint64_t, double>> lags;  // (tick, stream lag) per heartbeat
   Subscriber<SensorSample> sensors(*bus, topic_of<SensorSample>("sensors", Qos::kStream),
                                    [&](const SensorSample& s, const SampleInfo&) {
                                      std::lock_guard<std::mutex> lock(mutex);
@@ -67,7 +67,7 @@ int main(int argc, char** argv) {
         // Ticks 0..newest published, `paired` of them paired.
         const int64_t behind =
             static_cast<int64_t>(newest_tick) + 1 - static_cast<int64_t>(it->second);
-        lags.push_back(static_cast<double>(std::max<int64_t>(0, behind)) * dt);
+        lags.emplace_back(newest_tick, static_cast<double>(std::max<int64_t>(0, behind)) * dt);
       });
   Subscriber<Model> models(*bus, topic_of<Model>("models", Qos::kBulk),
                            [&](const Model&, const SampleInfo&) {
@@ -104,11 +104,21 @@ int main(int argc, char** argv) {
     std::cerr << "no model (or no training tick seen)\n" << trainer.describe() << sim.describe();
     return 1;
   }
-  std::sort(lags.begin(), lags.end());
+  std::vector<double> sorted;
+  std::pair<uint64_t, double> worst{0, -1};
+  int over_1s = 0;
+  for (const auto& [tick, lag] : lags) {
+    sorted.push_back(lag);
+    if (lag > worst.second) worst = {tick, lag};
+    over_1s += lag > 1.0;
+  }
+  std::sort(sorted.begin(), sorted.end());
   const double model_lag = std::chrono::duration<double>(*model_at - *train_tick_at).count();
   std::printf(
-      "train_at_s %.0f: %zu heartbeats; stream lag median %.3f s, max %.3f s; model lag %.3f s "
-      "(x at the training tick -> model)\n",
-      train_at, lags.size(), lags[lags.size() / 2], lags.back(), model_lag);
+      "train_at_s %.0f: %zu heartbeats; stream lag median %.3f s, p99 %.3f s, max %.3f s (at "
+      "tick %llu), %d heartbeats over 1 s; model lag %.3f s (x at the training tick -> "
+      "model)\n",
+      train_at, sorted.size(), sorted[sorted.size() / 2], sorted[sorted.size() * 99 / 100],
+      sorted.back(), static_cast<unsigned long long>(worst.first), over_1s, model_lag);
   return 0;
 }
