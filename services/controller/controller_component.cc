@@ -1,6 +1,7 @@
 #include "services/controller/controller_component.h"
 
 #include <Eigen/Dense>
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <sstream>
@@ -11,18 +12,29 @@
 #include "services/controller/homeokinesis.h"
 #include "services/controller/sensor_noise.h"
 #include "services/runtime/seed.h"
+#include "services/runtime/spec_check.h"
 
 namespace direx::controller {
 namespace {
 
 constexpr const char* kSource = "direx-controller";
 
+TopicDecl Optional(TopicDecl d) {
+  d.optional = true;
+  return d;
+}
+
 std::vector<TopicDecl> TopicsFor(const ExperimentSpec& spec) {
   std::vector<TopicDecl> t = {
       subscribes<SensorSample>("sensors", Qos::kStream, 100, "x_t of every robot"),
       publishes<MotorCommand>("exploration", Qos::kCommand, 100, "homeokinetic motor proposal y_t"),
       publishes<ControllerState>("controller_state", Qos::kStream, 100,
-                                 "TLE, |xi|^2, running means; C, A, h at a decimation"),
+                                 "TLE, |xi|^2, running means, runtime parameters; C, A, h at a "
+                                 "decimation"),
+      Optional(subscribes<ParameterRequest>("parameters", Qos::kCommand, 0,
+                                            "runtime parameters: eps_c, eps_a, noise.strength")),
+      publishes<ParameterReply>("parameter_replies", Qos::kStream, 0,
+                                "accepted or refused (why), per request and robot"),
   };
   if (spec.controller().drive_motors()) {
     t.push_back(publishes<MotorCommand>("motors", Qos::kCommand, 100,
@@ -103,10 +115,13 @@ ControllerComponent::ControllerComponent(ComponentContext& c)
       foreign_(c.counters["unserved_robot_samples"]),
       stale_(c.counters["stale_samples"]),
       nonfinite_(c.counters["dropped_nonfinite_samples"]),
-      bogus_(c.counters["bogus_ticks"]) {
+      bogus_(c.counters["bogus_ticks"]),
+      parameters_set_(c.counters["parameters_set"]),
+      parameters_refused_(c.counters["parameters_refused"]) {
   if (served_.empty()) {
     for (const auto& r : spec_.robots()) served_.insert(r.id());
   }
+  for (uint32_t r : served_) configs_[r] = spec_.controller();
   if (spec_.sim().control_dt() > 0) control_dt_ = spec_.sim().control_dt();
   const std::vector<TopicDecl> table = TopicsFor(spec_);
   const ControllerConfig& config = spec_.controller();
@@ -116,6 +131,10 @@ ControllerComponent::ControllerComponent(ComponentContext& c)
                                                         WriterOptions{config.ownership_strength()});
   }
   state_ = std::make_unique<Publisher<ControllerState>>(c.bus, topic_in(table, "controller_state"));
+  replies_ = std::make_unique<Publisher<ParameterReply>>(c.bus, topic_in(table, "parameter_replies"));
+  parameters_ = std::make_unique<Subscriber<ParameterRequest>>(
+      c.bus, topic_in(table, "parameters"),
+      [this](const ParameterRequest& r, const SampleInfo&) { OnParameter(r); }, &c.counters);
   sensors_ = std::make_unique<Subscriber<SensorSample>>(
       c.bus, topic_in(table, "sensors"),
       [this](const SensorSample& s, const SampleInfo&) { OnSensors(s); }, &c.counters);
@@ -130,6 +149,7 @@ ControllerComponent::ControllerComponent(ComponentContext& c)
 ControllerComponent::~ControllerComponent() {
   // No callback may run into a half-destroyed component.
   sensors_.reset();
+  parameters_.reset();
 }
 
 void ControllerComponent::run(const std::function<bool()>& stop) {
@@ -144,7 +164,7 @@ ControllerComponent::RobotLoop* ControllerComponent::LoopFor(const SensorSample&
   const int m = sample.num_motors() > 0 ? static_cast<int>(sample.num_motors())
                                         : MotorsOfKind(spec_, sample.robot_id());
   if (n == 0 || m == 0) return nullptr;
-  const ControllerConfig& config = spec_.controller();
+  const ControllerConfig& config = configs_.at(sample.robot_id());
   auto loop = std::make_unique<RobotLoop>();
   loop->controller = std::make_unique<Homeokinesis>(ParamsFromConfig(
       config, n, m, control_dt_, derive_seed(spec_.seed(), "controller", sample.robot_id())));
@@ -241,6 +261,9 @@ void ControllerComponent::OnSensors(const SensorSample& sample) {
   s.set_xi_norm2_mean(st.xi_sq_mean.mean());
   s.set_skipped_steps(st.stats.nonfinite_input);
   s.set_resets(st.stats.resets);
+  s.set_eps_c(st.eps_c);
+  s.set_eps_a(loop->controller->eps_a());
+  s.set_noise_strength(loop->noise->params().strength);
   const uint32_t decimation = spec_.controller().matrix_decimation();
   if (decimation > 0 && loop->steps % decimation == 0) {
     ToMatrix(st.C, s.mutable_c());
@@ -253,6 +276,98 @@ void ControllerComponent::OnSensors(const SensorSample& sample) {
     s.clear_h();
   }
   state_->publish(s);
+}
+
+// ---------------------------------------------------------------- runtime parameters
+
+void ControllerComponent::OnParameter(const ParameterRequest& request) {
+  if (request.component() != "controller") return;  // another component's
+  std::vector<uint32_t> robots;
+  if (request.all_robots()) {
+    robots.assign(served_.begin(), served_.end());
+  } else if (served_.count(request.robot_id()) > 0) {
+    robots.push_back(request.robot_id());
+  }
+  std::lock_guard<std::mutex> lock(mutex_);
+  for (uint32_t robot : robots) {
+    ParameterReply reply;
+    reply.set_robot_id(robot);
+    reply.set_request_id(request.request_id());
+    reply.set_component(request.component());
+    reply.set_name(request.name());
+    reply.set_value(request.value());
+    reply.set_source(kSource);
+    SetParameter(robot, request, reply);
+    if (reply.accepted()) {
+      ++parameters_set_;
+      log_.info("robot {}: controller.{} = {} from tick {} of episode {} (request {} from {})",
+                robot, request.name(), request.value(), reply.effective_tick(), reply.episode(),
+                request.request_id(), request.source().empty() ? "?" : request.source());
+    } else {
+      ++parameters_refused_;
+      log_.warn("robot {}: request {} from {} refused: {}", robot, request.request_id(),
+                request.source().empty() ? "?" : request.source(), reply.message());
+    }
+    replies_->publish(reply);
+  }
+}
+
+void ControllerComponent::SetParameter(uint32_t robot, const ParameterRequest& request,
+                                       ParameterReply& reply) {
+  ControllerConfig& config = configs_.at(robot);
+  RobotLoop* loop = loops_.count(robot) ? loops_.at(robot).get() : nullptr;
+  const std::string& name = request.name();
+  const double value = request.value();
+  // The values in force: the loop's, or what a loop built now would take.
+  const Params params = ParamsFromConfig(config, 1, 1, control_dt_, 0);
+  const bool sox = params.form == Form::kSox;
+  double eps_c = loop ? loop->controller->state().eps_c : sox ? params.sox.eps_c : params.motor.eps_c;
+  double eps_a = loop ? loop->controller->eps_a() : sox ? params.sox.eps_a : params.motor.eps_a;
+  double noise = loop ? loop->noise->params().strength : NoiseFromConfig(config, 0).strength;
+  const bool known = std::find(std::begin(kRuntimeParameters), std::end(kRuntimeParameters),
+                               name) != std::end(kRuntimeParameters);
+  double* target = name == "eps_c" ? &eps_c : name == "eps_a" ? &eps_a : &noise;
+  reply.set_current(known ? *target : 0.0);
+  if (!known) {
+    std::string names;
+    for (const char* n : kRuntimeParameters) names += std::string(names.empty() ? "" : ", ") + n;
+    reply.set_message("controller." + name + ": not a runtime parameter of the controller (" +
+                      names + ")");
+    return;
+  }
+  // The spec's own range check of that field of idl/controller_config.proto.
+  const std::string why = check_number_field(ControllerConfig::descriptor(), name, value);
+  if (!why.empty()) {
+    reply.set_message("controller." + why);
+    return;
+  }
+  *target = value;
+  if (loop) {
+    // The library checks its own ranges too; they are the spec's, so this
+    // refuses nothing the check above let through, but a message never throws
+    // into the bus thread.
+    try {
+      loop->controller->SetLearningRates(eps_c, eps_a);
+      loop->noise->SetStrength(noise);
+      if (loop->motor_noise) loop->motor_noise->SetStrength(noise);
+    } catch (const std::invalid_argument& e) {
+      reply.set_message("controller." + name + ": " + e.what());
+      return;
+    }
+  }
+  if (name == "eps_c") config.set_eps_c(value);
+  if (name == "eps_a") config.set_eps_a(value);
+  if (name == "noise.strength") config.mutable_noise()->set_strength(value);
+  reply.set_accepted(true);
+  reply.set_current(value);
+  // The next sample it steps: the tick after the last one, or the first.
+  const uint64_t tick = loop && loop->last_tick >= 0 ? static_cast<uint64_t>(loop->last_tick) + 1 : 0;
+  reply.set_effective_tick(tick);
+  reply.set_episode(loop ? loop->episode : 0);
+  reply.set_message(loop && loop->last_tick >= 0
+                        ? "from tick " + std::to_string(tick) + " of episode " +
+                              std::to_string(loop->episode)
+                        : "from the robot's first tick");
 }
 
 }  // namespace direx::controller

@@ -6,8 +6,22 @@
 //               motors            MotorCommand     command  the same, with ownership strength
 //                                                           controller.ownership_strength; only
 //                                                           when controller.drive_motors
-//               controller_state  ControllerState  stream   TLE, |xi|^2, running means; C, A, h
+//               controller_state  ControllerState  stream   TLE, |xi|^2, running means, the
+//                                                           runtime parameters in force; C, A, h
 //                                                           every controller.matrix_decimation
+//   subscribes  parameters        ParameterRequest command  runtime parameters (optional)
+//   publishes   parameter_replies ParameterReply   stream   one answer per request and robot
+//
+// Runtime parameters (idl/parameter.proto): requests with component
+// "controller" and a name of kRuntimeParameters ("eps_c", "eps_a",
+// "noise.strength", field paths of idl/controller_config.proto) are checked
+// against that field's (direx.range), the spec's own check
+// (services/runtime/spec_check.h), and applied between two ticks: the next
+// sample is stepped with the new value, and its controller_state shows it. A
+// refused value (out of range, NaN, an unknown name) changes nothing; the
+// reply says why and the health counter `parameters_refused` counts it
+// (`parameters_set` the accepted ones). Requests of other components or for
+// robots it does not serve are not answered here.
 //
 // For every robot it serves it runs one Homeokinesis (homeokinesis.h) and one
 // SensorNoise (sensor_noise.h), created on the robot's first sample, seeded
@@ -35,7 +49,9 @@
 #include <set>
 
 #include "direx/idl/controller.pb.h"
+#include "direx/idl/controller_config.pb.h"
 #include "direx/idl/motor.pb.h"
+#include "direx/idl/parameter.pb.h"
 #include "direx/idl/sensor.pb.h"
 #include "services/runtime/component.h"
 #include "services/runtime/topic.h"
@@ -43,6 +59,9 @@
 namespace direx::controller {
 
 const ComponentKind& ControllerKind();
+
+// The controller's runtime parameters: field paths in ControllerConfig.
+inline constexpr const char* kRuntimeParameters[] = {"eps_c", "eps_a", "noise.strength"};
 
 class ControllerComponent final : public Component {
  public:
@@ -61,7 +80,10 @@ class ControllerComponent final : public Component {
   static constexpr int kResyncRun = 8;
 
   void OnSensors(const SensorSample& sample);
+  void OnParameter(const ParameterRequest& request);
   RobotLoop* LoopFor(const SensorSample& sample);
+  // Checks and applies one request to one robot; fills the reply.
+  void SetParameter(uint32_t robot, const ParameterRequest& request, ParameterReply& reply);
 
   const ExperimentSpec& spec_;
   spdlog::logger& log_;
@@ -74,13 +96,20 @@ class ControllerComponent final : public Component {
   std::atomic<uint64_t>& stale_;
   std::atomic<uint64_t>& nonfinite_;
   std::atomic<uint64_t>& bogus_;
+  std::atomic<uint64_t>& parameters_set_;
+  std::atomic<uint64_t>& parameters_refused_;
 
   std::unique_ptr<Publisher<MotorCommand>> exploration_;
   std::unique_ptr<Publisher<MotorCommand>> motors_;  // null unless drive_motors
   std::unique_ptr<Publisher<ControllerState>> state_;
   std::mutex mutex_;  // the loops; samples of all robots arrive on bus threads
   std::map<uint32_t, std::unique_ptr<RobotLoop>> loops_;
-  // Last: its callback may run as soon as it exists.
+  // Per served robot: the spec's controller config with the accepted runtime
+  // parameters (a robot's loop is built from it on its first sample).
+  std::map<uint32_t, ControllerConfig> configs_;
+  std::unique_ptr<Publisher<ParameterReply>> replies_;
+  // Last: their callbacks may run as soon as they exist.
+  std::unique_ptr<Subscriber<ParameterRequest>> parameters_;
   std::unique_ptr<Subscriber<SensorSample>> sensors_;
 };
 

@@ -222,6 +222,21 @@ Homeokinesis::Homeokinesis(const Params& params)
   state_.stats.resets = 0;
 }
 
+void Homeokinesis::SetLearningRates(double eps_c, double eps_a) {
+  const bool sox = params_.form == Form::kSox;
+  CheckRange(sox ? "sox.eps_c" : "motor.eps_c", eps_c, 0, 5);
+  CheckRange(sox ? "sox.eps_a" : "motor.eps_a", eps_a, 0, 5);
+  double& c = sox ? params_.sox.eps_c : params_.motor.eps_c;
+  double& a = sox ? params_.sox.eps_a : params_.motor.eps_a;
+  c = eps_c;
+  a = eps_a;
+  state_.eps_c = eps_c;
+}
+
+double Homeokinesis::eps_a() const {
+  return params_.form == Form::kSox ? params_.sox.eps_a : params_.motor.eps_a;
+}
+
 void Homeokinesis::Reset() {
   const int n = params_.num_sensors;
   const int m = params_.num_motors;

@@ -112,7 +112,8 @@ struct MotorSpaceParams {
   bool use_sd = false;
 };
 
-// All parameters of one controller. Immutable once a Homeokinesis is built from them.
+// All parameters of one controller. Immutable once a Homeokinesis is built from them, but for
+// the learning rates (Homeokinesis::SetLearningRates).
 struct Params {
   Form form = Form::kSox;
   // n: number of sensors the controller sees. Range [1, 1000].
@@ -242,6 +243,14 @@ class Homeokinesis {
   // Back to the initial parameters and an empty history; its stats are kept.
   void Reset();
 
+  // Runtime parameters (idl/parameter.proto): the learning rates of the controller (ε_C)
+  // and of the model (ε_A) of the configured form, from the next Step on. The only
+  // parameters that change after construction; a reset keeps them. Throws
+  // std::invalid_argument naming the parameter when a rate is outside [0, 5] (or NaN), and
+  // then changes nothing. The current ε_C is state().eps_c (motor space may adapt it).
+  void SetLearningRates(double eps_c, double eps_a);
+  double eps_a() const;
+
   const Params& params() const { return params_; }
   const State& state() const { return state_; }
   // For checkpoints and tests. Writing matrices of other sizes is a programmer error.
@@ -274,7 +283,7 @@ class Homeokinesis {
     Eigen::PartialPivLU<Eigen::MatrixXd> lu_;
   };
 
-  const Params params_;
+  Params params_;  // changes only in SetLearningRates
   State state_;
 
   // Workspace, sized once.

@@ -26,6 +26,13 @@ const SensorNoiseParams& Validated(const SensorNoiseParams& p) {
 SensorNoise::SensorNoise(const SensorNoiseParams& params, int num_sensors)
     : params_(Validated(params)), colored_(Eigen::VectorXd::Zero(num_sensors)), rng_(params.seed) {}
 
+void SensorNoise::SetStrength(double strength) {
+  SensorNoiseParams p = params_;
+  p.strength = strength;
+  p.Validate();
+  params_.strength = strength;
+}
+
 void SensorNoise::Reset(std::uint64_t seed) {
   colored_.setZero();
   rng_.seed(seed);

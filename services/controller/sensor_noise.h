@@ -35,10 +35,13 @@ class SensorNoise {
   void Apply(Eigen::Ref<Eigen::VectorXd> x);
   // Zero coloured state and reseed.
   void Reset(std::uint64_t seed);
+  // A runtime parameter (idl/parameter.proto): σ from the next Apply on. Throws
+  // std::invalid_argument (and changes nothing) outside [0, 10] or for NaN.
+  void SetStrength(double strength);
   const SensorNoiseParams& params() const { return params_; }
 
  private:
-  const SensorNoiseParams params_;
+  SensorNoiseParams params_;  // changes only in SetStrength
   Eigen::VectorXd colored_;
   std::mt19937_64 rng_;
 };

@@ -14,6 +14,7 @@
 #include "direx/idl/model.pb.h"
 #include "direx/idl/motor.pb.h"
 #include "direx/idl/options.pb.h"
+#include "direx/idl/parameter.pb.h"
 #include "direx/idl/pose.pb.h"
 #include "direx/idl/schema.pb.h"
 #include "direx/idl/sensor.pb.h"
@@ -33,6 +34,8 @@ inline std::vector<TopicSpec> core_topics() {
           topic_of<SimControl>("sim_control", Qos::kCommand),
           topic_of<Episode>("episodes", Qos::kLatched),
           topic_of<PoseFrame>("poses", Qos::kStream),
+          topic_of<ParameterRequest>("parameters", Qos::kCommand),
+          topic_of<ParameterReply>("parameter_replies", Qos::kStream),
           topic_of<Health>("health", Qos::kStream),
           topic_of<SchemaAnnouncement>("schema", Qos::kLatched)};
 }

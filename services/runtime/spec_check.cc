@@ -1,7 +1,11 @@
 #include "services/runtime/spec_check.h"
 
+#include <google/protobuf/message.h>
+
 #include <cmath>
+#include <memory>
 #include <sstream>
+#include <stdexcept>
 
 #include "direx/idl/field_range.pb.h"
 
@@ -201,6 +205,36 @@ std::string path_text(const FieldPath& path) {
     if (step.index >= 0) text += "[" + std::to_string(step.index) + "]";
   }
   return text;
+}
+
+std::string check_number_field(const google::protobuf::Descriptor* type, const std::string& path,
+                               double value) {
+  const auto bad = [&](const std::string& why) {
+    return std::invalid_argument(type->name() + " has no field '" + path + "': " + why);
+  };
+  std::unique_ptr<Message> message(
+      google::protobuf::MessageFactory::generated_factory()->GetPrototype(type)->New());
+  // Only the named field is set, so the only violation can be its own.
+  Message* at = message.get();
+  std::size_t begin = 0;
+  while (true) {
+    const std::size_t dot = path.find('.', begin);
+    const std::string name = path.substr(begin, dot == std::string::npos ? dot : dot - begin);
+    const FieldDescriptor* field = at->GetDescriptor()->FindFieldByName(name);
+    if (field == nullptr) throw bad("no '" + name + "' in " + at->GetDescriptor()->full_name());
+    if (field->is_repeated()) throw bad("'" + name + "' is repeated");
+    if (dot == std::string::npos) {
+      if (field->cpp_type() != FieldDescriptor::CPPTYPE_DOUBLE) throw bad("not a double");
+      at->GetReflection()->SetDouble(at, field, value);
+      break;
+    }
+    if (field->cpp_type() != FieldDescriptor::CPPTYPE_MESSAGE) throw bad("not a message");
+    at = at->GetReflection()->MutableMessage(at, field);
+    begin = dot + 1;
+  }
+  const std::vector<RangeViolation> violations = check_ranges(*message);
+  return violations.empty() ? std::string()
+                            : path_text(violations.front().path) + " " + violations.front().message;
 }
 
 }  // namespace direx

@@ -38,4 +38,12 @@ std::vector<RangeViolation> check_ranges(const google::protobuf::Message& messag
 // "sim.sphere.diameter", "robots[3].kind".
 std::string path_text(const FieldPath& path);
 
+// The same check for one value a running component is asked to take (a runtime
+// parameter, idl/parameter.proto): `path` names a singular double field of
+// `type` ("eps_c", "noise.strength"). Empty when `value` is allowed, else why
+// not, as for a spec: "eps_c = 7: must be in [0, 5]". Throws
+// std::invalid_argument when `path` names no such field.
+std::string check_number_field(const google::protobuf::Descriptor* type, const std::string& path,
+                               double value);
+
 }  // namespace direx

@@ -1,5 +1,6 @@
 // The controller component on the in-memory bus: one answer per tick, seeded
-// only through derive_seed, bad samples counted, its table follows the spec.
+// only through derive_seed, bad samples counted, its table follows the spec;
+// runtime parameters taken at the next tick or refused with the reason.
 #include "services/controller/controller_component.h"
 
 #include <gtest/gtest.h>
@@ -51,6 +52,13 @@ struct Harness {
     exploration = std::make_unique<Subscriber<MotorCommand>>(
         *bus, topic_in(table, "exploration"),
         [this](const MotorCommand& m, const SampleInfo&) { proposals.push_back(m); });
+    states = std::make_unique<Subscriber<ControllerState>>(
+        *bus, topic_in(table, "controller_state"),
+        [this](const ControllerState& m, const SampleInfo&) { state_log.push_back(m); });
+    replies = std::make_unique<Subscriber<ParameterReply>>(
+        *bus, topic_in(table, "parameter_replies"),
+        [this](const ParameterReply& m, const SampleInfo&) { reply_log.push_back(m); });
+    requests = std::make_unique<Publisher<ParameterRequest>>(*bus, topic_in(table, "parameters"));
     ComponentContext context{*bus, spec, {}, counters, *log};
     component = ControllerKind().make(context);
   }
@@ -61,7 +69,29 @@ struct Harness {
   std::unique_ptr<Publisher<SensorSample>> sensors;
   std::vector<MotorCommand> proposals;
   std::unique_ptr<Subscriber<MotorCommand>> exploration;
+  std::vector<ControllerState> state_log;
+  std::unique_ptr<Subscriber<ControllerState>> states;
+  std::vector<ParameterReply> reply_log;
+  std::unique_ptr<Subscriber<ParameterReply>> replies;
+  std::unique_ptr<Publisher<ParameterRequest>> requests;
   std::unique_ptr<Component> component;
+
+  // Asks for `name` = `value` on robot 0 and returns the reply.
+  ParameterReply Set(const std::string& name, double value, const std::string& component_name =
+                                                                "controller") {
+    ParameterRequest r;
+    r.set_robot_id(0);
+    r.set_component(component_name);
+    r.set_name(name);
+    r.set_value(value);
+    r.set_request_id(++last_request);
+    r.set_source("test");
+    const std::size_t before = reply_log.size();
+    requests->publish(r);
+    EXPECT_EQ(reply_log.size(), before + 1) << "one reply for request " << last_request;
+    return reply_log.empty() ? ParameterReply() : reply_log.back();
+  }
+  uint64_t last_request = 0;
 };
 
 TEST(ControllerComponentTest, TableDeclaresMotorsOnlyWhenItDrives) {
@@ -213,6 +243,136 @@ TEST(ControllerComponentTest, DrivesMotorsWithItsOwnershipStrength) {
   for (uint64_t t = 0; t < 5; ++t) h.sensors->publish(Sample(0, t, 6, 0.0));
   ASSERT_EQ(motors.size(), 5u);
   for (const MotorCommand& m : motors) EXPECT_EQ(m.source(), "direx-controller");
+}
+
+// Issue 16: runtime parameters. The memory bus delivers synchronously, so a
+// request published between two samples is answered before the next one.
+TEST(ControllerComponentTest, ARuntimeParameterTakesEffectAtTheNextTick) {
+  Harness h(SphereSpec(false));
+  for (uint64_t t = 0; t < 30; ++t) h.sensors->publish(Sample(0, t, 6, 0.0));
+  ASSERT_EQ(h.state_log.size(), 30u);
+  EXPECT_EQ(h.state_log.back().eps_c(), 0.1);  // the library default
+  EXPECT_EQ(h.state_log.back().eps_a(), 0.1);
+  EXPECT_EQ(h.state_log.back().noise_strength(), 0.05);  // the spec's
+
+  const ParameterReply reply = h.Set("eps_c", 0.7);
+  EXPECT_TRUE(reply.accepted()) << reply.message();
+  EXPECT_EQ(reply.request_id(), 1u);
+  EXPECT_EQ(reply.robot_id(), 0u);
+  EXPECT_EQ(reply.current(), 0.7);
+  EXPECT_EQ(reply.effective_tick(), 30u);
+  EXPECT_EQ(reply.episode(), 1u);
+  EXPECT_EQ(h.counters["parameters_set"].load(), 1u);
+  EXPECT_TRUE(h.Set("eps_a", 0.2).accepted());
+  EXPECT_TRUE(h.Set("noise.strength", 0.5).accepted());
+  h.sensors->publish(Sample(0, 30, 6, 0.0));
+  ASSERT_EQ(h.state_log.size(), 31u);
+  EXPECT_EQ(h.state_log[29].eps_c(), 0.1) << "tick 29 was stepped before the request";
+  const ControllerState& next = h.state_log.back();
+  EXPECT_EQ(next.tick(), 30u);
+  EXPECT_EQ(next.eps_c(), 0.7);
+  EXPECT_EQ(next.eps_a(), 0.2);
+  EXPECT_EQ(next.noise_strength(), 0.5);
+
+  // Exactly a controller built with those values at tick 30: the change is the
+  // learning rates (and noise) and nothing else.
+  const ExperimentSpec spec = SphereSpec(false);
+  Homeokinesis reference(ParamsFromConfig(spec.controller(), 6, 3, 0.01,
+                                          derive_seed(spec.seed(), "controller", 0)));
+  SensorNoise noise(NoiseFromConfig(spec.controller(), derive_seed(spec.seed(), "sensor_noise", 0)),
+                    6);
+  Eigen::VectorXd x(6), y = Eigen::VectorXd::Zero(3);
+  for (uint64_t t = 0; t < 60; ++t) {
+    if (t == 30) {
+      reference.SetLearningRates(0.7, 0.2);
+      noise.SetStrength(0.5);
+    } else if (t > 30) {
+      h.sensors->publish(Sample(0, t, 6, 0.0));
+    }
+    const SensorSample s = Sample(0, t, 6, 0.0);
+    for (int i = 0; i < 6; ++i) x[i] = s.values(i);
+    noise.Apply(x);
+    reference.Step(x, y);
+    ASSERT_EQ(h.proposals[t].values(0), y[0]) << "tick " << t;
+  }
+}
+
+TEST(ControllerComponentTest, ARefusedParameterChangesNothingAndSaysWhy) {
+  Harness h(SphereSpec(false));
+  for (uint64_t t = 0; t < 10; ++t) h.sensors->publish(Sample(0, t, 6, 0.0));
+  // The messages are the spec's range check (idl/controller_config.proto).
+  const ParameterReply high = h.Set("eps_c", 7);
+  EXPECT_FALSE(high.accepted());
+  EXPECT_EQ(high.message(), "controller.eps_c = 7: must be in [0, 5]");
+  EXPECT_EQ(high.current(), 0.1);
+  const ParameterReply nan = h.Set("eps_a", std::numeric_limits<double>::quiet_NaN());
+  EXPECT_FALSE(nan.accepted());
+  EXPECT_EQ(nan.message(), "controller.eps_a = nan: is not a number; allowed: in [0, 5]");
+  const ParameterReply noise = h.Set("noise.strength", -0.1);
+  EXPECT_FALSE(noise.accepted());
+  EXPECT_EQ(noise.message(), "controller.noise.strength = -0.1: must be in [0, 10]");
+  EXPECT_EQ(noise.current(), 0.05);
+  const ParameterReply inf = h.Set("eps_c", std::numeric_limits<double>::infinity());
+  EXPECT_FALSE(inf.accepted());
+  EXPECT_NE(inf.message().find("is not finite"), std::string::npos) << inf.message();
+  const ParameterReply unknown = h.Set("damping", 0.001);
+  EXPECT_FALSE(unknown.accepted());
+  EXPECT_EQ(unknown.message(),
+            "controller.damping: not a runtime parameter of the controller (eps_c, eps_a, "
+            "noise.strength)");
+  EXPECT_FALSE(h.Set("", 1).accepted());
+  EXPECT_EQ(h.counters["parameters_refused"].load(), 6u);
+  EXPECT_EQ(h.counters["parameters_set"].load(), 0u);
+
+  // Another component's request is not the controller's to answer.
+  ParameterRequest other;
+  other.set_component("player");
+  other.set_name("eps_c");
+  other.set_value(1);
+  h.requests->publish(other);
+  EXPECT_EQ(h.reply_log.size(), 6u);
+
+  h.sensors->publish(Sample(0, 10, 6, 0.0));
+  EXPECT_EQ(h.state_log.back().eps_c(), 0.1);
+  EXPECT_EQ(h.state_log.back().eps_a(), 0.1);
+  EXPECT_EQ(h.state_log.back().noise_strength(), 0.05);
+  // The stream went on as if nothing had been asked.
+  Harness untouched(SphereSpec(false));
+  for (uint64_t t = 0; t <= 10; ++t) untouched.sensors->publish(Sample(0, t, 6, 0.0));
+  EXPECT_EQ(h.proposals.back().values(0), untouched.proposals.back().values(0));
+}
+
+TEST(ControllerComponentTest, AParameterSetBeforeTheFirstSampleBuildsTheLoopWithIt) {
+  ExperimentSpec spec = SphereSpec(false);
+  spec.add_robots()->set_id(1);
+  Harness h(spec);
+  ParameterRequest all;
+  all.set_all_robots(true);
+  all.set_component("controller");
+  all.set_name("eps_a");
+  all.set_value(0.3);
+  all.set_request_id(9);
+  h.requests->publish(all);
+  ASSERT_EQ(h.reply_log.size(), 2u) << "one reply per robot served";
+  for (const ParameterReply& r : h.reply_log) {
+    EXPECT_TRUE(r.accepted()) << r.message();
+    EXPECT_EQ(r.request_id(), 9u);
+    EXPECT_EQ(r.effective_tick(), 0u);
+    EXPECT_EQ(r.message(), "from the robot's first tick");
+  }
+  EXPECT_EQ(h.reply_log[0].robot_id(), 0u);
+  EXPECT_EQ(h.reply_log[1].robot_id(), 1u);
+  h.sensors->publish(Sample(1, 0, 6, 0.0));
+  ASSERT_EQ(h.state_log.size(), 1u);
+  EXPECT_EQ(h.state_log[0].eps_a(), 0.3);
+  // A robot another controller serves gets no reply from this one.
+  ParameterRequest foreign;
+  foreign.set_robot_id(5);
+  foreign.set_component("controller");
+  foreign.set_name("eps_c");
+  foreign.set_value(1);
+  h.requests->publish(foreign);
+  EXPECT_EQ(h.reply_log.size(), 2u);
 }
 
 }  // namespace

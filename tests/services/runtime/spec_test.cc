@@ -3,6 +3,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 
@@ -206,6 +207,21 @@ TEST(Spec, TextRoundTrip) {
   ExperimentSpec again;
   merge_spec_text(to_text(spec), "roundtrip", again);
   EXPECT_EQ(again.SerializeAsString(), spec.SerializeAsString());
+}
+
+// Issue 16: a runtime parameter is checked by the same annotations as a spec.
+TEST(SpecRanges, OneNumberFieldIsCheckedByItsPathAsInASpec) {
+  const auto* type = ControllerConfig::descriptor();
+  EXPECT_EQ(check_number_field(type, "eps_c", 0.5), "");
+  EXPECT_EQ(check_number_field(type, "eps_c", 5), "");
+  EXPECT_EQ(check_number_field(type, "eps_c", 5.5), "eps_c = 5.5: must be in [0, 5]");
+  EXPECT_EQ(check_number_field(type, "noise.strength", 11), "noise.strength = 11: must be in [0, 10]");
+  EXPECT_EQ(check_number_field(type, "noise.tau", 0), "noise.tau = 0: must be in (0, 1]");
+  EXPECT_THAT(check_number_field(type, "eps_a", std::nan("")), HasSubstr("is not a number"));
+  EXPECT_THROW(check_number_field(type, "no_such", 1), std::invalid_argument);
+  EXPECT_THROW(check_number_field(type, "noise", 1), std::invalid_argument);      // a message
+  EXPECT_THROW(check_number_field(type, "warmup_steps", 1), std::invalid_argument);  // an int
+  EXPECT_THROW(check_number_field(type, "eps_c.x", 1), std::invalid_argument);
 }
 
 }  // namespace
