@@ -131,7 +131,8 @@ ControllerComponent::ControllerComponent(ComponentContext& c)
                                                         WriterOptions{config.ownership_strength()});
   }
   state_ = std::make_unique<Publisher<ControllerState>>(c.bus, topic_in(table, "controller_state"));
-  replies_ = std::make_unique<Publisher<ParameterReply>>(c.bus, topic_in(table, "parameter_replies"));
+  replies_ =
+      std::make_unique<Publisher<ParameterReply>>(c.bus, topic_in(table, "parameter_replies"));
   parameters_ = std::make_unique<Subscriber<ParameterRequest>>(
       c.bus, topic_in(table, "parameters"),
       [this](const ParameterRequest& r, const SampleInfo&) { OnParameter(r); }, &c.counters);
@@ -321,7 +322,9 @@ void ControllerComponent::SetParameter(uint32_t robot, const ParameterRequest& r
   // The values in force: the loop's, or what a loop built now would take.
   const Params params = ParamsFromConfig(config, 1, 1, control_dt_, 0);
   const bool sox = params.form == Form::kSox;
-  double eps_c = loop ? loop->controller->state().eps_c : sox ? params.sox.eps_c : params.motor.eps_c;
+  double eps_c = loop  ? loop->controller->state().eps_c
+                 : sox ? params.sox.eps_c
+                       : params.motor.eps_c;
   double eps_a = loop ? loop->controller->eps_a() : sox ? params.sox.eps_a : params.motor.eps_a;
   double noise = loop ? loop->noise->params().strength : NoiseFromConfig(config, 0).strength;
   const bool known = std::find(std::begin(kRuntimeParameters), std::end(kRuntimeParameters),
@@ -361,7 +364,8 @@ void ControllerComponent::SetParameter(uint32_t robot, const ParameterRequest& r
   reply.set_accepted(true);
   reply.set_current(value);
   // The next sample it steps: the tick after the last one, or the first.
-  const uint64_t tick = loop && loop->last_tick >= 0 ? static_cast<uint64_t>(loop->last_tick) + 1 : 0;
+  const uint64_t tick =
+      loop && loop->last_tick >= 0 ? static_cast<uint64_t>(loop->last_tick) + 1 : 0;
   reply.set_effective_tick(tick);
   reply.set_episode(loop ? loop->episode : 0);
   reply.set_message(loop && loop->last_tick >= 0

@@ -77,8 +77,8 @@ struct Harness {
   std::unique_ptr<Component> component;
 
   // Asks for `name` = `value` on robot 0 and returns the reply.
-  ParameterReply Set(const std::string& name, double value, const std::string& component_name =
-                                                                "controller") {
+  ParameterReply Set(const std::string& name, double value,
+                     const std::string& component_name = "controller") {
     ParameterRequest r;
     r.set_robot_id(0);
     r.set_component(component_name);
@@ -277,8 +277,8 @@ TEST(ControllerComponentTest, ARuntimeParameterTakesEffectAtTheNextTick) {
   // Exactly a controller built with those values at tick 30: the change is the
   // learning rates (and noise) and nothing else.
   const ExperimentSpec spec = SphereSpec(false);
-  Homeokinesis reference(ParamsFromConfig(spec.controller(), 6, 3, 0.01,
-                                          derive_seed(spec.seed(), "controller", 0)));
+  Homeokinesis reference(
+      ParamsFromConfig(spec.controller(), 6, 3, 0.01, derive_seed(spec.seed(), "controller", 0)));
   SensorNoise noise(NoiseFromConfig(spec.controller(), derive_seed(spec.seed(), "sensor_noise", 0)),
                     6);
   Eigen::VectorXd x(6), y = Eigen::VectorXd::Zero(3);

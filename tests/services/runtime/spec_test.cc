@@ -215,11 +215,12 @@ TEST(SpecRanges, OneNumberFieldIsCheckedByItsPathAsInASpec) {
   EXPECT_EQ(check_number_field(type, "eps_c", 0.5), "");
   EXPECT_EQ(check_number_field(type, "eps_c", 5), "");
   EXPECT_EQ(check_number_field(type, "eps_c", 5.5), "eps_c = 5.5: must be in [0, 5]");
-  EXPECT_EQ(check_number_field(type, "noise.strength", 11), "noise.strength = 11: must be in [0, 10]");
+  EXPECT_EQ(check_number_field(type, "noise.strength", 11),
+            "noise.strength = 11: must be in [0, 10]");
   EXPECT_EQ(check_number_field(type, "noise.tau", 0), "noise.tau = 0: must be in (0, 1]");
   EXPECT_THAT(check_number_field(type, "eps_a", std::nan("")), HasSubstr("is not a number"));
   EXPECT_THROW(check_number_field(type, "no_such", 1), std::invalid_argument);
-  EXPECT_THROW(check_number_field(type, "noise", 1), std::invalid_argument);      // a message
+  EXPECT_THROW(check_number_field(type, "noise", 1), std::invalid_argument);         // a message
   EXPECT_THROW(check_number_field(type, "warmup_steps", 1), std::invalid_argument);  // an int
   EXPECT_THROW(check_number_field(type, "eps_c.x", 1), std::invalid_argument);
 }
