@@ -1,7 +1,8 @@
 // The live view bridge: puts a run's topics on a BridgeServer (Foxglove
 // WebSocket protocol, monitor/bridge_server.h), and puts what clients publish
-// (pause/step/resume on `sim_control`, a primitive on `options`) back on the
-// bus. Or, without a run, replays a recording into the server with its timing.
+// (pause/step/resume on `sim_control`, a primitive on `options`, a runtime
+// parameter on `parameters`) back on the bus. Or, without a run, replays a recording into the
+// server with its timing.
 //
 // Like the recorder (monitor/recorder.h), the bridge subscribes to every core
 // topic at once and to any other topic once discovery shows a writer and its
@@ -30,7 +31,7 @@ namespace direx::monitor {
 struct BridgeOptions {
   std::vector<std::string> topics;  // streamed topics; empty = every topic
   // Topics that clients may publish on (core topics, carried as their type).
-  std::vector<std::string> client_topics = {"sim_control", "options"};
+  std::vector<std::string> client_topics = {"sim_control", "options", "parameters"};
 };
 
 struct BridgeStats {

@@ -1,14 +1,19 @@
 // The direx live view page: a Foxglove WebSocket protocol client
 // (foxglove.websocket.v1, see docs/liveview.md) that decodes every message
 // with protobufjs from the schema the server advertises, plots the TLE with
-// its running mean and the motor commands (uPlot), shows each robot from
-// `poses` (three.js), lists the services' health, and pauses, steps and
-// resumes the simulation by publishing on `sim_control`.
+// its running mean, the motor commands, the NRMSE per primitive (`metrics`)
+// and reward and length per episode (`episodes`, uPlot), shows each robot from
+// `poses` (three.js), lists the services' health, pauses, steps and resumes
+// the simulation by publishing on `sim_control`, chooses the primitive the
+// player plays on `options`, and changes the controller's runtime parameters
+// on `parameters`, showing the controller's reply (`parameter_replies`) and
+// the values in force (`controller_state`).
 //
 // Everything the page shows is also in `window.liveview` (tests read it).
 import * as THREE from "three";
 
-const WANTED = ["sensors", "controller_state", "motors", "poses", "health"];
+const WANTED = ["sensors", "controller_state", "motors", "poses", "health", "metrics", "episodes",
+                "parameter_replies", "options"];
 const MAX_POINTS = 3000;  // per plot; older points scroll out
 
 const state = {
@@ -26,6 +31,15 @@ const state = {
   health: {},        // service -> {state, detail, counters, sequence}
   statuses: [],      // server status messages
   sent: [],          // sim_control commands sent
+  // Runtime parameters: the values in force (controller_state of the robot
+  // shown), the requests sent, and every reply to them.
+  params: { robot: null, tick: null, eps_c: null, eps_a: null, noise_strength: null,
+            requests: {}, replies: [], shown: null },
+  options: { sent: [], seen: null },   // choices sent; the last `options` message on the bus
+  nrmse: {},         // "robot/primitive" -> latest NRMSE
+  primitives: null,  // how many the trainer found (metric "primitives")
+  episodes: [],      // ended episodes: {robot, episode, reward, length_s}
+  rewardSeen: false, // some END carried a non-zero reward, or a "reward" metric came
 };
 window.liveview = state;
 
@@ -35,8 +49,11 @@ const types = {};  // channel id -> protobufjs Type
 let healthStates = null;  // Health.State number -> name
 const subscriptions = {};  // subscription id -> topic
 let nextSubscription = 1;
-const CLIENT_SIM_CONTROL = 1;
-let simControlType = null;
+// The client's own channels (clientPublish), by topic.
+const CLIENT = { sim_control: 1, options: 2, parameters: 3 };
+const clientTypes = {};  // topic -> protobufjs Type
+const requestBase = Date.now() * 1000;  // request ids of this page: unique across reloads
+let nextRequest = 1;
 
 function base64Bytes(text) {
   const raw = atob(text);
@@ -80,7 +97,7 @@ function onJson(m) {
       types[c.id] = type;
       if (c.topic === "health") healthStates = type.lookupEnum("State").valuesById;
       state.channels[c.topic] = { id: c.id, schemaName: c.schemaName };
-      if (c.topic === "sim_control") enableControls(type);
+      if (c.topic in CLIENT) enableClientTopic(c.topic, c.schemaName, type);
       if (WANTED.includes(c.topic)) {
         const id = nextSubscription++;
         subscriptions[id] = { topic: c.topic, channel: c.id };
@@ -120,24 +137,59 @@ function addStatus(level, message) {
 
 // ---------------------------------------------------------------- controls
 
-function enableControls(type) {
-  simControlType = type;
+const BUTTONS = { sim_control: ["pause", "step", "resume"], options: ["play"],
+                  parameters: [...document.querySelectorAll(".set-param")].map((b) => b.id) };
+
+function enableClientTopic(topic, schemaName, type) {
+  if (clientTypes[topic]) return;
+  clientTypes[topic] = type;
   ws.send(JSON.stringify({ op: "advertise", channels: [
-    { id: CLIENT_SIM_CONTROL, topic: "sim_control", encoding: "protobuf",
-      schemaName: "direx.SimControl" }] }));
-  for (const id of ["pause", "step", "resume"]) document.getElementById(id).disabled = false;
+    { id: CLIENT[topic], topic, encoding: "protobuf", schemaName }] }));
+  for (const id of BUTTONS[topic]) document.getElementById(id).disabled = false;
 }
 
-function sendSimControl(fields) {
-  const payload = simControlType.encode(simControlType.fromObject(fields)).finish();
+function publish(topic, fields) {
+  const type = clientTypes[topic];
+  const payload = type.encode(type.fromObject(fields)).finish();
   const frame = new Uint8Array(5 + payload.length);
   const view = new DataView(frame.buffer);
   view.setUint8(0, 1);
-  view.setUint32(1, CLIENT_SIM_CONTROL, true);
+  view.setUint32(1, CLIENT[topic], true);
   frame.set(payload, 5);
   ws.send(frame);
+}
+
+function sendSimControl(fields) {
+  publish("sim_control", fields);
   state.sent.push(fields);
 }
+
+// A runtime parameter for every robot the controller serves. The value goes
+// as typed: the controller checks it (a text that is not a number is NaN,
+// which it refuses too).
+function sendParameter(name) {
+  const text = document.getElementById(`value-${name}`).value.trim();
+  const value = text === "" ? NaN : Number(text);
+  const request_id = requestBase + nextRequest++;
+  state.params.requests[request_id] = { name, value, text };
+  publish("parameters", { all_robots: true, component: "controller", name, value, request_id,
+                          source: "liveview" });
+  showReply(`controller.${name} = ${text}: sent, waiting for the controller's reply…`, "");
+}
+
+function showReply(text, kind) {
+  const el = document.getElementById("param-reply");
+  el.textContent = text;
+  el.className = "reply " + kind;
+}
+
+for (const b of document.querySelectorAll(".set-param")) b.onclick = () => sendParameter(b.dataset.name);
+document.getElementById("play").onclick = () => {
+  const option = Number(document.getElementById("primitive").value);
+  const fields = { robot_id: state.robot ?? 0, option };  // tick 0: at once
+  publish("options", fields);
+  state.options.sent.push(fields);
+};
 
 document.getElementById("pause").onclick = () => sendSimControl({ command: "PAUSE" });
 document.getElementById("resume").onclick = () => sendSimControl({ command: "RESUME" });
@@ -161,6 +213,21 @@ function makePlot(el, title, names) {
 const tlePlot = makePlot(document.getElementById("tle"), "", ["TLE", "running mean"]);
 let motorPlot = null;
 
+// Bars over an index axis (primitive, episode), redrawn whole.
+function makeBars(el, xLabel, names) {
+  const palette = ["#3a6ea5", "#ff7f0e", "#2ca02c"];
+  const series = [{ label: xLabel }];
+  names.forEach((n, i) => series.push({
+    label: n, stroke: palette[i], fill: palette[i] + "88", width: 1,
+    paths: uPlot.paths.bars({ size: [0.6, 60] }), points: { show: false } }));
+  const data = [[], ...names.map(() => [])];
+  const plot = new uPlot({ width: el.clientWidth || 600, height: 200, series,
+                           scales: { x: { time: false } } }, data, el);
+  return { plot, data, dirty: false };
+}
+const nrmsePlot = makeBars(document.getElementById("nrmse"), "primitive", ["NRMSE"]);
+const rewardPlot = makeBars(document.getElementById("reward"), "episode", ["reward", "length (s)"]);
+
 function push(p, x, ys) {
   p.data[0].push(x);
   ys.forEach((y, i) => p.data[i + 1].push(y));
@@ -181,6 +248,9 @@ function redraw() {
     motorPlot.dirty = false;
     const d = motorPlot.plot.data, n = d[0].length;
     Object.assign(state.motors, { points: n, tick: d[0][n - 1], values: d.slice(1).map((s) => s[n - 1]) });
+  }
+  for (const p of [nrmsePlot, rewardPlot]) {
+    if (p.dirty) { p.plot.setData(p.data); p.dirty = false; }
   }
   drawScene();
   requestAnimationFrame(redraw);
@@ -270,6 +340,69 @@ const handlers = {
     if (state.robot === null) state.robot = m.robot_id;
     if (m.robot_id !== state.robot) return;
     push(tlePlot, m.tick, [m.tle, m.tle_mean]);
+    const p = state.params;
+    Object.assign(p, { robot: m.robot_id, tick: m.tick, eps_c: m.eps_c, eps_a: m.eps_a,
+                       noise_strength: m.noise_strength });
+    paramsDirty = true;
+  },
+  parameter_replies(m) {
+    const asked = state.params.requests[m.request_id];
+    if (!asked) return;  // another client's
+    const reply = { request_id: m.request_id, robot: m.robot_id, name: m.name, value: m.value,
+                    accepted: m.accepted, message: m.message, current: m.current,
+                    effective_tick: m.effective_tick, episode: m.episode };
+    state.params.replies.push(reply);
+    const text = m.accepted
+      ? `robot ${m.robot_id}: controller.${m.name} = ${m.current} accepted, ${m.message}`
+      : `robot ${m.robot_id}: refused: ${m.message}`;
+    showReply(text, m.accepted ? "accepted" : "refused");
+    state.params.shown = { text, accepted: m.accepted };
+    addStatus(m.accepted ? 0 : 2, text);
+  },
+  options(m) {
+    state.options.seen = { robot: m.robot_id, option: m.option, tick: m.tick };
+    document.getElementById("option-echo").textContent =
+      `options: robot ${m.robot_id} plays primitive ${m.option}`;
+  },
+  metrics(m) {
+    if (m.name === "primitives") {
+      state.primitives = m.value;
+      const select = document.getElementById("primitive");
+      const chosen = select.value;
+      select.replaceChildren();
+      for (let k = 0; k < m.value; k++) select.add(new Option(String(k), String(k)));
+      select.value = chosen < m.value ? chosen : "0";
+    } else if (m.name === "nrmse") {
+      const primitive = (Array.isArray(m.labels) ? Object.fromEntries(m.labels.map((e) => [e.key, e.value]))
+                                                 : m.labels || {}).primitive;
+      if (primitive === undefined || (state.robot !== null && m.robot_id !== state.robot)) return;
+      state.nrmse[primitive] = m.value;
+      const keys = Object.keys(state.nrmse).map(Number).sort((a, b) => a - b);
+      nrmsePlot.data = [keys, keys.map((k) => state.nrmse[k])];
+      nrmsePlot.dirty = true;
+      document.getElementById("nrmse-info").textContent =
+        `(from \`metrics\`: ${keys.length} primitives, training tick ${m.tick})`;
+    } else if (m.name === "reward") {
+      state.rewardSeen = true;
+    }
+  },
+  episodes(m) {
+    // END carries the episode's return; START its start time, for the length.
+    const key = `${m.robot_id}/${m.episode}`;
+    episodeStarts[key] ??= null;
+    if (m.event === 1) episodeStarts[key] = m.sim_time;
+    if (m.event !== 2) return;
+    if (state.robot !== null && m.robot_id !== state.robot) return;
+    const start = episodeStarts[key] ?? 0;
+    if (m.reward !== 0) state.rewardSeen = true;
+    state.episodes.push({ robot: m.robot_id, episode: m.episode, reward: m.reward,
+                          length_s: m.sim_time - start });
+    rewardPlot.data = [state.episodes.map((e) => e.episode), state.episodes.map((e) => e.reward),
+                       state.episodes.map((e) => e.length_s)];
+    rewardPlot.dirty = true;
+    document.getElementById("reward-info").textContent = state.rewardSeen
+      ? `(from \`episodes\`: ${state.episodes.length} ended)`
+      : `(from \`episodes\`: ${state.episodes.length} ended; no service publishes a reward yet, so it is 0)`;
   },
   motors(m) {
     if (state.robot === null) state.robot = m.robot_id;
@@ -295,6 +428,20 @@ const handlers = {
     renderHealth();
   },
 };
+
+const episodeStarts = {};
+let paramsDirty = false;
+function renderParams() {
+  if (!paramsDirty) return;
+  paramsDirty = false;
+  const p = state.params;
+  document.getElementById("param-robot").textContent = p.robot;
+  document.getElementById("param-tick").textContent = p.tick;
+  for (const k of ["eps_c", "eps_a", "noise_strength"]) {
+    document.getElementById(`now-${k}`).textContent = p[k] === null ? "-" : String(p[k]);
+  }
+}
+setInterval(renderParams, 100);
 
 function renderHealth() {
   const body = document.querySelector("#health tbody");

@@ -2,7 +2,8 @@
 // @foxglove/ws-protocol counts and decodes what a lock-step run published
 // (and what a replay of its recording serves), and the live view page in
 // Debian's headless Chromium (playwright-core) plots, draws, pauses, steps
-// and resumes a run. Each test takes its DDS domain from
+// and resumes a run, changes the controller's learning rate (and is refused
+// an out-of-range one) and chooses a primitive. Each test takes its DDS domain from
 // tests/support/domain.h; the bridge listens on 127.0.0.1 only.
 #include <gtest/gtest.h>
 #include <signal.h>
@@ -17,6 +18,7 @@
 #include <vector>
 
 #include "direx/idl/controller.pb.h"
+#include "direx/idl/parameter.pb.h"
 #include "direx/idl/pose.pb.h"
 #include "direx/idl/sensor.pb.h"
 #include "monitor/mcap_reader.h"
@@ -312,6 +314,103 @@ TEST(Bridge, LivePageInChromiumPlotsDrawsPausesStepsAndResumesARun) {
   }
   bridge.signal(SIGTERM);
   EXPECT_EQ(bridge.wait_exit(30s).value_or(-1), 0) << bridge.describe();
+}
+
+// Issue 16: a runtime parameter from the page. The controller takes a value
+// in range at the next tick (controller_state shows it, the recording proves
+// the tick before still had the old one) and refuses an out-of-range one with
+// the spec's message, which the page shows.
+TEST(Bridge, LivePageSetsTheLearningRateAtTheNextTickAndShowsARefusal) {
+  const std::string partition = Partition("params");
+  const auto where = Where(partition);
+  std::vector<std::string> args{"bridge", "--port", "0"};
+  args.insert(args.end(), where.begin(), where.end());
+  Process bridge(binary("direx-monitor"), args);
+  const int port = StartedPort(bridge);
+  ASSERT_GT(port, 0);
+  const std::string runs = ::testing::TempDir() + "bridge_params_runs";
+  fs::remove_all(runs);
+  std::vector<std::string> run_args{"run",
+                                    kSpec,
+                                    "--runs-dir",
+                                    runs,
+                                    "--duration",
+                                    "600",
+                                    "--quiet",
+                                    "--set",
+                                    "time_mode=FREE_RUNNING",
+                                    "--set",
+                                    "sim.real_time_factor=1"};
+  run_args.insert(run_args.end(), where.begin(), where.end());
+  Process run(binary("direx"), run_args);
+
+  const fs::path shots = fs::path(DIREX_BUILD_DIR) / "test-output";
+  fs::create_directories(shots);
+  const fs::path screenshot = shots / "live_view_parameters.png";
+  fs::remove(screenshot);
+  auto page = Node({kJs + "/live_params.mjs", "http://127.0.0.1:" + std::to_string(port) + "/",
+                    screenshot.string(), "0.5", "7"});
+  const auto page_code = page->wait_exit(300s);
+  run.signal(SIGINT);
+  EXPECT_TRUE(run.wait_exit(60s).has_value()) << run.describe();
+  bridge.signal(SIGTERM);
+  EXPECT_EQ(bridge.wait_exit(30s).value_or(-1), 0) << bridge.describe();
+  ASSERT_EQ(page_code.value_or(-1), 0) << page->describe();
+  const json r = LastLineStarting(page->stdout_text(), "{\"timing_ms\"");
+  std::cout << "screenshot: " << screenshot.string() << "\ntimings: " << r["timing_ms"].dump()
+            << std::endl;
+  EXPECT_TRUE(fs::exists(screenshot)) << screenshot;
+  EXPECT_EQ(r["decode_errors"], 0);
+
+  // Before: the library default of the motor-space form.
+  EXPECT_EQ(r["before"]["eps_c"], 0.1) << r["before"].dump();
+  // Accepted, from the next tick, and shown in force from that tick.
+  const json& ok = r["accepted"];
+  ASSERT_TRUE(ok["accepted"].get<bool>()) << ok.dump();
+  EXPECT_EQ(ok["current"], 0.5);
+  EXPECT_EQ(ok["name"], "eps_c");
+  const auto effective = ok["effective_tick"].get<std::uint64_t>();
+  const auto episode = ok["episode"].get<std::uint64_t>();
+  EXPECT_NE(r["accepted_text"].get<std::string>().find("accepted, from tick " +
+                                                       std::to_string(effective)),
+            std::string::npos)
+      << r["accepted_text"];
+  EXPECT_GE(r["in_force"]["tick"].get<std::uint64_t>(), effective);
+  // Refused: the spec's range message on the page; the value stays.
+  const json& no = r["refused"];
+  EXPECT_FALSE(no["accepted"].get<bool>()) << no.dump();
+  EXPECT_EQ(no["message"], "controller.eps_c = 7: must be in [0, 5]");
+  EXPECT_EQ(no["current"], 0.5);
+  EXPECT_EQ(r["refused_text"], "robot 0: refused: controller.eps_c = 7: must be in [0, 5]");
+  EXPECT_EQ(r["refused_class"], "reply refused");
+  EXPECT_EQ(r["after_refusal"], 0.5);
+  // The primitive choice went through the bridge onto the bus and back.
+  EXPECT_EQ(r["option"]["option"], 0) << r["option"].dump();
+
+  // The recording: the tick before the effective one was stepped with the old
+  // rate, the effective one with the new (so "at the next tick", exactly).
+  std::vector<fs::path> folders;
+  for (const auto& e : fs::directory_iterator(runs)) folders.push_back(e.path());
+  ASSERT_EQ(folders.size(), 1u);
+  const fs::path recording = folders[0] / "recording.mcap";
+  ASSERT_GT(effective, 0u);
+  const auto at = [&](std::uint64_t tick) {
+    return Find<ControllerState>(recording, "controller_state", [&](const ControllerState& s) {
+      return s.robot_id() == 0 && s.episode() == episode && s.tick() == tick;
+    });
+  };
+  const auto before = at(effective - 1), after = at(effective);
+  ASSERT_TRUE(before.has_value() && after.has_value()) << "tick " << effective;
+  EXPECT_EQ(before->eps_c(), 0.1);
+  EXPECT_EQ(after->eps_c(), 0.5);
+  std::uint64_t recorded_replies = 0;
+  const auto replies = Counts(recording);
+  if (replies.count("parameter_replies")) recorded_replies = replies.at("parameter_replies");
+  EXPECT_EQ(recorded_replies, 2u) << "one reply per request (one robot)";
+  const auto refused = Find<ParameterReply>(recording, "parameter_replies",
+                                            [](const ParameterReply& p) { return !p.accepted(); });
+  ASSERT_TRUE(refused.has_value());
+  EXPECT_EQ(refused->message(), no["message"]);
 }
 
 }  // namespace

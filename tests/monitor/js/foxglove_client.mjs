@@ -7,6 +7,7 @@
 // Exits 0 on SIGTERM after a last counts line; exits 1 on a protocol error.
 //
 //   node foxglove_client.mjs ws://127.0.0.1:PORT sensors controller_state
+//   node foxglove_client.mjs ws://127.0.0.1:PORT '*'     (every advertised topic)
 import wsProtocol from "@foxglove/ws-protocol";
 import protobuf from "protobufjs";
 import "protobufjs/ext/descriptor/index.js";
@@ -15,6 +16,8 @@ import WebSocket from "ws";
 const { FoxgloveClient } = wsProtocol;
 
 const [url, ...topics] = process.argv.slice(2);
+const everything = topics.length === 1 && topics[0] === "*";
+if (everything) topics.length = 0;
 const client = new FoxgloveClient({
   ws: new WebSocket(url, [FoxgloveClient.SUPPORTED_SUBPROTOCOL]),
 });
@@ -43,6 +46,10 @@ client.on("error", (e) => {
 client.on("status", (s) => process.stderr.write(`status ${s.level}: ${s.message}\n`));
 client.on("advertise", (channels) => {
   for (const c of channels) {
+    if (everything && !topics.includes(c.topic)) {
+      topics.push(c.topic);
+      counts[c.topic] = 0;
+    }
     if (!topics.includes(c.topic)) continue;
     if (c.encoding !== "protobuf" || c.schemaEncoding !== "protobuf") {
       process.stderr.write(`channel ${c.topic}: encoding ${c.encoding}/${c.schemaEncoding}\n`);
