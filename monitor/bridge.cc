@@ -139,10 +139,12 @@ void Bridge::SubscribePending() {
     ad.schema_name = spec.type;
     ad.schema = schema;
     const std::uint32_t channel = server_.AddChannel(ad);
-    auto reader = bus_.create_reader(spec, [this, channel](const RawSample& s) {
+    const bool keyed = spec.keyed;
+    auto reader = bus_.create_reader(spec, [this, channel, keyed](const RawSample& s) {
       ++received_;
       // Reception time, as the recorder logs it (monitor/recorder.h).
-      server_.Publish(channel, static_cast<std::uint64_t>(s.info.reception_time_ns), s.payload);
+      server_.Publish(channel, static_cast<std::uint64_t>(s.info.reception_time_ns), s.payload,
+                      keyed ? RobotIdOf(s.payload) : 0);
     });
     std::lock_guard<std::mutex> lock(mutex_);
     pending_.erase(spec.name);
@@ -247,7 +249,8 @@ BridgeReplayStats ReplayToBridge(BridgeServer& server, const std::string& path,
             std::min(due, std::chrono::steady_clock::now() + std::chrono::milliseconds(50)));
       }
       if (stop()) throw Stopped{};
-      server.Publish(it->second, m.log_time, m.data);
+      // The robot separates the streams decimation limits (0 when unkeyed).
+      server.Publish(it->second, m.log_time, m.data, RobotIdOf(m.data));
       ++stats.published;
     });
     stats.truncated = !scan.complete;

@@ -4,6 +4,8 @@
 #ifndef ASIO_STANDALONE
 #define ASIO_STANDALONE
 #endif
+#include <algorithm>
+#include <chrono>
 #include <cstring>
 #include <deque>
 #include <fstream>
@@ -12,6 +14,7 @@
 #include <sstream>
 #include <stdexcept>
 #include <thread>
+#include <unordered_map>
 #include <websocketpp/config/asio_no_tls.hpp>
 #include <websocketpp/server.hpp>
 
@@ -100,7 +103,14 @@ struct BridgeServer::Impl {
     std::deque<std::string> queue;  // binary frames waiting for the socket
     bool flush_scheduled = false;
     bool closed = false;
-    std::uint64_t sent = 0, dropped = 0;
+    std::uint64_t sent = 0, dropped = 0, decimated = 0;
+    // max_rate_hz: the token bucket of each (channel, key).
+    struct Bucket {
+      double tokens = 0;
+      std::chrono::steady_clock::time_point last;
+      bool started = false;
+    };
+    std::unordered_map<std::uint64_t, Bucket> buckets;
   };
 
   explicit Impl(BridgeServerOptions o) : options(std::move(o)) {}
@@ -118,7 +128,7 @@ struct BridgeServer::Impl {
   ParameterSetter setter;
   std::function<void(const ClientPublication&)> on_publication;
   BridgeServerStats totals;  // counters only; per_client is filled by stats()
-  std::uint64_t dropped_by_closed = 0, sent_by_closed = 0;
+  std::uint64_t dropped_by_closed = 0, sent_by_closed = 0, decimated_by_closed = 0;
 
   json ChannelJson(std::uint32_t id, const ChannelAdvertisement& c) const {
     return {{"id", id},
@@ -185,6 +195,7 @@ struct BridgeServer::Impl {
     it->second->closed = true;
     dropped_by_closed += it->second->dropped + it->second->queue.size();
     sent_by_closed += it->second->sent;
+    decimated_by_closed += it->second->decimated;
     clients.erase(it);
   }
 
@@ -526,13 +537,33 @@ std::size_t BridgeServer::subscriptions() const {
 }
 
 void BridgeServer::Publish(std::uint32_t channel, std::uint64_t log_time_ns,
-                           std::string_view payload) {
+                           std::string_view payload, std::uint32_t key) {
   Impl& i = *impl_;
+  const double rate = i.options.max_rate_hz;
+  const auto now =
+      rate > 0 ? std::chrono::steady_clock::now() : std::chrono::steady_clock::time_point{};
   std::lock_guard<std::mutex> lock(i.mutex);
   ++i.totals.published;
   for (const auto& [h, c] : i.clients) {
     const auto s = c->channel_subscription.find(channel);
     if (s == c->channel_subscription.end()) continue;
+    if (rate > 0) {
+      // A second's worth of burst, refilled at `rate`.
+      const double burst = std::max(1.0, rate);
+      auto& b = c->buckets[static_cast<std::uint64_t>(channel) << 32 | key];
+      b.tokens =
+          b.started
+              ? std::min(burst,
+                         b.tokens + rate * std::chrono::duration<double>(now - b.last).count())
+              : burst;
+      b.started = true;
+      b.last = now;
+      if (b.tokens < 1) {
+        ++c->decimated;
+        continue;
+      }
+      b.tokens -= 1;
+    }
     std::string frame(13 + payload.size(), '\0');
     frame[0] = static_cast<char>(kMessageData);
     PutU32(&frame[1], s->second);
@@ -591,6 +622,7 @@ BridgeServerStats BridgeServer::stats() const {
   s.clients = i.clients.size();
   s.sent = i.sent_by_closed;
   s.dropped = i.dropped_by_closed;
+  s.decimated = i.decimated_by_closed;
   for (const auto& [h, c] : i.clients) {
     ClientStats cs;
     cs.id = c->id;
@@ -598,9 +630,11 @@ BridgeServerStats BridgeServer::stats() const {
     cs.subscriptions = c->subscription_channel.size();
     cs.sent = c->sent;
     cs.dropped = c->dropped;
+    cs.decimated = c->decimated;
     cs.queued = c->queue.size();
     s.sent += c->sent;
     s.dropped += c->dropped;
+    s.decimated += c->decimated;
     s.per_client.push_back(cs);
   }
   return s;

@@ -15,7 +15,10 @@
 // queue; when it is full the oldest message is dropped and counted for that
 // client, and the queue is written only while the socket's own buffer stays
 // below a high-water mark. A slow browser so loses messages, never slows the
-// run.
+// run. Decimation (`max_rate_hz`) keeps a viewer's share of the machine
+// small: each client gets at most that many messages per second of a channel
+// and key (robot), in bursts of up to a second's worth (a token bucket), and
+// the rest is counted as decimated, never queued.
 //
 // Threads: one server thread runs the sockets; Publish(), AddChannel() and
 // SendStatus() may be called from any thread.
@@ -42,6 +45,9 @@ struct BridgeServerOptions {
   std::size_t client_queue_messages = 1024;
   // Per client: no more is handed to the socket while it buffers this much.
   std::size_t client_high_water_bytes = 4 << 20;
+  // Per client, channel and key: at most this many messages per second of
+  // wall time (0 = every message).
+  double max_rate_hz = 0;
   // Metadata sent in serverInfo (e.g. the run's partition).
   std::map<std::string, std::string> metadata;
 };
@@ -78,8 +84,9 @@ struct ClientStats {
   std::uint64_t id = 0;
   std::string remote;
   std::size_t subscriptions = 0;
-  std::uint64_t sent = 0;     // messages handed to the socket
-  std::uint64_t dropped = 0;  // messages dropped because the client was slow
+  std::uint64_t sent = 0;       // messages handed to the socket
+  std::uint64_t dropped = 0;    // messages dropped because the client was slow
+  std::uint64_t decimated = 0;  // messages left out by max_rate_hz
   std::size_t queued = 0;
 };
 
@@ -88,6 +95,7 @@ struct BridgeServerStats {
   std::uint64_t published = 0;  // Publish() calls
   std::uint64_t sent = 0;       // all clients
   std::uint64_t dropped = 0;    // all clients
+  std::uint64_t decimated = 0;  // all clients
   std::uint64_t http_requests = 0;
   std::uint64_t client_messages = 0;  // client publications delivered
   std::uint64_t bad_client_messages = 0;
@@ -115,8 +123,10 @@ class BridgeServer {
   std::size_t subscriptions() const;
 
   // Queues the message for every client subscribed to `channel`; never blocks
-  // on a client.
-  void Publish(std::uint32_t channel, std::uint64_t log_time_ns, std::string_view payload);
+  // on a client. `key` (the robot of a keyed topic) separates the streams
+  // that max_rate_hz decimates.
+  void Publish(std::uint32_t channel, std::uint64_t log_time_ns, std::string_view payload,
+               std::uint32_t key = 0);
 
   // An info (0), warning (1) or error (2) status to every client, or to one.
   void SendStatus(int level, const std::string& message, std::uint64_t client = 0);

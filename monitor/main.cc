@@ -535,6 +535,15 @@ int BridgeCommand(int argc, char** argv) {
   cli.add_option("--queue", server_options.client_queue_messages,
                  "Messages a client may have waiting before the oldest is dropped");
   cli.add_option("--topics", bridge_options.topics, "Only these topics (default: every topic)");
+  // A real-time run (100 Hz control) is seen in full; a lock-step run faster
+  // than real time is decimated, so a viewer costs it little
+  // (docs/BENCHMARKS.md "Live view cost").
+  server_options.max_rate_hz = 200;
+  cli.add_option("--max-rate", server_options.max_rate_hz,
+                 "Per client: at most this many messages per second of each topic and robot, "
+                 "in bursts of a second's worth (0: every message)")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
   cli.add_option("--replay", replay, "Serve this recording (.mcap) instead of the live run")
       ->check(CLI::ExistingFile);
   cli.add_option("--rate", replay_options.rate, "Replay speed factor: 2 = twice as fast");
@@ -597,6 +606,7 @@ int BridgeCommand(int argc, char** argv) {
       ctx.counters()["clients"] = s.clients;
       ctx.counters()["sent"] = s.sent;
       ctx.counters()["dropped"] = s.dropped;
+      ctx.counters()["decimated"] = s.decimated;
       if (bridge) {
         const auto b = bridge->stats();
         ctx.counters()["received"] = b.received;
@@ -637,7 +647,11 @@ int BridgeCommand(int argc, char** argv) {
     bridge.reset();
     const auto s = server->stats();
     server.reset();
-    std::cout << json{{"sent", s.sent}, {"dropped", s.dropped}, {"published", s.published}}.dump()
+    std::cout << json{{"sent", s.sent},
+                      {"dropped", s.dropped},
+                      {"decimated", s.decimated},
+                      {"published", s.published}}
+                     .dump()
               << std::endl;
     return 0;
   });

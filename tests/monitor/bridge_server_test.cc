@@ -183,6 +183,46 @@ TEST(BridgeServer, ASlowClientLosesMessagesButNeverSlowsThePublisher) {
   EXPECT_LT(c.sent * payload.size(), std::size_t{32} << 20);
 }
 
+// Issue 16: decimation keeps a viewer cheap. Each (channel, key) stream gets
+// a second's worth of burst, then its rate; the rest is counted, not queued.
+TEST(BridgeServer, DecimatesEachChannelAndRobotToItsRate) {
+  BridgeServerOptions o = LocalAnyPort();
+  o.max_rate_hz = 10;
+  o.client_queue_messages = 100000;
+  BridgeServer server(o);
+  ChannelAdvertisement ad;
+  ad.topic = "sensors";
+  ad.schema_name = "direx.SensorSample";
+  const std::uint32_t sensors = server.AddChannel(ad);
+  ad.topic = "health";
+  const std::uint32_t health = server.AddChannel(ad);
+  RawClient client(server.port(), "foxglove.websocket.v1");
+  ASSERT_NE(client.response().find("101"), std::string::npos) << client.response();
+  client.SendText(nlohmann::json{
+      {"op", "subscribe"},
+      {"subscriptions", {{{"id", 1}, {"channelId", sensors}}, {{"id", 2}, {"channelId", health}}}}}
+                      .dump());
+  ASSERT_TRUE(wait_until([&] { return server.subscriptions() == 2; }, 10s));
+  constexpr int kPerStream = 1000;
+  const auto t0 = std::chrono::steady_clock::now();
+  for (int i = 0; i < kPerStream; ++i) {
+    for (std::uint32_t robot : {0u, 1u}) server.Publish(sensors, 1, "x", robot);
+  }
+  for (int i = 0; i < 5; ++i) server.Publish(health, 1, "h");  // a burst of a slow topic
+  const double elapsed_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const auto stats = server.stats();
+  ASSERT_EQ(stats.per_client.size(), 1u);
+  const ClientStats& c = stats.per_client[0];
+  const std::uint64_t passed = c.sent + c.queued + c.dropped;
+  EXPECT_EQ(passed + c.decimated, 2u * kPerStream + 5u);
+  EXPECT_EQ(stats.decimated, c.decimated);
+  // Both robots' bursts (10 each) and the whole health burst pass; then at
+  // most the rate for the time it took.
+  EXPECT_GE(passed, 2u * 10u + 5u);
+  EXPECT_LE(static_cast<double>(passed), 2 * (10 + 10 * elapsed_s + 1) + 5) << elapsed_s;
+}
+
 TEST(BridgeServer, SetsParametersThroughItsSetterAndReportsARefusal) {
   BridgeServer server(LocalAnyPort());
   server.SetParameters({{"learning_rate", 0.1}}, [](const Parameter& p) -> std::string {

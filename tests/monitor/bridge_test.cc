@@ -124,6 +124,7 @@ TEST(Bridge, FoxgloveClientDecodesEveryMessageOfALockStepRunAndOfItsReplay) {
         << text.str() << "\n"
         << "services { name: \"bridge\" binary: \"direx-monitor\" args: \"bridge\" "
            "args: \"--port\" args: \"0\" args: \"--wait-subscriber\" "
+           "args: \"--max-rate\" args: \"0\" "
            "args: \"--port-file\" args: \""
         << port_file << "\" }\n"
         << "services { name: \"monitor\" binary: \"direx-monitor\" args: \"record\" }\n"
@@ -174,10 +175,11 @@ TEST(Bridge, FoxgloveClientDecodesEveryMessageOfALockStepRunAndOfItsReplay) {
   std::ifstream log(run_dir / "logs" / "bridge.log");
   std::string line, last_json;
   while (std::getline(log, line)) {
-    if (line.rfind("{\"dropped\"", 0) == 0) last_json = line;
+    if (line.rfind("{\"decimated\"", 0) == 0) last_json = line;
   }
   ASSERT_FALSE(last_json.empty()) << "no counters in " << (run_dir / "logs" / "bridge.log");
   EXPECT_EQ(json::parse(last_json)["dropped"], 0) << last_json;
+  EXPECT_EQ(json::parse(last_json)["decimated"], 0) << last_json;
 
   // The recording replayed with its timing, at twice the speed.
   std::vector<std::string> replay_args{
@@ -189,6 +191,8 @@ TEST(Bridge, FoxgloveClientDecodesEveryMessageOfALockStepRunAndOfItsReplay) {
       "--rate",
       "2",
       "--wait-subscriber",
+      "--max-rate",
+      "0",
       "--set",
       "domain_id=" + std::to_string(direx::testing::unique_domain_id())};
   Process replay(binary("direx-monitor"), replay_args);
