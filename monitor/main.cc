@@ -11,11 +11,13 @@
 //
 // Every subcommand but `report` is a direx service (--spec, --set, --domain,
 // --describe, SIGINT/SIGTERM; services/runtime/service.h).
+#include <sys/resource.h>
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <ctime>
 #include <filesystem>
 #include <fstream>
@@ -516,6 +518,19 @@ std::string BundledPage() {
   return fs::is_directory(dir) ? dir.string() : "";
 }
 
+// Lowers the scheduling priority of every thread of this process (Linux
+// keeps a nice value per thread; threads started later inherit the caller's).
+// Returns the threads it could not change.
+int NiceEveryThread(int nice) {
+  int failed = 0;
+  std::error_code ec;
+  for (const auto& task : fs::directory_iterator("/proc/self/task", ec)) {
+    const int tid = std::atoi(task.path().filename().c_str());
+    if (tid > 0 && setpriority(PRIO_PROCESS, static_cast<id_t>(tid), nice) != 0) ++failed;
+  }
+  return ec ? -1 : failed;
+}
+
 int BridgeCommand(int argc, char** argv) {
   direx::Service service(
       "direx-monitor bridge",
@@ -552,10 +567,20 @@ int BridgeCommand(int argc, char** argv) {
                "once a client subscribes");
   std::string port_file;
   cli.add_option("--port-file", port_file, "Write the bound port to this file");
+  // A viewer takes what the run leaves: at nice 10 the scheduler does not
+  // preempt the run's lock-step chain for the bridge's bus threads
+  // (docs/BENCHMARKS.md "Live view cost").
+  int nice = 10;
+  cli.add_option("--nice", nice, "Scheduling niceness of the bridge's threads (0: unchanged)")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 19));
   // In a run's services: the start barrier waits until its readers matched.
   service.declare_for_spec(direx::monitor::RecorderTopics);
   cli.add_option("--duration", duration_s, "Stop after this many seconds (0: until stopped)");
   return service.run(argc, argv, [&](ServiceContext& ctx) {
+    if (nice > 0 && NiceEveryThread(nice) != 0) {
+      ctx.log().warn("could not set niceness {} on every thread", nice);
+    }
     server_options.static_dir = static_dir.empty() ? BundledPage() : static_dir;
     server_options.metadata["partition"] = ctx.spec().partition();
     server_options.metadata["domain_id"] = std::to_string(ctx.spec().domain_id());
