@@ -577,7 +577,16 @@ void BridgeServer::Publish(std::uint32_t channel, std::uint64_t log_time_ns,
     c->queue.push_back(std::move(frame));
     if (!c->flush_scheduled) {
       c->flush_scheduled = true;
-      asio::post(i.server.get_io_service(), [&i, client = c] { i.Flush(client); });
+      if (i.options.flush_interval_ms <= 0) {
+        asio::post(i.server.get_io_service(), [&i, client = c] { i.Flush(client); });
+      } else {
+        // The timer is made on the server thread, which runs it.
+        asio::post(i.server.get_io_service(), [&i, client = c] {
+          auto timer = std::make_shared<asio::steady_timer>(
+              i.server.get_io_service(), std::chrono::milliseconds(i.options.flush_interval_ms));
+          timer->async_wait([&i, client, timer](const std::error_code&) { i.Flush(client); });
+        });
+      }
     }
   }
 }

@@ -48,6 +48,10 @@ struct BridgeServerOptions {
   // Per client, channel and key: at most this many messages per second of
   // wall time (0 = every message).
   double max_rate_hz = 0;
+  // Per client: a message waits up to this long, so that what arrives
+  // meanwhile goes out in the same socket write (0 = at once). A viewer then
+  // wakes tens of times a second, not once per message.
+  int flush_interval_ms = 0;
   // Metadata sent in serverInfo (e.g. the run's partition).
   std::map<std::string, std::string> metadata;
 };

@@ -559,6 +559,11 @@ int BridgeCommand(int argc, char** argv) {
                  "in bursts of a second's worth (0: every message)")
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
+  server_options.flush_interval_ms = 20;
+  cli.add_option("--flush-ms", server_options.flush_interval_ms,
+                 "Per client: send what arrived within this many ms in one write (0: at once)")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 1000));
   cli.add_option("--replay", replay, "Serve this recording (.mcap) instead of the live run")
       ->check(CLI::ExistingFile);
   cli.add_option("--rate", replay_options.rate, "Replay speed factor: 2 = twice as fast");
