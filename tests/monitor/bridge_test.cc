@@ -57,6 +57,12 @@ std::vector<std::string> Where(const std::string& partition) {
           "partition=" + partition};
 }
 
+// A scratch folder of this test process: bridge tests of other checkouts may
+// run at the same time on this machine, and must not remove each other's runs.
+std::string Scratch(const std::string& name) {
+  return ::testing::TempDir() + name + "_" + std::to_string(getpid());
+}
+
 std::string Partition(const std::string& test) {
   return "bridge-" + test + "-" + std::to_string(getpid());
 }
@@ -111,7 +117,7 @@ TEST(Bridge, FoxgloveClientDecodesEveryMessageOfALockStepRunAndOfItsReplay) {
   // The bridge is a service of the run, started first: it reports READY once
   // the client subscribed, and the start barrier waits for its readers, so
   // the client sees the whole run.
-  const std::string dir = ::testing::TempDir() + "bridge_foxglove";
+  const std::string dir = Scratch("bridge_foxglove");
   fs::remove_all(dir);
   fs::create_directories(dir);
   const std::string port_file = dir + "/port";
@@ -244,7 +250,7 @@ TEST(Bridge, LivePageInChromiumPlotsDrawsPausesStepsAndResumesARun) {
 
   // A run paced at real time, long enough for the whole session with the
   // page; it is stopped when the page is done.
-  const std::string runs = ::testing::TempDir() + "bridge_page_runs";
+  const std::string runs = Scratch("bridge_page_runs");
   fs::remove_all(runs);
   std::vector<std::string> run_args{"run",
                                     kSpec,
@@ -332,7 +338,7 @@ TEST(Bridge, LivePageSetsTheLearningRateAtTheNextTickAndShowsARefusal) {
   Process bridge(binary("direx-monitor"), args);
   const int port = StartedPort(bridge);
   ASSERT_GT(port, 0);
-  const std::string runs = ::testing::TempDir() + "bridge_params_runs";
+  const std::string runs = Scratch("bridge_params_runs");
   fs::remove_all(runs);
   std::vector<std::string> run_args{"run",
                                     kSpec,
