@@ -11,11 +11,13 @@
 //
 // Every subcommand but `report` is a direx service (--spec, --set, --domain,
 // --describe, SIGINT/SIGTERM; services/runtime/service.h).
+#include <sys/resource.h>
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <ctime>
 #include <filesystem>
 #include <fstream>
@@ -516,6 +518,19 @@ std::string BundledPage() {
   return fs::is_directory(dir) ? dir.string() : "";
 }
 
+// Lowers the scheduling priority of every thread of this process (Linux
+// keeps a nice value per thread; threads started later inherit the caller's).
+// Returns the threads it could not change.
+int NiceEveryThread(int nice) {
+  int failed = 0;
+  std::error_code ec;
+  for (const auto& task : fs::directory_iterator("/proc/self/task", ec)) {
+    const int tid = std::atoi(task.path().filename().c_str());
+    if (tid > 0 && setpriority(PRIO_PROCESS, static_cast<id_t>(tid), nice) != 0) ++failed;
+  }
+  return ec ? -1 : failed;
+}
+
 int BridgeCommand(int argc, char** argv) {
   direx::Service service(
       "direx-monitor bridge",
@@ -535,6 +550,20 @@ int BridgeCommand(int argc, char** argv) {
   cli.add_option("--queue", server_options.client_queue_messages,
                  "Messages a client may have waiting before the oldest is dropped");
   cli.add_option("--topics", bridge_options.topics, "Only these topics (default: every topic)");
+  // A real-time run (100 Hz control) is seen in full; a lock-step run faster
+  // than real time is decimated, so a viewer costs it little
+  // (docs/BENCHMARKS.md "Live view cost").
+  server_options.max_rate_hz = 200;
+  cli.add_option("--max-rate", server_options.max_rate_hz,
+                 "Per client: at most this many messages per second of each topic and robot, "
+                 "in bursts of a second's worth (0: every message)")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
+  server_options.flush_interval_ms = 20;
+  cli.add_option("--flush-ms", server_options.flush_interval_ms,
+                 "Per client: send what arrived within this many ms in one write (0: at once)")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 1000));
   cli.add_option("--replay", replay, "Serve this recording (.mcap) instead of the live run")
       ->check(CLI::ExistingFile);
   cli.add_option("--rate", replay_options.rate, "Replay speed factor: 2 = twice as fast");
@@ -543,10 +572,20 @@ int BridgeCommand(int argc, char** argv) {
                "once a client subscribes");
   std::string port_file;
   cli.add_option("--port-file", port_file, "Write the bound port to this file");
+  // A viewer takes what the run leaves: at nice 10 the scheduler does not
+  // preempt the run's lock-step chain for the bridge's bus threads
+  // (docs/BENCHMARKS.md "Live view cost").
+  int nice = 10;
+  cli.add_option("--nice", nice, "Scheduling niceness of the bridge's threads (0: unchanged)")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 19));
   // In a run's services: the start barrier waits until its readers matched.
   service.declare_for_spec(direx::monitor::RecorderTopics);
   cli.add_option("--duration", duration_s, "Stop after this many seconds (0: until stopped)");
   return service.run(argc, argv, [&](ServiceContext& ctx) {
+    if (nice > 0 && NiceEveryThread(nice) != 0) {
+      ctx.log().warn("could not set niceness {} on every thread", nice);
+    }
     server_options.static_dir = static_dir.empty() ? BundledPage() : static_dir;
     server_options.metadata["partition"] = ctx.spec().partition();
     server_options.metadata["domain_id"] = std::to_string(ctx.spec().domain_id());
@@ -597,6 +636,7 @@ int BridgeCommand(int argc, char** argv) {
       ctx.counters()["clients"] = s.clients;
       ctx.counters()["sent"] = s.sent;
       ctx.counters()["dropped"] = s.dropped;
+      ctx.counters()["decimated"] = s.decimated;
       if (bridge) {
         const auto b = bridge->stats();
         ctx.counters()["received"] = b.received;
@@ -637,7 +677,11 @@ int BridgeCommand(int argc, char** argv) {
     bridge.reset();
     const auto s = server->stats();
     server.reset();
-    std::cout << json{{"sent", s.sent}, {"dropped", s.dropped}, {"published", s.published}}.dump()
+    std::cout << json{{"sent", s.sent},
+                      {"dropped", s.dropped},
+                      {"decimated", s.decimated},
+                      {"published", s.published}}
+                     .dump()
               << std::endl;
     return 0;
   });
