@@ -22,6 +22,7 @@ find_package(benchmark REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(spdlog REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
+find_package(OpenSSL REQUIRED)  # DDS Security: checking identity files (services/runtime/security.h)
 
 enable_testing()
 
@@ -35,6 +36,19 @@ if(DIREX_SANITIZE)
   if(DIREX_SANITIZE MATCHES "undefined")
     add_compile_options(-fno-sanitize-recover=undefined)
   endif()
+endif()
+
+# Fuzzing (tests/fuzz/, tests/fuzz/run.sh): -DDIREX_FUZZ=ON with clang builds
+# every library for libFuzzer, with AddressSanitizer and UBSan, and adds the
+# fuzz targets; configure only the areas they need (DIREX_AREAS).
+option(DIREX_FUZZ "Build the libFuzzer targets (clang)" OFF)
+if(DIREX_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "DIREX_FUZZ needs clang (CMAKE_CXX_COMPILER=clang++-14)")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
+                      -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
 endif()
 
 # Warnings for our own code, fatal.
@@ -108,6 +122,10 @@ add_subdirectory(idl)
 foreach(area ${DIREX_AREAS})
   add_subdirectory(${area})
 endforeach()
+
+if(DIREX_FUZZ)
+  add_subdirectory(tests/fuzz)
+endif()
 
 foreach(label runtime integration)
   add_custom_target(tests_${label})

@@ -10,6 +10,10 @@ direx_library(direx_sweep
           sweep/runner.cc sweep/command.cc
   DEPS direx_runtime nlohmann_json::nlohmann_json CLI11::CLI11
   TESTS sweep_design_test.cc sweep_stats_test.cc sweep_results_test.cc)
+# DDS Security: `direx security init DIR` and the launcher's identity hand-out.
+direx_library(direx_security_cli
+  SOURCES security/security_cli.cc
+  DEPS direx_runtime CLI11::CLI11)
 add_executable(direx launcher/launcher.cc)
 target_compile_options(direx PRIVATE ${DIREX_WARNINGS})
-target_link_libraries(direx PRIVATE direx_launch direx_sweep direx_runtime CLI11::CLI11)
+target_link_libraries(direx PRIVATE direx_launch direx_sweep direx_security_cli direx_runtime CLI11::CLI11)

@@ -18,6 +18,7 @@ packages=(
   pybind11-dev python3-dev python3-numpy   # learner Python bindings (learner/python)
   iproute2 procps                          # network namespaces and process tools in tests
   libwebsocketpp-dev libasio-dev           # live view bridge (standalone asio)
+  openssl libssl-dev                       # DDS Security: `direx security init`, file checks
 )
 # npm brings the live view page's libraries at build time (monitor/web); a
 # machine may already have a non-Debian Node.js with npm, which must not be
@@ -25,6 +26,7 @@ packages=(
 command -v npm >/dev/null 2>&1 || packages+=(nodejs npm)
 if [[ "${1:-}" == "--with-test-tools" ]]; then
   packages+=(tcpdump clang-format)   # clang-format 14: the clang_format test
+  packages+=(clang-14 libclang-rt-14-dev)  # libFuzzer targets (tests/fuzz/run.sh)
   # The live view test drives Debian's Chromium headless (playwright-core).
   packages+=(chromium)
   # A single-node Slurm for the sweep backend's test (tests/integration/sweep_slurm_test.cc

@@ -10,7 +10,8 @@
 # issue 11), 1 (both), asan, tsan. Tests labelled `lint` (clang_format) run
 # only when asked for (-L lint) until the tree is formatted (deploy/format.sh). Extra arguments go to ctest for the normal suite
 # and turn the sanitizers off unless DIREX_SANITIZERS is set, e.g.
-# deploy/test.sh -R Demo, or -L long to run the long experiments.
+# deploy/test.sh -R Demo, or -L long to run the long experiments. The fuzzers'
+# short run (tests/fuzz/run.sh) follows the normal suite unless DIREX_FUZZ=0.
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 root="$(dirname "$here")"
@@ -34,6 +35,14 @@ if [[ $# -gt 0 ]]; then
   ctest --test-dir "$build" --output-on-failure -j2 "$@" || status=$?
 else
   ctest --test-dir "$build" --output-on-failure -j2 -LE 'long|lint' || status=$?
+fi
+
+# Fuzzing (tests/fuzz/run.sh): the libFuzzer targets built with clang-14 and
+# run DIREX_FUZZ_SECONDS (default 10) each; DIREX_FUZZ=0 skips it (the default
+# when extra ctest arguments are given).
+if [[ "${DIREX_FUZZ:-$([[ $# -gt 0 ]] && echo 0 || echo 1)}" == 1 ]]; then
+  stage "fuzzing: build and ${DIREX_FUZZ_SECONDS:-10} s per target"
+  DIREX_JOBS="$jobs" bash "$root/tests/fuzz/run.sh" --seconds "${DIREX_FUZZ_SECONDS:-10}" || status=$?
 fi
 
 # A sanitizer finding ends the process with an error, so it fails its test.

@@ -7,3 +7,8 @@ add_subdirectory(bench)
 # .clang-format); the failure names the files. deploy/format.sh fixes them.
 add_test(NAME clang_format COMMAND bash ${PROJECT_SOURCE_DIR}/deploy/format.sh --check)
 set_tests_properties(clang_format PROPERTIES LABELS lint TIMEOUT 300)
+
+# The fuzz targets' bodies on their corpora and on every crash they found
+# (tests/fuzz/README.md); the fuzzers themselves build with DIREX_FUZZ=ON.
+direx_test(fuzz_regression_test ${PROJECT_SOURCE_DIR}/tests/fuzz/regression_test.cc
+           DEPS direx_runtime direx_proto_schema direx_mcap direx_learner)

@@ -28,12 +28,14 @@
 #include <thread>
 
 #include "deploy/launcher/wiring.h"
+#include "deploy/security/security_cli.h"
 #include "deploy/sweep/command.h"
 #include "direx/idl/health.pb.h"
 #include "direx/idl/sim_control.pb.h"
 #include "services/runtime/core_topics.h"
 #include "services/runtime/dds_bus.h"
 #include "services/runtime/process.h"
+#include "services/runtime/security.h"
 #include "services/runtime/service.h"
 #include "services/runtime/shm_clean.h"
 #include "services/runtime/spec.h"
@@ -236,6 +238,7 @@ bool Run::Connect() {
   options.network = spec_.network();
   options.participant_name = "direx-launcher@" + std::to_string(getpid());
   try {
+    options.security = resolved_security(spec_.security(), "direx-launcher");
     bus_ = make_dds_bus(options);
   } catch (const std::exception& e) {
     std::cerr << "direx: error: " << e.what() << std::endl;
@@ -602,6 +605,19 @@ int RunCommand(const Options& o) {
 
   // Wiring, from each service's table for this very spec, before any folder exists.
   std::vector<Planned> plan = PlanOf(spec, bin_dir);
+  // DDS Security: each process is handed its identity; every file is checked now.
+  if (spec.security().enabled()) {
+    std::string bad = security::PrepareSecureRun(spec);
+    for (Planned& p : plan) {
+      if (!bad.empty()) break;
+      const std::string id = security::IdentityOfProcess(spec, p.binary, p.args, &bad);
+      if (!id.empty()) p.args.insert(p.args.end(), {"--set", "security.identity=" + id});
+    }
+    if (!bad.empty()) {
+      std::cerr << "direx: error: " << bad << std::endl;
+      return 2;
+    }
+  }
   char tmp[] = "/tmp/direx-spec-XXXXXX";
   const int fd = mkstemp(tmp);
   if (fd < 0) {
@@ -691,6 +707,7 @@ int main(int argc, char** argv) {
   run->add_flag("--check", o.check,
                 "Check the spec and the wiring (as a run does), then exit: 0 or 2; runs nothing");
   direx::sweep::SweepCli sweep(app);
+  direx::security::SecurityCli security(app);
   CLI11_PARSE(app, argc, argv);
   if (describe) {
     const auto self = direx::launch::LauncherPlacement();
@@ -709,6 +726,7 @@ int main(int argc, char** argv) {
     return direx::launch::RunCommand(o);
   }
   if (sweep.parsed()) return sweep.Run(direx::launch::SelfDir() + "/direx");
+  if (security.parsed()) return security.Run();
   std::cout << app.help() << std::endl;
   return 0;
 }

@@ -27,6 +27,8 @@
 #include <set>
 #include <stdexcept>
 
+#include "services/runtime/envelope.h"
+#include "services/runtime/security.h"
 #include "services/runtime/syscall_shim.h"
 
 namespace direx {
@@ -36,7 +38,7 @@ namespace dds = eprosima::fastdds::dds;
 namespace rtps = eprosima::fastrtps::rtps;
 using eprosima::fastrtps::Duration_t;
 
-constexpr uint32_t kEnvelopeBytes = 8;          // encapsulation (4) + length (4)
+constexpr uint32_t kEnvelopeBytes = kEnvelopeHeaderBytes;
 constexpr uint32_t kTypicalPayloadBytes = 512;  // per-slot size; slots grow on demand
 constexpr int32_t kMaxInstances = 256;          // robots per keyed topic (fleet >= 64)
 
@@ -60,19 +62,6 @@ struct SampleData {
   Outgoing out;
   Incoming in;
 };
-
-// Reads protobuf field 1 (robot_id, varint) from serialized bytes; protobuf
-// writes fields in number order, so if present it comes first.
-uint32_t robot_id_of(std::string_view bytes) {
-  if (bytes.empty() || static_cast<uint8_t>(bytes[0]) != 0x08) return 0;
-  uint64_t value = 0;
-  for (size_t i = 1, shift = 0; i < bytes.size() && shift < 64; ++i, shift += 7) {
-    const auto byte = static_cast<uint8_t>(bytes[i]);
-    value |= static_cast<uint64_t>(byte & 0x7f) << shift;
-    if ((byte & 0x80) == 0) return static_cast<uint32_t>(value);
-  }
-  return 0;
-}
 
 uint32_t robot_id_of(const google::protobuf::Message& message) {
   const auto* field = message.GetDescriptor()->FindFieldByNumber(1);
@@ -123,22 +112,13 @@ class ProtoTopicType : public dds::TopicDataType {
 
   bool deserialize(rtps::SerializedPayload_t* payload, void* data) override {
     auto& in = static_cast<SampleData*>(data)->in;
-    const uint8_t* d = payload->data;
-    const uint32_t n = payload->length;
-    in.valid = false;
-    if (n >= kEnvelopeBytes && d[0] == 0x00 && (d[1] == 0x01 || d[1] == 0x00) && d[2] == 0 &&
-        d[3] == 0) {
-      uint32_t length = 0;
-      std::memcpy(&length, d + 4, 4);
-      if (d[1] == 0x00) length = __builtin_bswap32(length);  // CDR big endian
-      // CDR may pad to 4 bytes after the sequence.
-      if (length <= n - kEnvelopeBytes && n - kEnvelopeBytes - length < 4) {
-        in.payload.assign(reinterpret_cast<const char*>(d + kEnvelopeBytes), length);
-        in.valid = true;
-        return true;
-      }
+    std::string_view body;
+    in.valid = decode_envelope(payload->data, payload->length, &body);
+    if (in.valid) {
+      in.payload.assign(body.data(), body.size());
+    } else {
+      in.payload.assign(reinterpret_cast<const char*>(payload->data), payload->length);
     }
-    in.payload.assign(reinterpret_cast<const char*>(d), n);
     return true;  // delivered, flagged invalid, counted by the subscriber
   }
 
@@ -160,7 +140,7 @@ class ProtoTopicType : public dds::TopicDataType {
     if (sample->outgoing) {
       key = sample->out.message != nullptr ? robot_id_of(*sample->out.message) : sample->out.key;
     } else {
-      key = sample->in.valid ? robot_id_of(sample->in.payload) : 0;
+      key = sample->in.valid ? robot_id_of_bytes(sample->in.payload) : 0;
     }
     const uint8_t be[4] = {static_cast<uint8_t>(key >> 24), static_cast<uint8_t>(key >> 16),
                            static_cast<uint8_t>(key >> 8), static_cast<uint8_t>(key)};
@@ -435,12 +415,24 @@ class DdsBus final : public Bus, public dds::DomainParticipantListener {
       qos = participant_qos(resolved_network(options.network));
     }
     qos.name(options.participant_name.empty() ? "direx" : options.participant_name);
+    if (options.security.enabled()) {
+      const SecurityFiles files = security_files(options.security.dir(), options.security.identity());
+      check_security_files(files);  // a clear error before Fast DDS's own
+      for (const auto& [name, value] : security_properties(files)) {
+        qos.properties().properties().emplace_back(name, value);
+      }
+    }
     if (!options.network.discovery_server().empty()) {
       // Fast DDS turns SIMPLE participants into discovery-server clients.
       setenv("ROS_DISCOVERY_SERVER", options.network.discovery_server().c_str(), 1);
     }
     participant_ =
         factory->create_participant(options.domain_id, qos, this, dds::StatusMask::none());
+    if (participant_ == nullptr && options.security.enabled()) {
+      throw std::runtime_error("DDS Security refused the participant of identity '" +
+                               options.security.identity() + "' (files under " +
+                               options.security.dir() + "; see the Fast DDS log above)");
+    }
     if (participant_ == nullptr) {
       throw std::runtime_error("cannot create a DDS participant on domain " +
                                std::to_string(options.domain_id) +
@@ -492,6 +484,11 @@ class DdsBus final : public Bus, public dds::DomainParticipantListener {
     q.reliable_writer_qos().times.heartbeatPeriod = seconds(0.1);
     dds::DataWriter* w = publisher_->create_datawriter(dds_topic, q, writer.get(),
                                                        dds::StatusMask::publication_matched());
+    if (w == nullptr && options_.security.enabled()) {
+      throw std::runtime_error("cannot create DDS writer on topic " + topic.name +
+                               ": the permissions of identity '" + options_.security.identity() +
+                               "' do not allow publishing it (docs/security.md)");
+    }
     if (w == nullptr) throw std::runtime_error("cannot create DDS writer on topic " + topic.name);
     writer->attach(publisher_, w);
     return writer;
@@ -506,6 +503,11 @@ class DdsBus final : public Bus, public dds::DomainParticipantListener {
     dds::DataReader* r = subscriber_->create_datareader(
         dds_topic, q, reader.get(),
         dds::StatusMask::data_available() << dds::StatusMask::subscription_matched());
+    if (r == nullptr && options_.security.enabled()) {
+      throw std::runtime_error("cannot create DDS reader on topic " + topic.name +
+                               ": the permissions of identity '" + options_.security.identity() +
+                               "' do not allow subscribing to it (docs/security.md)");
+    }
     if (r == nullptr) throw std::runtime_error("cannot create DDS reader on topic " + topic.name);
     reader->attach(subscriber_, r);
     return reader;

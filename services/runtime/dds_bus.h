@@ -22,10 +22,15 @@ struct DdsOptions {
   std::string participant_name;  // shown by discovery tools
   std::string partition;         // applied to every writer and reader; empty = none
   NetworkConfig network;
+  // DDS Security (services/runtime/security.h): when enabled, the identity's
+  // files are checked (std::invalid_argument naming the bad file) and the
+  // participant authenticates, is access-controlled and encrypts. The
+  // identity must be set (resolved_security).
+  SecurityConfig security;
 };
 
 // Creates a participant. Throws std::runtime_error (naming the domain and the
-// reason) if Fast DDS refuses it.
+// reason) if Fast DDS refuses it, std::invalid_argument for bad security files.
 std::unique_ptr<Bus> make_dds_bus(const DdsOptions& options);
 
 // Resolves the network defaults: loopback only, 32 MiB SHM segment, 4 MiB UDP

@@ -16,6 +16,7 @@
 
 #include "direx/idl/schema.pb.h"
 #include "services/runtime/dds_bus.h"
+#include "services/runtime/security.h"
 #include "services/runtime/describe.h"
 #include "services/runtime/spec.h"
 
@@ -311,6 +312,7 @@ int Service::run(int argc, char** argv, const Body& body) {
     options.domain_id = spec.domain_id();
     options.partition = spec.partition();
     options.network = spec.network();
+    options.security = resolved_security(spec.security(), name_);
     options.participant_name = name_ + "@" + host_name() + ":" + std::to_string(getpid());
     ctx = std::make_unique<ServiceContext>(name_, spec, make_dds_bus(options), log, &topics_);
   } catch (const std::invalid_argument& e) {

@@ -40,3 +40,9 @@ foreach(t demo_test describe_test network_safety_test lockstep_test failover_tes
   add_dependencies(${t} direx direx-node direx-sim direx-controller direx-monitor
                    direx-demo-ping direx-demo-pong direx-test-slow-reader)
 endforeach()
+
+# DDS Security (docs/security.md): certificates, permissions, refused peers.
+direx_test(security_test security_test.cc DEPS direx_test_support nlohmann_json::nlohmann_json
+           LABELS integration)
+add_dependencies(security_test direx direx-sim direx-controller direx-monitor direx-player
+                 direx-trainer)
