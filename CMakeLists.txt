@@ -54,6 +54,10 @@ endif()
 # Warnings for our own code, fatal.
 set(DIREX_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor
     -Wold-style-cast -Wcast-align -Woverloaded-virtual -Wnull-dereference -Werror)
+if(CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+  # GCC-only names in `#pragma GCC diagnostic` (the fuzz build uses clang).
+  list(APPEND DIREX_WARNINGS -Wno-unknown-warning-option)
+endif()
 
 # direx_library(NAME SOURCES a.cc ... [DEPS lib ...] [TESTS a_test.cc ...]
 #               [TEST_DEPS lib ...] [SIMBODY])

@@ -103,6 +103,7 @@ const std::vector<SecurityIdentity>& security_identities() {
       {"monitor", {"health", "schema"}, "recorder and topic tools: subscribes only"},
       {"bridge", {"health", "schema"}, "the live view bridge: subscribes only"},
       {"launcher", {"sim_control"}, "direx run: reads health, sends the start signal"},
+      {"demo", {"ping", "pong", "health", "schema"}, "direx-demo-ping/pong: the transport benchmark"},
   };
   return identities;
 }
@@ -124,6 +125,7 @@ std::string security_identity_for_service(std::string_view service_name) {
     const std::string_view sub = space == std::string_view::npos ? "" : rest.substr(space + 1);
     return sub == "bridge" ? "bridge" : "monitor";
   }
+  if (head == "demo-ping" || head == "demo-pong") return "demo";
   return find_security_identity(head) != nullptr ? std::string(head) : std::string();
 }
 
@@ -193,7 +195,7 @@ SecurityConfig resolved_security(const SecurityConfig& config, std::string_view 
   if (out.identity().empty()) {
     throw std::invalid_argument("security: no identity for '" + std::string(service_name) +
                                 "'; set security.identity (sim, controller, player, trainer, rl, "
-                                "monitor, bridge, launcher)");
+                                "monitor, bridge, launcher, demo)");
   }
   if (find_security_identity(out.identity()) == nullptr) {
     throw std::invalid_argument("security.identity = \"" + out.identity() +

@@ -31,14 +31,15 @@ struct SecurityIdentity {
   std::string role;                    // for the docs and `security init`'s listing
 };
 
-// sim, controller, player, trainer, rl, monitor, bridge, launcher.
+// sim, controller, player, trainer, rl, monitor, bridge, launcher, demo.
 const std::vector<SecurityIdentity>& security_identities();
 // The identity of that name, or null.
 const SecurityIdentity* find_security_identity(std::string_view name);
 
 // The identity a service uses by default, from its name: "direx-sim" -> "sim",
 // "direx-monitor bridge" -> "bridge", other "direx-monitor ..." -> "monitor",
-// "direx-launcher" -> "launcher"; "" if none fits.
+// "direx-launcher" -> "launcher", "direx-demo-ping"/"-pong" -> "demo"; "" if
+// none fits.
 std::string security_identity_for_service(std::string_view service_name);
 
 struct SecurityFiles {

@@ -3,7 +3,7 @@
 // Fast DDS ping-pong with the same transports, measured in the same run and
 // interleaved; the in-memory bus round trip; and one-way throughput.
 //
-//   build/bench/transport_bench [--rounds 10000] [--repeats 3]
+//   build/bench/transport_bench [--rounds 10000] [--repeats 3] [--security-dir DIR]
 //
 // Prints a Markdown table for docs/BENCHMARKS.md.
 #include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
@@ -211,9 +211,17 @@ std::vector<double> plain_ping(int domain, bool shm, int rounds, int warmup) {
 
 // ---------------------------------------------------------------- direx
 
-Stats direx_dds(const std::string& bin_dir, int domain, bool shm, int rounds, int warmup) {
+// With `security_dir`, both ends use DDS Security (the "demo" identity of
+// `direx security init`, docs/security.md): authenticated, access-controlled,
+// every message encrypted.
+Stats direx_dds(const std::string& bin_dir, int domain, bool shm, int rounds, int warmup,
+                const std::string& security_dir = "") {
   std::vector<std::string> common = {"--domain", std::to_string(domain), "--log-level", "warn"};
   if (!shm) common.insert(common.end(), {"--set", "network.disable_shm=true"});
+  if (!security_dir.empty()) {
+    common.insert(common.end(), {"--set", "security.enabled=true", "--set",
+                                 "security.dir=" + security_dir});
+  }
   direx::testing::Process pong(bin_dir + "/direx-demo-pong", common);
   auto args = common;
   args.insert(args.end(), {"--set", "demo.messages=" + std::to_string(rounds), "--warmup",
@@ -285,6 +293,10 @@ int main(int argc, char** argv) {
   app.add_option("--domain", domain, "First DDS domain id used (4 consecutive ids)");
   app.add_option("--bin-dir", bin_dir, "Where direx-demo-ping/pong are");
   app.add_option("--plain-pong", plain_pong_mode, "(internal) run a plain Fast DDS pong: shm|udp");
+  std::string security_dir;
+  app.add_option("--security-dir", security_dir,
+                 "Also measure the direx pair with DDS Security, with the files of `direx "
+                 "security init DIR`, interleaved with the rest");
   CLI11_PARSE(app, argc, argv);
   if (!plain_pong_mode.empty()) return plain_pong(domain, plain_pong_mode == "shm");
   (void)shm_flag;
@@ -296,7 +308,10 @@ int main(int argc, char** argv) {
   std::vector<Row> rows = {{"plain Fast DDS, SHM + UDP loopback", {}, {}},
                            {"direx runtime, SHM + UDP loopback", {}, {}},
                            {"plain Fast DDS, UDP loopback only", {}, {}},
-                           {"direx runtime, UDP loopback only", {}, {}}};
+                           {"direx runtime, UDP loopback only", {}, {}},
+                           {"direx runtime + DDS Security, SHM + UDP loopback", {}, {}},
+                           {"direx runtime + DDS Security, UDP loopback only", {}, {}}};
+  if (security_dir.empty()) rows.resize(4);
   for (int r = 0; r < repeats; ++r) {
     for (int variant = 0; variant < 2; ++variant) {
       const bool shm = variant == 0;
@@ -320,6 +335,13 @@ int main(int argc, char** argv) {
         rows[2 * variant + 1].p50.push_back(s.p50);
         rows[2 * variant + 1].p99.push_back(s.p99);
       }
+      if (!security_dir.empty()) {
+        std::cerr << "repeat " << r + 1 << "/" << repeats << ": direx + DDS Security ("
+                  << (shm ? "shm" : "udp") << ")\n";
+        const Stats s = direx_dds(bin_dir, d + 1, shm, rounds, warmup, security_dir);
+        rows[4 + variant].p50.push_back(s.p50);
+        rows[4 + variant].p99.push_back(s.p99);
+      }
     }
   }
   const Stats mem = memory_bus_rtt(std::max(rounds, 100000));
@@ -336,6 +358,11 @@ int main(int argc, char** argv) {
   }
   std::cout << "\nratio direx / plain, SHM + UDP: " << median(rows[1].p50) / median(rows[0].p50)
             << "; UDP only: " << median(rows[3].p50) / median(rows[2].p50) << "\n";
+  if (!security_dir.empty()) {
+    std::cout << "ratio direx + DDS Security / direx, SHM + UDP: "
+              << median(rows[4].p50) / median(rows[1].p50)
+              << "; UDP only: " << median(rows[5].p50) / median(rows[3].p50) << "\n";
+  }
   std::cout << "in-memory bus round trip (one process): p50 " << mem.p50 << " µs, p99 " << mem.p99
             << " µs\n";
   std::cout << "in-memory bus one-way throughput: " << mem_tp << " msg/s\n";

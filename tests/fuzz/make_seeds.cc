@@ -120,8 +120,9 @@ int main(int argc, char** argv) {
     p.density = 1.0;
     p.seed = 3;
     const EsnModel res = MakeReservoir(p);
-    const ConceptorNetwork net =
-        LoadPatterns(res, {Sine(120, 8.83)}, {"sine"}, {10.0}, LoadingParams{});
+    LoadingParams loading;
+    loading.washout = 20;
+    const ConceptorNetwork net = LoadPatterns(res, {Sine(120, 8.83)}, {"sine"}, {10.0}, loading);
     direx::Model proto;
     proto.set_robot_id(1);
     proto.set_version(1);
@@ -130,7 +131,7 @@ int main(int argc, char** argv) {
     ConceptorNetwork inc;
     p.density = 0.3;
     inc.reservoir = MakeReservoir(p);
-    LoadIncrementally(inc, Sine(120, 8.83), "sine", 10.0, LoadingParams{});
+    LoadIncrementally(inc, Sine(120, 8.83), "sine", 10.0, loading);
     direx::Model proto2;
     ToProto(inc, &proto2);
     Put(root / "model/incremental", proto2.SerializeAsString());

@@ -29,14 +29,14 @@ done
 
 launcher=()
 if command -v ccache >/dev/null 2>&1; then
-  launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache -DCMAKE_C_COMPILER_LAUNCHER=ccache)
+  launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
 fi
 start=$(date +%s)
 # -O1 -g1: cheap to build, still file:line in reports.
 cmake -S "$root" -B "$build" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DDIREX_FUZZ=ON \
-  -DCMAKE_CXX_COMPILER=clang++-14 -DCMAKE_C_COMPILER=clang-14 "${launcher[@]}" \
+  -DCMAKE_CXX_COMPILER=clang++-14 "${launcher[@]}" \
   -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1 -DNDEBUG" \
-  -DDIREX_AREAS="services/runtime;monitor;learner" >/dev/null
+  -UDIREX_AREAS >/dev/null
 cmake --build "$build" -j"$jobs" --target fuzz_targets
 echo "fuzz/run.sh: built in $(($(date +%s) - start)) s"
 [[ $build_only == 0 ]] || exit 0
