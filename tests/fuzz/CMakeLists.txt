@@ -20,11 +20,24 @@ target_include_directories(direx_fuzz_runtime PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_options(direx_fuzz_runtime PRIVATE ${DIREX_WARNINGS})
 target_link_libraries(direx_fuzz_runtime PUBLIC direx_idl)
 
+# The model loader and what it needs of the learner (not series_io,
+# primitives, signals).
+set(learner ${PROJECT_SOURCE_DIR}/learner)
+add_library(direx_fuzz_learner STATIC ${learner}/model_io.cc ${learner}/conceptor.cc
+            ${learner}/esn.cc ${learner}/kernels.cc ${learner}/kernels_avx2.cc
+            ${learner}/kernels_avx512.cc ${learner}/metrics.cc)
+set_source_files_properties(${learner}/kernels_avx2.cc PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
+set_source_files_properties(${learner}/kernels_avx512.cc PROPERTIES COMPILE_OPTIONS
+  "-mavx2;-mfma;-mavx512f;-mavx512vl;-mavx512dq")
+target_include_directories(direx_fuzz_learner PUBLIC ${PROJECT_SOURCE_DIR})
+target_compile_options(direx_fuzz_learner PRIVATE ${DIREX_WARNINGS})
+target_link_libraries(direx_fuzz_learner PUBLIC direx_idl Eigen3::Eigen)
+
 set(fuzz_targets envelope spec mcap model)
 set(deps_envelope direx_fuzz_runtime direx_proto_schema)
 set(deps_spec direx_fuzz_runtime)
 set(deps_mcap direx_mcap)
-set(deps_model direx_learner)
+set(deps_model direx_fuzz_learner)
 add_custom_target(fuzz_targets)
 foreach(t ${fuzz_targets})
   add_executable(fuzz_${t} ${t}_fuzz.cc)

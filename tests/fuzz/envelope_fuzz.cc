@@ -6,6 +6,8 @@
 // the recorder's path is taken; the rest is the DDS payload as it arrives.
 // Services: envelope → key → ParseFromArray into the generated type. Recorder:
 // envelope → DynamicDecoder::ToJson from the schema the type announces.
+#include <google/protobuf/stubs/logging.h>
+
 #include <cstddef>
 #include <cstdint>
 #include <string>
@@ -32,6 +34,9 @@ struct Types {
 }  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+  // Protobuf logs every string that is not UTF-8: silence, for speed.
+  static const bool quiet = (google::protobuf::SetLogHandler(nullptr), true);
+  (void)quiet;
   static Types* types = new Types();
   if (size < 1) return 0;
   const uint8_t selector = data[0];

@@ -3,6 +3,8 @@
 // spec file's text, then each line after a line "--set" as one override.
 // Every bad input must end in a std::exception with a message (exit 2 in a
 // service), never in a crash.
+#include <google/protobuf/stubs/logging.h>
+
 #include <cstddef>
 #include <cstdint>
 #include <stdexcept>
@@ -12,6 +14,9 @@
 #include "services/runtime/spec.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+  // Protobuf logs every string that is not UTF-8: silence, for speed.
+  static const bool quiet = (google::protobuf::SetLogHandler(nullptr), true);
+  (void)quiet;
   const std::string_view input(reinterpret_cast<const char*>(data), size);
   const size_t marker = input.find("\n--set\n");
   const std::string_view text = input.substr(0, marker);
