@@ -131,6 +131,14 @@ Reader::~Reader() {
 }
 
 void Reader::ReadAt(std::uint64_t offset, std::size_t size, std::string* out) {
+  // A length read from the file may be anything: check it against the file
+  // before allocating (a header announcing 2^64 - 1 bytes threw
+  // std::length_error out of ReadIndexed; tests/fuzz/regressions/mcap/).
+  if (offset > file_size_ || size > file_size_ - offset) {
+    throw std::runtime_error("cannot read " + std::to_string(size) + " bytes at offset " +
+                             std::to_string(offset) + " of '" + path_ + "': the file has " +
+                             std::to_string(file_size_) + " bytes");
+  }
   out->resize(size);
   if (size == 0) return;
   if (std::fseek(file_, static_cast<long>(offset), SEEK_SET) != 0 ||

@@ -295,5 +295,38 @@ TEST_F(McapTest, RejectsNonMcapAndBadCalls) {
   EXPECT_THROW(writer.AddSchema("a", "b", "c"), std::logic_error);
 }
 
+// Found by the fuzzer (tests/fuzz/regressions/mcap/): a cleanly closed file
+// whose header record announces 2^64 - 1 bytes. ReadIndexed read the header
+// with that length and threw std::length_error (not the documented
+// std::runtime_error), which ended the process; the scan stops cleanly.
+TEST_F(McapTest, AHeaderLengthPastTheEndIsAnErrorNotACrash) {
+  const std::string path = Path("long_header.mcap");
+  {
+    Writer writer(path);
+    const auto s = writer.AddSchema("direx.A", "protobuf", "d");
+    const auto c = writer.AddChannel(s, "a", "protobuf");
+    writer.Write(c, 0, 1, 0, Payload(1));
+    writer.Close();
+  }
+  {
+    std::fstream f(path, std::ios::in | std::ios::out | std::ios::binary);
+    f.seekp(static_cast<std::streamoff>(kMagicSize) + 1);  // the header's length
+    const std::string huge(8, '\xff');
+    f.write(huge.data(), 8);
+  }
+  Reader reader(path);
+  try {
+    reader.ReadIndexed([](const Channel&, const Schema*, const MessageView&) {});
+    FAIL() << "read a header longer than the file";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("bytes at offset"), std::string::npos) << e.what();
+  }
+  Reader again(path);
+  ScanResult result;
+  ScanAll(again, &result);
+  EXPECT_FALSE(result.complete);
+  EXPECT_FALSE(result.stop_reason.empty());
+}
+
 }  // namespace
 }  // namespace direx::monitor::mcap
