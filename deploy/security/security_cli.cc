@@ -50,7 +50,8 @@ std::string Utc(std::time_t t) {
 }
 
 // Every domain a direx participant may use (Fast DDS refuses 233 and above).
-constexpr const char* kDomains = "<domains><id_range><min>0</min><max>232</max></id_range></domains>";
+constexpr const char* kDomains =
+    "<domains><id_range><min>0</min><max>232</max></id_range></domains>";
 
 // Authentication required for every participant, access control at join,
 // discovery, liveliness and every RTPS message encrypted; every topic's data
@@ -61,7 +62,8 @@ std::string GovernanceXml() {
 <dds xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance">
   <domain_access_rules>
     <domain_rule>
-      )" << kDomains << R"(
+      )"
+    << kDomains << R"(
       <allow_unauthenticated_participants>false</allow_unauthenticated_participants>
       <enable_join_access_control>true</enable_join_access_control>
       <discovery_protection_kind>ENCRYPT</discovery_protection_kind>
@@ -102,8 +104,8 @@ std::string PermissionsXml(const SecurityIdentity& id, const std::string& not_be
     << not_before << "</not_before>\n        <not_after>" << not_after << R"(</not_after>
       </validity>
       <allow_rule>
-        )" << kDomains
-    << "\n        <publish>\n          <topics>\n";
+        )"
+    << kDomains << "\n        <publish>\n          <topics>\n";
   for (const std::string& t : id.publishes) x << "            <topic>" << t << "</topic>\n";
   x << R"(          </topics>
           <partitions><partition>*</partition></partitions>
@@ -146,8 +148,8 @@ std::string InitSecurityDir(const std::string& dir_text, int days, bool force) {
   const std::string ca = (dir / "ca.pem").string();
   const std::string days_text = std::to_string(days);
   // EC P-256 keys, ECDSA-SHA256 signatures: what Fast DDS's PKI-DH accepts.
-  const std::vector<std::string> keygen = {"genpkey", "-algorithm", "EC", "-pkeyopt",
-                                           "ec_paramgen_curve:P-256", "-out"};
+  const std::vector<std::string> keygen = {
+      "genpkey", "-algorithm", "EC", "-pkeyopt", "ec_paramgen_curve:P-256", "-out"};
   auto key_args = [&](const std::string& out) {
     std::vector<std::string> a = keygen;
     a.push_back(out);

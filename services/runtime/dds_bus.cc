@@ -416,7 +416,8 @@ class DdsBus final : public Bus, public dds::DomainParticipantListener {
     }
     qos.name(options.participant_name.empty() ? "direx" : options.participant_name);
     if (options.security.enabled()) {
-      const SecurityFiles files = security_files(options.security.dir(), options.security.identity());
+      const SecurityFiles files =
+          security_files(options.security.dir(), options.security.identity());
       check_security_files(files);  // a clear error before Fast DDS's own
       for (const auto& [name, value] : security_properties(files)) {
         qos.properties().properties().emplace_back(name, value);

@@ -78,7 +78,8 @@ void verify_signed(X509_STORE* store, const std::string& path, const std::string
   // PKCS7_TEXT: `security init` signs with `openssl smime -sign -text`, and
   // Fast DDS verifies with the same flag.
   if (PKCS7_verify(p7.get(), nullptr, store, content, out.get(), PKCS7_TEXT) != 1) {
-    refuse(path, std::string("the signature of this ") + what + " file does not verify against the CA " + ca +
+    refuse(path, std::string("the signature of this ") + what +
+                     " file does not verify against the CA " + ca +
                      " (changed after signing, or signed by another CA): " + openssl_error());
   }
 }
@@ -93,17 +94,25 @@ std::string file_url(const std::string& path) {
 
 const std::vector<SecurityIdentity>& security_identities() {
   static const std::vector<SecurityIdentity> identities = {
-      {"sim", {"sensors", "poses", "episodes", "health", "schema"}, "the simulator: the world's streams"},
+      {"sim",
+       {"sensors", "poses", "episodes", "health", "schema"},
+       "the simulator: the world's streams"},
       {"controller",
        {"motors", "exploration", "controller_state", "metrics", "health", "schema"},
        "a driver: homeokinetic controller"},
       {"player", {"motors", "metrics", "health", "schema"}, "a driver: plays primitives"},
-      {"rl", {"motors", "exploration", "metrics", "health", "schema"}, "a driver: reinforcement learner"},
-      {"trainer", {"models", "metrics", "options", "health", "schema"}, "trains models on the streams"},
+      {"rl",
+       {"motors", "exploration", "metrics", "health", "schema"},
+       "a driver: reinforcement learner"},
+      {"trainer",
+       {"models", "metrics", "options", "health", "schema"},
+       "trains models on the streams"},
       {"monitor", {"health", "schema"}, "recorder and topic tools: subscribes only"},
       {"bridge", {"health", "schema"}, "the live view bridge: subscribes only"},
       {"launcher", {"sim_control"}, "direx run: reads health, sends the start signal"},
-      {"demo", {"ping", "pong", "health", "schema"}, "direx-demo-ping/pong: the transport benchmark"},
+      {"demo",
+       {"ping", "pong", "health", "schema"},
+       "direx-demo-ping/pong: the transport benchmark"},
   };
   return identities;
 }

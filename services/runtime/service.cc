@@ -16,8 +16,8 @@
 
 #include "direx/idl/schema.pb.h"
 #include "services/runtime/dds_bus.h"
-#include "services/runtime/security.h"
 #include "services/runtime/describe.h"
+#include "services/runtime/security.h"
 #include "services/runtime/spec.h"
 
 #ifndef DIREX_VERSION

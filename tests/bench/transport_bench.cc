@@ -219,8 +219,8 @@ Stats direx_dds(const std::string& bin_dir, int domain, bool shm, int rounds, in
   std::vector<std::string> common = {"--domain", std::to_string(domain), "--log-level", "warn"};
   if (!shm) common.insert(common.end(), {"--set", "network.disable_shm=true"});
   if (!security_dir.empty()) {
-    common.insert(common.end(), {"--set", "security.enabled=true", "--set",
-                                 "security.dir=" + security_dir});
+    common.insert(common.end(),
+                  {"--set", "security.enabled=true", "--set", "security.dir=" + security_dir});
   }
   direx::testing::Process pong(bin_dir + "/direx-demo-pong", common);
   auto args = common;

@@ -25,7 +25,8 @@ struct Types {
   direx::monitor::DynamicDecoder decoder;
   Types() {
     for (const auto& t : topics) {
-      const auto* d = google::protobuf::DescriptorPool::generated_pool()->FindMessageTypeByName(t.type);
+      const auto* d =
+          google::protobuf::DescriptorPool::generated_pool()->FindMessageTypeByName(t.type);
       decoder.AddFileDescriptorSet(direx::monitor::FileDescriptorSetFor(d));
     }
   }

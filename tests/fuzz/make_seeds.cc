@@ -95,11 +95,13 @@ int main(int argc, char** argv) {
     direx::monitor::mcap::WriterOptions options;
     options.chunk_size = 256;  // several chunks in a small file
     direx::monitor::mcap::Writer w(path.string(), options);
-    const auto s1 = w.AddSchema("direx.SensorSample", "protobuf",
-                                direx::monitor::FileDescriptorSetFor(direx::SensorSample::descriptor()));
+    const auto s1 =
+        w.AddSchema("direx.SensorSample", "protobuf",
+                    direx::monitor::FileDescriptorSetFor(direx::SensorSample::descriptor()));
     const auto c1 = w.AddChannel(s1, "sensors", "protobuf", {{"qos", "stream"}});
-    const auto s2 = w.AddSchema("direx.MotorCommand", "protobuf",
-                                direx::monitor::FileDescriptorSetFor(direx::MotorCommand::descriptor()));
+    const auto s2 =
+        w.AddSchema("direx.MotorCommand", "protobuf",
+                    direx::monitor::FileDescriptorSetFor(direx::MotorCommand::descriptor()));
     const auto c2 = w.AddChannel(s2, "motors", "protobuf");
     for (uint32_t i = 0; i < 4; ++i) {
       w.Write(c1, i, 1000 * i, 1000 * i, Sensor(0, i).SerializeAsString());

@@ -46,7 +46,9 @@ size_t RunInputs(const std::string& name, int (*target)(const uint8_t*, size_t))
   return inputs;
 }
 
-TEST(FuzzRegression, EnvelopeAndPayloadDecoder) { EXPECT_GT(RunInputs("envelope", FuzzEnvelope), 0u); }
+TEST(FuzzRegression, EnvelopeAndPayloadDecoder) {
+  EXPECT_GT(RunInputs("envelope", FuzzEnvelope), 0u);
+}
 TEST(FuzzRegression, SpecParserWithOverrides) { EXPECT_GT(RunInputs("spec", FuzzSpec), 0u); }
 TEST(FuzzRegression, McapReader) { EXPECT_GT(RunInputs("mcap", FuzzMcap), 0u); }
 TEST(FuzzRegression, ModelLoader) { EXPECT_GT(RunInputs("model", FuzzModel), 0u); }

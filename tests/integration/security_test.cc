@@ -10,6 +10,8 @@
 //    message naming the file, and `direx run` with it starts nothing;
 //  - a secured `direx run` (recorder, controller, sim) runs to the end;
 //  - each component's declared publications are within its permissions.
+#include "services/runtime/security.h"
+
 #include <gtest/gtest.h>
 #include <signal.h>
 
@@ -23,7 +25,6 @@
 #include "direx/idl/sensor.pb.h"
 #include "services/runtime/core_topics.h"
 #include "services/runtime/dds_bus.h"
-#include "services/runtime/security.h"
 #include "services/runtime/topic.h"
 #include "tests/support/domain.h"
 #include "tests/support/process.h"
@@ -93,17 +94,15 @@ std::string* Security::dir_ = nullptr;
 TEST_F(Security, AParticipantWithoutACertificateSeesNoneOfTheRunsTopics) {
   auto plain = Participant("", "no-certificate");
   std::atomic<uint64_t> plain_samples{0}, control_samples{0};
-  Subscriber<SensorSample> plain_sensors(*plain, core_topic("sensors"),
-                                         [&](const SensorSample&, const SampleInfo&) {
-                                           ++plain_samples;
-                                         });
+  Subscriber<SensorSample> plain_sensors(
+      *plain, core_topic("sensors"),
+      [&](const SensorSample&, const SampleInfo&) { ++plain_samples; });
   auto sim = SecureSim(*dir_);
   // The control: the monitor's certificate reads the sim's sensors.
   auto monitor = Participant("monitor", "monitor-certificate");
-  Subscriber<SensorSample> control(*monitor, core_topic("sensors"),
-                                   [&](const SensorSample&, const SampleInfo&) {
-                                     ++control_samples;
-                                   });
+  Subscriber<SensorSample> control(
+      *monitor, core_topic("sensors"),
+      [&](const SensorSample&, const SampleInfo&) { ++control_samples; });
   ASSERT_TRUE(wait_until([&] { return control_samples.load() >= 100; }, 60s)) << sim->describe();
   // One more second of samples for the participant without a certificate.
   EXPECT_FALSE(wait_until([&] { return plain_samples.load() > 0; }, 1s));
@@ -169,10 +168,10 @@ TEST_F(Security, ATamperedPermissionsFileIsRefusedAtStart) {
 
   // The launcher checks every process's files before anything exists.
   const std::string runs = tampered + "-runs";
-  Process run(binary("direx"),
-              {"run", "--runs-dir", runs, "--quiet", "--set",
-               "domain_id=" + std::to_string(Domain()), "--set", "security.enabled=true", "--set",
-               "security.dir=" + tampered, "--duration", "1"});
+  Process run(
+      binary("direx"),
+      {"run", "--runs-dir", runs, "--quiet", "--set", "domain_id=" + std::to_string(Domain()),
+       "--set", "security.enabled=true", "--set", "security.dir=" + tampered, "--duration", "1"});
   EXPECT_EQ(run.wait_exit(60s).value_or(-1), 2) << run.describe();
   EXPECT_NE(run.stderr_text().find("does not verify against the CA"), std::string::npos)
       << run.stderr_text();
@@ -199,7 +198,7 @@ TEST_F(Security, ASecuredRunRunsToTheEnd) {
 // so a secured run never meets a writer its permissions refuse.
 TEST_F(Security, EveryComponentsPublicationsAreWithinItsPermissions) {
   const std::vector<std::vector<std::string>> services = {
-      {"direx-sim"},     {"direx-controller"}, {"direx-player"},
+      {"direx-sim"},     {"direx-controller"},        {"direx-player"},
       {"direx-trainer"}, {"direx-monitor", "record"}, {"direx-monitor", "bridge"}};
   for (const auto& command : services) {
     std::vector<std::string> args(command.begin() + 1, command.end());

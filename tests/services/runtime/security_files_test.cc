@@ -1,8 +1,6 @@
 // The security configuration of a participant (services/runtime/security.h)
 // without DDS: identities from service names, the spec's checks, and the
 // file checks' messages. The plugins at work: tests/integration/security_test.cc.
-#include "services/runtime/security.h"
-
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -11,6 +9,7 @@
 #include <map>
 #include <stdexcept>
 
+#include "services/runtime/security.h"
 #include "services/runtime/spec.h"
 
 namespace direx {
@@ -64,8 +63,9 @@ TEST(SecurityFiles, ResolvedSecurityNeedsADirAndAnIdentity) {
             std::string::npos);
   on.set_dir("/nowhere");
   EXPECT_EQ(resolved_security(on, "direx-sim").identity(), "sim");
-  EXPECT_NE(ErrorOf([&] { resolved_security(on, "direx-node"); }).find("no identity for 'direx-node'"),
-            std::string::npos);
+  EXPECT_NE(
+      ErrorOf([&] { resolved_security(on, "direx-node"); }).find("no identity for 'direx-node'"),
+      std::string::npos);
   on.set_identity("player");
   EXPECT_EQ(resolved_security(on, "direx-sim").identity(), "player");
 }
@@ -79,8 +79,9 @@ TEST(SecurityFiles, MissingFilesAreNamed) {
 }
 
 TEST(SecurityFiles, TheSpecRangeChecksTheIdentity) {
-  const std::string error =
-      ErrorOf([] { load_spec("", {"security.enabled=true", "security.identity=root"}); });
+  const std::string error = ErrorOf([] {
+    load_spec("", {"security.enabled=true", "security.identity=root"});
+  });
   EXPECT_NE(error.find("security.identity"), std::string::npos) << error;
   EXPECT_NE(error.find("controller"), std::string::npos) << error;
   const ExperimentSpec spec = load_spec("", {"security.enabled=true", "security.dir=/x"});
