@@ -8,7 +8,6 @@
 #include <cstdint>
 #include <filesystem>
 #include <fstream>
-#include <iterator>
 #include <string>
 #include <vector>
 
@@ -36,8 +35,9 @@ size_t RunInputs(const std::string& name, int (*target)(const uint8_t*, size_t))
     const fs::path dir = fs::path(DIREX_SOURCE_DIR) / "tests/fuzz" / kind / name;
     if (!fs::is_directory(dir)) continue;
     for (const auto& entry : fs::directory_iterator(dir)) {
-      std::ifstream in(entry.path(), std::ios::binary);
-      const std::string bytes((std::istreambuf_iterator<char>(in)), {});
+      std::string bytes(static_cast<size_t>(fs::file_size(entry.path())), '\0');
+      std::ifstream(entry.path(), std::ios::binary)
+          .read(bytes.data(), static_cast<std::streamsize>(bytes.size()));
       SCOPED_TRACE(entry.path().string());
       target(reinterpret_cast<const uint8_t*>(bytes.data()), bytes.size());
       ++inputs;

@@ -108,15 +108,19 @@ TEST_F(Security, AParticipantWithoutACertificateSeesNoneOfTheRunsTopics) {
   EXPECT_FALSE(wait_until([&] { return plain_samples.load() > 0; }, 1s));
   EXPECT_EQ(plain_samples.load(), 0u);
   EXPECT_EQ(plain_sensors.reader().matched_writers(), 0u);
-  std::set<std::string> seen;
-  for (const DiscoveredEndpoint& e : plain->discovered_endpoints()) seen.insert(e.topic);
-  for (const TopicSpec& t : core_topics()) {
-    EXPECT_EQ(seen.count(t.name), 0u) << "the uncertified participant discovered " << t.name;
+  // Discovery reports a participant's own endpoints too: its sensors reader
+  // is all it knows.
+  const auto known = plain->discovered_endpoints();
+  ASSERT_EQ(known.size(), 1u) << known.size() << " endpoints, e.g. " << known[0].topic << " of "
+                              << known[0].participant_name;
+  EXPECT_EQ(known[0].topic, "sensors");
+  EXPECT_FALSE(known[0].is_writer);
+  // The certified one discovered the sim's sensor writer.
+  bool sim_writer = false;
+  for (const DiscoveredEndpoint& e : monitor->discovered_endpoints()) {
+    sim_writer = sim_writer || (e.topic == "sensors" && e.is_writer);
   }
-  // The certified one discovered the sim's endpoints.
-  std::set<std::string> control_seen;
-  for (const DiscoveredEndpoint& e : monitor->discovered_endpoints()) control_seen.insert(e.topic);
-  EXPECT_EQ(control_seen.count("sensors"), 1u);
+  EXPECT_TRUE(sim_writer);
   sim->signal(SIGTERM);
   EXPECT_EQ(sim->wait_exit(10s).value_or(-1), 0) << sim->describe();
 }
@@ -182,15 +186,20 @@ TEST_F(Security, ATamperedPermissionsFileIsRefusedAtStart) {
 TEST_F(Security, ASecuredRunRunsToTheEnd) {
   const std::string runs = *dir_ + "-runs";
   Process run(binary("direx"),
-              {"run", "--runs-dir", runs, "--quiet", "--set",
-               "domain_id=" + std::to_string(Domain()), "--set", "security.enabled=true", "--set",
-               "security.dir=" + *dir_, "--set", "log_level=warn", "--duration", "2"});
+              {"run", DIREX_SOURCE_DIR "/deploy/experiments/sphere_homeokinesis.pbtxt",
+               "--runs-dir", runs, "--quiet", "--set", "domain_id=" + std::to_string(Domain()),
+               "--set", "security.enabled=true", "--set", "security.dir=" + *dir_, "--set",
+               "log_level=warn", "--duration", "2"});
   ASSERT_EQ(run.wait_exit(180s).value_or(-1), 0) << run.describe();
   const std::string run_dir = run.stdout_text().substr(0, run.stdout_text().find('\n'));
-  std::ifstream in(run_dir + "/run_summary.json");
+  std::ifstream in(run_dir + "/summary.json");
   ASSERT_TRUE(in) << run_dir << "\n" << run.describe();
-  const nlohmann::json summary = nlohmann::json::parse(in);
-  std::cout << summary.dump().substr(0, 400) << std::endl;
+  const nlohmann::json topics = nlohmann::json::parse(in).at("topics");
+  // Lock-step, 2 s at 10 ms: every step's sample and its command, encrypted
+  // end to end, recorded.
+  EXPECT_EQ(topics.at("sensors").at("count"), 200);
+  EXPECT_EQ(topics.at("motors").at("count"), 200);
+  EXPECT_EQ(topics.at("sensors").at("dropped"), 0);
   fs::remove_all(runs);
 }
 
