@@ -10,6 +10,8 @@
 //    message naming the file, and `direx run` with it starts nothing;
 //  - a secured `direx run` (recorder, controller, sim) runs to the end;
 //  - each component's declared publications are within its permissions.
+// Deadlines are long: on the shared 2-vCPU machine at load 24 the PKI-DH
+// handshake and the first samples took up to 50 s.
 #include "services/runtime/security.h"
 
 #include <gtest/gtest.h>
@@ -47,7 +49,7 @@ class Security : public ::testing::Test {
     dir_ = new std::string(::testing::TempDir() + "direx-security-" + std::to_string(getpid()));
     fs::remove_all(*dir_);
     Process init(binary("direx"), {"security", "init", *dir_});
-    const auto code = init.wait_exit(120s);
+    const auto code = init.wait_exit(300s);
     ASSERT_EQ(code.value_or(-1), 0) << init.describe();
     ASSERT_NE(init.stdout_text().find("monitor: publishes health, schema"), std::string::npos)
         << init.stdout_text();
@@ -103,7 +105,7 @@ TEST_F(Security, AParticipantWithoutACertificateSeesNoneOfTheRunsTopics) {
   Subscriber<SensorSample> control(
       *monitor, core_topic("sensors"),
       [&](const SensorSample&, const SampleInfo&) { ++control_samples; });
-  ASSERT_TRUE(wait_until([&] { return control_samples.load() >= 100; }, 60s)) << sim->describe();
+  ASSERT_TRUE(wait_until([&] { return control_samples.load() >= 100; }, 180s)) << sim->describe();
   // One more second of samples for the participant without a certificate.
   EXPECT_FALSE(wait_until([&] { return plain_samples.load() > 0; }, 1s));
   EXPECT_EQ(plain_samples.load(), 0u);
@@ -140,7 +142,7 @@ TEST_F(Security, TheMonitorsCertificateCannotPublishMotorCommands) {
   // The control: a driver's certificate may, and its writer reaches the sim.
   auto controller = Participant("controller", "controller-certificate");
   Publisher<MotorCommand> motors(*controller, core_topic("motors"));
-  EXPECT_TRUE(motors.writer().wait_for_readers(1, 60s)) << sim->describe();
+  EXPECT_TRUE(motors.writer().wait_for_readers(1, 180s)) << sim->describe();
   sim->signal(SIGTERM);
   EXPECT_EQ(sim->wait_exit(10s).value_or(-1), 0) << sim->describe();
 }
@@ -164,7 +166,7 @@ TEST_F(Security, ATamperedPermissionsFileIsRefusedAtStart) {
   std::ofstream(file) << text;
 
   auto sim = SecureSim(tampered);
-  const auto code = sim->wait_exit(30s);
+  const auto code = sim->wait_exit(120s);
   EXPECT_EQ(code.value_or(-1), 2) << sim->describe();
   const std::string err = sim->stderr_text();
   EXPECT_NE(err.find(file.string()), std::string::npos) << err;
@@ -176,7 +178,7 @@ TEST_F(Security, ATamperedPermissionsFileIsRefusedAtStart) {
       binary("direx"),
       {"run", "--runs-dir", runs, "--quiet", "--set", "domain_id=" + std::to_string(Domain()),
        "--set", "security.enabled=true", "--set", "security.dir=" + tampered, "--duration", "1"});
-  EXPECT_EQ(run.wait_exit(60s).value_or(-1), 2) << run.describe();
+  EXPECT_EQ(run.wait_exit(180s).value_or(-1), 2) << run.describe();
   EXPECT_NE(run.stderr_text().find("does not verify against the CA"), std::string::npos)
       << run.stderr_text();
   EXPECT_FALSE(fs::exists(runs)) << "a run folder was made";
@@ -190,7 +192,7 @@ TEST_F(Security, ASecuredRunRunsToTheEnd) {
                "--runs-dir", runs, "--quiet", "--set", "domain_id=" + std::to_string(Domain()),
                "--set", "security.enabled=true", "--set", "security.dir=" + *dir_, "--set",
                "log_level=warn", "--duration", "2"});
-  ASSERT_EQ(run.wait_exit(180s).value_or(-1), 0) << run.describe();
+  ASSERT_EQ(run.wait_exit(300s).value_or(-1), 0) << run.describe();
   const std::string run_dir = run.stdout_text().substr(0, run.stdout_text().find('\n'));
   std::ifstream in(run_dir + "/summary.json");
   ASSERT_TRUE(in) << run_dir << "\n" << run.describe();
@@ -213,7 +215,7 @@ TEST_F(Security, EveryComponentsPublicationsAreWithinItsPermissions) {
     std::vector<std::string> args(command.begin() + 1, command.end());
     args.push_back("--describe");
     Process describe(binary(command[0]), args);
-    ASSERT_EQ(describe.wait_exit(30s).value_or(-1), 0) << describe.describe();
+    ASSERT_EQ(describe.wait_exit(120s).value_or(-1), 0) << describe.describe();
     const auto table = nlohmann::json::parse(describe.stdout_text());
     std::string name = command[0] + (command.size() > 1 ? " " + command[1] : "");
     const SecurityIdentity* id = find_security_identity(security_identity_for_service(name));
