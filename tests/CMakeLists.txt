@@ -10,5 +10,8 @@ set_tests_properties(clang_format PROPERTIES LABELS lint TIMEOUT 300)
 
 # The fuzz targets' bodies on their corpora and on every crash they found
 # (tests/fuzz/README.md); the fuzzers themselves build with DIREX_FUZZ=ON.
-direx_test(fuzz_regression_test ${PROJECT_SOURCE_DIR}/tests/fuzz/regression_test.cc
-           DEPS direx_runtime direx_proto_schema direx_mcap direx_learner)
+# Not in builds without the learner (deploy/test.sh's ASan build).
+if(TARGET direx_learner AND TARGET direx_mcap)
+  direx_test(fuzz_regression_test ${PROJECT_SOURCE_DIR}/tests/fuzz/regression_test.cc
+             DEPS direx_runtime direx_proto_schema direx_mcap direx_learner)
+endif()
