@@ -1,9 +1,10 @@
 # The launcher: `direx run SPEC`. It links no physics and no algorithm: it
 # loads, wires, starts, supervises, and leaves the analysis to direx-monitor.
 direx_library(direx_launch
-  SOURCES launcher/wiring.cc
+  SOURCES launcher/wiring.cc launcher/remote.cc
   DEPS direx_idl nlohmann_json::nlohmann_json
-  TESTS wiring_test.cc)
+  TESTS wiring_test.cc remote_test.cc
+  TEST_DEPS direx_runtime)
 # Sweeps: `direx sweep SPEC` (sweep/runner.h), local pool or Slurm job arrays.
 direx_library(direx_sweep
   SOURCES sweep/design.cc sweep/stats.cc sweep/results.cc sweep/plots.cc sweep/slurm.cc

@@ -30,6 +30,9 @@ if [[ "${1:-}" == "--with-test-tools" ]]; then
   # A single-node Slurm for the sweep backend's test (tests/integration/sweep_slurm_test.cc
   # starts munged, slurmctld and slurmd itself, with a config of its own).
   packages+=(slurm-wlm munge)
+  # Hosts of the multi-host test (tests/integration/hosts_test.cc): network
+  # namespaces, each with its own sshd started by the test with keys it makes.
+  packages+=(openssh-server openssh-client iproute2 fastdds-tools)
 fi
 
 missing=()

@@ -112,6 +112,7 @@ int Record(int argc, char** argv) {
   direx::Service service(
       "direx-monitor record",
       "Records every direx topic of a run to MCAP, with metrics.csv and summary.json.");
+  service.observe_all_topics();
   std::string run_dir, out;
   std::vector<std::string> topics;
   double flush_period_s = 0, duration_s = 0, late_threshold_s = 0.1;
@@ -203,6 +204,7 @@ int TopicList(int argc, char** argv) {
   direx::Service service(
       "direx-monitor topic list",
       "Lists topics, types, publishers and subscribers seen through DDS discovery.");
+  service.observe_all_topics();
   double wait_s = 2;
   bool as_json = false;
   service.cli().add_option("--wait", wait_s, "Seconds of discovery before listing");
@@ -258,6 +260,7 @@ int TopicEcho(int argc, char** argv) {
       "direx-monitor topic echo",
       "Prints each message of a topic as one line of JSON, decoded through the schema "
       "topic (no generated code needed). Bad payloads are reported on stderr.");
+  service.observe_all_topics();
   std::string topic;
   std::uint64_t count = 0;
   double wait_s = 10, schema_wait_s = 2;
@@ -352,6 +355,7 @@ int TopicEcho(int argc, char** argv) {
 
 int TopicHz(int argc, char** argv) {
   direx::Service service("direx-monitor topic hz", "Prints the message rate of a topic.");
+  service.observe_all_topics();
   std::string topic;
   double window_s = 1, wait_s = 10;
   std::uint64_t reports = 0;
@@ -521,6 +525,7 @@ int BridgeCommand(int argc, char** argv) {
       "direx-monitor bridge",
       "Live view: serves the Foxglove WebSocket protocol (foxglove.websocket.v1) and the live "
       "view page on one port, for the run on this domain and partition, or for a recording.");
+  service.observe_all_topics();
   direx::monitor::BridgeServerOptions server_options;
   direx::monitor::BridgeOptions bridge_options;
   direx::monitor::BridgeReplayOptions replay_options;

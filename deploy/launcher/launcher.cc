@@ -7,7 +7,9 @@
 // barrier), supervises them with a progress line, stops everything at the end
 // time or on Ctrl-C, and leaves runs/<run-id>/ with the resolved spec, logs,
 // the recording and the monitor's report and behaviour summary. `direx sweep
-// SPEC` runs many such runs (deploy/sweep/runner.h).
+// SPEC` runs many such runs (deploy/sweep/runner.h). Services placed on other
+// hosts (ExperimentSpec.hosts) run there over ssh (deploy/launcher/remote.h);
+// their logs stream back as they run and their files come back at the end.
 #include <signal.h>
 #include <unistd.h>
 
@@ -27,6 +29,7 @@
 #include <sstream>
 #include <thread>
 
+#include "deploy/launcher/remote.h"
 #include "deploy/launcher/wiring.h"
 #include "deploy/sweep/command.h"
 #include "direx/idl/health.pb.h"
@@ -58,6 +61,7 @@ struct Options {
   bool quiet = false;
   bool in_process = false;
   bool check = false;  // stop after the checks, before any folder exists
+  std::string ssh_identity, ssh_known_hosts;
 };
 
 // One process of a distributed run: a placement of one service.
@@ -66,12 +70,38 @@ struct Planned {
   std::string binary;             // path
   std::vector<std::string> args;  // without --spec
   std::vector<uint32_t> robots;
+  std::string host;               // a name in spec.hosts; empty = this machine
 };
 
 std::string SelfDir() {
   std::error_code ec;
   const fs::path self = fs::read_symlink("/proc/self/exe", ec);
   return ec ? "." : self.parent_path().string();
+}
+
+std::string LocalHostName() {
+  char buffer[256] = {0};
+  gethostname(buffer, sizeof(buffer) - 1);
+  return buffer;
+}
+
+// `name` in PATH, or empty.
+std::string FindInPath(const std::string& name) {
+  const char* path = std::getenv("PATH");
+  std::stringstream dirs(path != nullptr ? path : "/usr/bin:/bin");
+  std::string dir;
+  while (std::getline(dirs, dir, ':')) {
+    const std::string candidate = (dir.empty() ? "." : dir) + "/" + name;
+    if (access(candidate.c_str(), X_OK) == 0) return candidate;
+  }
+  return {};
+}
+
+std::string ReadText(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream text;
+  text << in.rdbuf();
+  return text.str();
 }
 
 std::string RunIdOf(const ExperimentSpec& spec) {
@@ -121,6 +151,7 @@ std::vector<Planned> PlanOf(const ExperimentSpec& spec, const std::string& bin_d
       Planned p;
       p.placement.name = instances > 1 ? s.name() + "-" + std::to_string(i) : s.name();
       p.binary = bin_dir + "/" + s.binary();
+      p.host = s.host();
       p.args.assign(s.args().begin(), s.args().end());
       for (size_t k = i; k < all.size(); k += instances) p.robots.push_back(all[k]);
       if (instances == 1) p.robots = all;
@@ -173,6 +204,11 @@ Planned NodeOf(const std::vector<Planned>& plan, const std::string& bin_dir, std
   node.placement.name = "node";
   node.binary = bin_dir + "/direx-node";
   for (const Planned& p : plan) {
+    if (!p.host.empty()) {
+      *error = "service '" + p.placement.name + "' is placed on host '" + p.host +
+               "'; --in-process runs every component on this machine";
+      return node;
+    }
     if (p.placement.component.empty()) {
       *error = "service '" + p.placement.name +
                "' is not a component; --in-process runs only "
@@ -203,7 +239,24 @@ class Run {
     std::string name;
     bool drives_time = false;
     std::unique_ptr<Process> process;
+    std::string host;  // a name in spec.hosts; empty = this machine
+    std::string log;
+    // "hostname:pid" of the service, as its heartbeats name it (a remote
+    // one's from the `direx-remote:` line of its log; remote.h).
+    std::string key;
+    bool reports_health = true;  // false: the discovery server
+    bool lost = false;           // its host was lost: not waited for at the stop
   };
+
+  int PrepareHosts();
+  int StartDiscoveryServer();
+  void BringBack();
+  std::unique_ptr<Process> Launch(const std::string& host, const std::string& program,
+                                  const std::vector<std::string>& args, const std::string& log);
+  bool KeyOf(Child& c);
+  std::string Where(const Child& c) const;
+  const Child* LostHost(double lease_s, double* silent_s);
+  void MarkLost(const std::string& host);
 
   int Start(const std::vector<Planned>& plan, const std::string& spec_file);
   int Barrier(const std::vector<Planned>& plan);
@@ -211,7 +264,7 @@ class Run {
   int StopAll(const std::string& why);
   void Summarise(double wall_s, const std::string& bin_dir);
   void WriteServices(double wall_s, const std::string& outcome);
-  bool IsReady(const Child& c);
+  bool IsReady(Child& c);
   int Failed(const Child& c, const std::string& when);
   std::map<std::string, Health> HealthByName();
   uint64_t SimSteps(bool in_process, const std::string& time_driver);
@@ -224,7 +277,11 @@ class Run {
   std::unique_ptr<Publisher<SimControl>> control_;
   std::mutex health_mutex_;
   std::map<int, Health> health_by_pid_;
+  std::map<std::string, Health> health_by_key_;  // "hostname:pid"
+  std::map<std::string, Clock::time_point> seen_;
   std::vector<Child> children_;
+  std::map<std::string, RemoteHost> hosts_;  // the hosts this run uses
+  std::set<std::string> lost_hosts_;
   Clock::time_point loop_end_;
   std::string outcome_ = "completed";
 };
@@ -245,6 +302,10 @@ bool Run::Connect() {
                                                  [this](const Health& h, const SampleInfo&) {
                                                    std::lock_guard<std::mutex> lock(health_mutex_);
                                                    health_by_pid_[static_cast<int>(h.pid())] = h;
+                                                   const std::string key =
+                                                       h.host() + ":" + std::to_string(h.pid());
+                                                   health_by_key_[key] = h;
+                                                   seen_[key] = Clock::now();
                                                  });
   control_ = std::make_unique<Publisher<SimControl>>(*bus_, core_topic("sim_control"));
   return true;
@@ -288,27 +349,167 @@ std::string Run::OtherRunOnThePartition(std::chrono::milliseconds wait) {
          "partition";
 }
 
+std::string Run::Where(const Child& c) const {
+  if (c.host.empty()) return c.name;
+  return c.name + " on host " + c.host + " (" + hosts_.at(c.host).spec.address() + ")";
+}
+
+bool Run::KeyOf(Child& c) {
+  if (!c.key.empty()) return true;
+  if (c.host.empty()) {
+    c.key = LocalHostName() + ":" + std::to_string(c.process->pid());
+    return true;
+  }
+  std::string hostname;
+  int pid = 0;
+  if (!parse_remote_line(ReadText(c.log), &hostname, &pid)) return false;
+  c.key = hostname + ":" + std::to_string(pid);
+  return true;
+}
+
+// A local program, or one on `host` over ssh under the stdin watchdog (remote.h).
+std::unique_ptr<Process> Run::Launch(const std::string& host, const std::string& program,
+                                     const std::vector<std::string>& args,
+                                     const std::string& log) {
+  if (host.empty()) return std::make_unique<Process>(program, args, log);
+  const RemoteHost& h = hosts_.at(host);
+  static const std::string ssh = FindInPath("ssh");
+  return std::make_unique<Process>(ssh.empty() ? "/usr/bin/ssh" : ssh,
+                                   ssh_args(h, remote_service_command(h, program, args)), log,
+                                   true);
+}
+
+// `ssh ARGS COMMAND` as one line for /bin/sh.
+std::string SshLine(const RemoteHost& host, const std::string& command) {
+  std::string line = "ssh";
+  for (const std::string& a : ssh_args(host, command)) line += " " + shell_quote(a);
+  return line;
+}
+
+// Each host gets its work folder and its spec (spec_<host>.pbtxt, also kept
+// in the run folder); a host that ssh cannot reach fails the run here.
+int Run::PrepareHosts() {
+  for (const auto& [name, host] : hosts_) {
+    const std::string file = "spec_" + name + ".pbtxt";
+    std::ofstream(run_dir_ + "/" + file) << to_text(spec_for_host(spec_, host));
+    const std::string command =
+        "exec " +
+        SshLine(host, "mkdir -p " + shell_quote(host.work_dir) + " && cat > " +
+                          shell_quote(host.work_dir + "/" + file)) +
+        " < " + shell_quote(run_dir_ + "/" + file);
+    Process send("/bin/sh", {"-c", command});
+    const auto code = send.wait_exit(60s);
+    if (g_stop) return 130;
+    if (!code || *code != 0) {
+      std::cerr << "direx: error: cannot reach host " << name << " (" << host.destination
+                << ") over ssh: " << (code ? "exit " + std::to_string(*code) : "timed out")
+                << "\n"
+                << send.stderr_text();
+      return 1;
+    }
+  }
+  return 0;
+}
+
+// `fast-discovery-server -i 0` at network.discovery_server, on this machine
+// or a host; it stops after every service (it is the first child).
+int Run::StartDiscoveryServer() {
+  if (!spec_.discovery().start()) return 0;
+  const std::string& server = spec_.network().discovery_server();
+  const size_t colon = server.find(':');
+  const std::string address = server.substr(0, colon);
+  const std::string port = colon == std::string::npos ? "11811" : server.substr(colon + 1);
+  const std::string host = spec_.discovery().host();
+  std::string program = "fast-discovery-server";
+  if (host.empty()) {
+    program = FindInPath(program);
+    if (program.empty()) {
+      std::cerr << "direx: error: discovery.start: no fast-discovery-server in PATH (Debian "
+                   "package fastdds-tools)"
+                << std::endl;
+      return 1;
+    }
+  }
+  Child c;
+  c.name = "discovery-server";
+  c.host = host;
+  c.log = run_dir_ + "/logs/discovery-server.log";
+  c.reports_health = false;
+  c.process = Launch(host, program, {"-i", "0", "-l", address, "-p", port}, c.log);
+  children_.push_back(std::move(c));
+  return 0;
+}
+
+// The files that the services of each host wrote in its work folder come into
+// the run folder; the work folder is removed once they are here.
+void Run::BringBack() {
+  for (const auto& [name, host] : hosts_) {
+    if (lost_hosts_.count(name)) {
+      std::cerr << "direx: the files of host " << name << " were not brought back (the host "
+                << "was lost); they stay in " << host.work_dir << " there" << std::endl;
+      continue;
+    }
+    const std::string command = SshLine(host, "tar -C " + shell_quote(host.work_dir) + " -cf - .") +
+                                " | tar -C " + shell_quote(run_dir_) + " -xf -";
+    Process fetch("/bin/sh", {"-c", command});
+    const auto code = fetch.wait_exit(5min);
+    if (!code || *code != 0) {
+      std::cerr << "direx: could not bring back the files of host " << name << " from "
+                << host.work_dir << ":\n"
+                << fetch.stderr_text();
+      continue;
+    }
+    Process remove("/bin/sh", {"-c", "exec " + SshLine(host, "rm -rf " + shell_quote(host.work_dir))});
+    remove.wait_exit(60s);
+  }
+}
+
+// A remote service whose heartbeats stopped for longer than the participant
+// lease (its host or the link to it is gone), or nullptr.
+const Run::Child* Run::LostHost(double lease_s, double* silent_s) {
+  std::lock_guard<std::mutex> lock(health_mutex_);
+  for (const Child& c : children_) {
+    if (c.host.empty() || !c.reports_health || c.lost || c.key.empty()) continue;
+    const auto seen = seen_.find(c.key);
+    if (seen == seen_.end()) continue;
+    const double silent = std::chrono::duration<double>(Clock::now() - seen->second).count();
+    if (silent > lease_s) {
+      *silent_s = silent;
+      return &c;
+    }
+  }
+  return nullptr;
+}
+
+void Run::MarkLost(const std::string& host) {
+  lost_hosts_.insert(host);
+  for (Child& c : children_)
+    if (c.host == host) c.lost = true;
+}
+
 // A child that ended before the run started: its status and log, then stop the rest.
 int Run::Failed(const Child& c, const std::string& when) {
-  std::cerr << "direx: error: " << c.name << " " << when << " with "
+  std::cerr << "direx: error: " << Where(c) << " " << when << " with "
             << c.process->wait_exit(1s).value_or(-1) << "; last lines of its log:\n"
             << c.process->tail(15);
   StopAll("a service failed");
   return 1;
 }
 
-bool Run::IsReady(const Child& c) {
+bool Run::IsReady(Child& c) {
+  if (!KeyOf(c)) return false;
   std::lock_guard<std::mutex> lock(health_mutex_);
-  const auto h = health_by_pid_.find(c.process->pid());
-  return h != health_by_pid_.end() && h->second.state() == Health::READY;
+  const auto h = health_by_key_.find(c.key);
+  return h != health_by_key_.end() && h->second.state() == Health::READY;
 }
 
 std::map<std::string, Health> Run::HealthByName() {
   std::map<std::string, Health> out;
+  for (Child& c : children_) KeyOf(c);
   std::lock_guard<std::mutex> lock(health_mutex_);
   for (const Child& c : children_) {
-    const auto h = health_by_pid_.find(c.process->pid());
-    if (h != health_by_pid_.end()) out[c.name] = h->second;
+    const auto h = health_by_key_.find(c.key);
+    if (!c.key.empty() && h != health_by_key_.end()) out[c.name] = h->second;
   }
   return out;
 }
@@ -317,12 +518,23 @@ std::map<std::string, Health> Run::HealthByName() {
 int Run::Start(const std::vector<Planned>& plan, const std::string& spec_file) {
   for (const Planned& p : plan) {
     std::vector<std::string> args = p.args;
-    args.insert(args.end(), {"--spec", spec_file});
+    std::string program = p.binary;
+    if (p.host.empty()) {
+      args.insert(args.end(), {"--spec", spec_file});
+    } else {
+      const RemoteHost& h = hosts_.at(p.host);
+      args.insert(args.end(), {"--spec", h.work_dir + "/spec_" + p.host + ".pbtxt"});
+      program = h.bin_dir + "/" + fs::path(p.binary).filename().string();
+    }
     if (p.placement.drives_time && p.placement.name != "node") args.push_back("--wait-for-start");
-    const std::string log = run_dir_ + "/logs/" + p.placement.name + ".log";
-    children_.push_back({p.placement.name, p.placement.drives_time,
-                         std::make_unique<Process>(p.binary, args, log)});
-    const Child& child = children_.back();
+    Child c;
+    c.name = p.placement.name;
+    c.drives_time = p.placement.drives_time;
+    c.host = p.host;
+    c.log = run_dir_ + "/logs/" + p.placement.name + ".log";
+    c.process = Launch(p.host, program, args, c.log);
+    children_.push_back(std::move(c));
+    Child& child = children_.back();
     const auto deadline = Clock::now() + 30s;
     while (!IsReady(child)) {
       if (g_stop) return StopAll("interrupted") > 0 ? 1 : 130;
@@ -332,7 +544,7 @@ int Run::Start(const std::vector<Planned>& plan, const std::string& spec_file) {
         return Failed(child, "exited during start-up");
       }
       if (Clock::now() > deadline) {
-        std::cerr << "direx: error: " << child.name
+        std::cerr << "direx: error: " << Where(child)
                   << " did not report READY within 30 s; last lines of its log:\n"
                   << child.process->tail(15);
         StopAll("start-up timeout");
@@ -399,6 +611,8 @@ int Run::Supervise(bool in_process, const std::string& time_driver) {
   uint64_t last_steps = 0, printed_steps = 0;
   std::string why = "end time reached";
   int code = 0;
+  // Heartbeats come at 1 Hz: a lease below 2.5 s would see a late one as a loss.
+  const double lease_s = std::max(2.5, resolved_network(spec_.network()).participant_lease_s());
   while (true) {
     const uint64_t steps = SimSteps(in_process, time_driver);
     if (steps > last_steps) {
@@ -422,9 +636,42 @@ int Run::Supervise(bool in_process, const std::string& time_driver) {
       code = 130;
       break;
     }
+    double silent_s = 0;
+    if (const Child* silent = LostHost(lease_s, &silent_s)) {
+      // The host (or the link to it) is gone: name the host and all it ran.
+      const std::string host = silent->host;
+      std::string names;
+      for (const Child& c : children_)
+        if (c.host == host) names += (names.empty() ? "" : ", ") + c.name;
+      std::ostringstream line;
+      line << "lost host " << host << " (" << hosts_.at(host).spec.address() << "): "
+           << silent->name << " sent no heartbeat for " << std::fixed << std::setprecision(1)
+           << silent_s << " s (participant lease " << lease_s << " s); lost there: " << names;
+      std::cerr << "\ndirex: error: " << line.str() << std::endl;
+      MarkLost(host);
+      why = "lost host " + host;
+      code = 1;
+      break;
+    }
     const Child* dead = nullptr;
     for (const Child& c : children_) {
       if (!c.process->running()) dead = &c;
+    }
+    if (dead != nullptr && !dead->host.empty() &&
+        dead->process->wait_exit(1s).value_or(-1) == 255) {
+      // ssh's own status: the connection broke (ServerAliveInterval), not the service.
+      const std::string host = dead->host;
+      std::string names;
+      for (const Child& c : children_)
+        if (c.host == host) names += (names.empty() ? "" : ", ") + c.name;
+      std::cerr << "\ndirex: error: lost host " << host << " (" << hosts_.at(host).spec.address()
+                << "): the ssh connection of " << dead->name << " broke; lost there: " << names
+                << "\n"
+                << dead->process->tail(5);
+      MarkLost(host);
+      why = "lost host " + host;
+      code = 1;
+      break;
     }
     if (dead != nullptr) {
       // A time driver that ends by itself with success (the sim at its end
@@ -434,7 +681,7 @@ int Run::Supervise(bool in_process, const std::string& time_driver) {
         why = dead->name + " finished";
         break;
       }
-      std::cerr << "\ndirex: error: " << dead->name << " exited with status " << status
+      std::cerr << "\ndirex: error: " << Where(*dead) << " exited with status " << status
                 << "; last lines of its log:\n"
                 << dead->process->tail(15);
       why = dead->name + " died";
@@ -460,16 +707,27 @@ int Run::StopAll(const std::string& why) {
   std::cerr << "\ndirex: stopping (" << why << ")" << std::endl;
   int failures = 0;
   for (auto it = children_.rbegin(); it != children_.rend(); ++it) {
-    it->process->signal(SIGTERM);
+    if (it->lost) {
+      // Unreachable: its host stops it when the connection times out (remote.h).
+      it->process->signal(SIGKILL);
+      it->process->wait_exit(2s);
+      continue;
+    }
+    // A remote service stops when ssh's stdin closes (remote.h).
+    if (it->host.empty()) {
+      it->process->signal(SIGTERM);
+    } else {
+      it->process->close_stdin();
+    }
     auto code = it->process->wait_exit(10s);
     if (!code) {
-      std::cerr << "direx: " << it->name << " did not stop within 10 s; killing it" << std::endl;
+      std::cerr << "direx: " << Where(*it) << " did not stop within 10 s; killing it" << std::endl;
       it->process->signal(SIGKILL);
       it->process->wait_exit(2s);
       ++failures;
     } else if (*code != 0 && *code != 128 + SIGTERM) {
       // (Ended by the SIGTERM itself: stopped before its program took signals.)
-      std::cerr << "direx: " << it->name << " exited with " << *code << "\n"
+      std::cerr << "direx: " << Where(*it) << " exited with " << *code << "\n"
                 << it->process->tail(10);
       ++failures;
     }
@@ -538,10 +796,16 @@ int Run::Execute(const std::vector<Planned>& plan, bool in_process, const std::s
     processes = {NodeOf(plan, bin_dir, &error)};
     processes[0].placement.drives_time = true;
   }
-  int code = Start(processes, run_dir_ + "/spec.pbtxt");
+  const std::string run_id = fs::path(run_dir_).filename().string();
+  for (const std::string& name : used_hosts(spec_))
+    hosts_[name] = remote_host(spec_, name, bin_dir, run_id);
+  int code = PrepareHosts();
+  if (code == 0) code = StartDiscoveryServer();
+  if (code == 0) code = Start(processes, run_dir_ + "/spec.pbtxt");
   if (code == 0 && !in_process) code = Barrier(processes);
   if (code != 0) {
     // Stopped before the run began: the folder still says how it ended.
+    BringBack();
     const double wall = std::chrono::duration<double>(Clock::now() - started).count();
     WriteServices(wall, code == 130 ? "interrupted during start-up" : "failed during start-up");
     return code;
@@ -557,6 +821,7 @@ int Run::Execute(const std::vector<Planned>& plan, bool in_process, const std::s
             << " s" << std::endl;
   const double wall = std::chrono::duration<double>(Clock::now() - started).count();
   std::cerr << "direx: run took " << wall << " s" << std::endl;
+  BringBack();
   Summarise(wall, bin_dir);
   std::cout << run_dir_ << std::endl;
   return code;
@@ -582,6 +847,31 @@ int RunCommand(const Options& o) {
     }
     spec.set_duration_s(*o.duration);
   }
+  if (!o.ssh_identity.empty()) spec.mutable_ssh()->set_identity_file(o.ssh_identity);
+  if (!o.ssh_known_hosts.empty()) spec.mutable_ssh()->set_known_hosts(o.ssh_known_hosts);
+  // The files ssh needs, for the hosts this run uses (remote.h).
+  for (const std::string& name : used_hosts(spec)) {
+    const HostSpec* h = nullptr;
+    for (const HostSpec& candidate : spec.hosts())
+      if (candidate.name() == name) h = &candidate;
+    for (const auto& [field, value] :
+         {std::pair<std::string, std::string>{"identity_file", h->identity_file().empty()
+                                                                   ? spec.ssh().identity_file()
+                                                                   : h->identity_file()},
+          {"known_hosts",
+           h->known_hosts().empty() ? spec.ssh().known_hosts() : h->known_hosts()}}) {
+      if (!value.empty() && !fs::exists(value)) {
+        std::cerr << "direx: error: host " << name << ": " << field << " \"" << value
+                  << "\": no such file (hosts[]." << field << ", ssh." << field
+                  << " or --ssh-" << (field == "identity_file" ? "identity" : "known-hosts")
+                  << ")" << std::endl;
+        return 2;
+      }
+    }
+  }
+  // Without a discovery server, the participants of a run across hosts find
+  // each other through every address of the run as initial peers.
+  *spec.mutable_network() = local_network(spec);
   // Names become paths (a run folder, logs, binaries next to the launcher): the
   // spec's ranges hold each to one path component (idl/experiment.proto).
   const std::string bin_dir = SelfDir();
@@ -688,6 +978,10 @@ int main(int argc, char** argv) {
                 "Run every component in one process on the in-memory bus (direx-node): the same "
                 "messages as the distributed run, without DDS");
   run->add_flag("--quiet", o.quiet, "No progress line");
+  run->add_option("--ssh-identity", o.ssh_identity,
+                  "Private key for the hosts of the spec (ssh -i; sets ssh.identity_file)");
+  run->add_option("--ssh-known-hosts", o.ssh_known_hosts,
+                  "known_hosts file with the hosts' keys (sets ssh.known_hosts)");
   run->add_flag("--check", o.check,
                 "Check the spec and the wiring (as a run does), then exit: 0 or 2; runs nothing");
   direx::sweep::SweepCli sweep(app);

@@ -1,5 +1,6 @@
 #include "services/runtime/dds_bus.h"
 
+#include <fastdds/rtps/attributes/ServerAttributes.h>
 #include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
 #include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
 #include <fastrtps/utils/IPLocator.h>
@@ -432,11 +433,11 @@ class DdsBus final : public Bus, public dds::DomainParticipantListener {
       factory->load_profiles();
       factory->get_default_participant_qos(qos);
     } else {
-      qos = participant_qos(resolved_network(options.network));
+      qos = participant_qos(resolved_network(options.network), options.super_client);
     }
     qos.name(options.participant_name.empty() ? "direx" : options.participant_name);
-    if (!options.network.discovery_server().empty()) {
-      // Fast DDS turns SIMPLE participants into discovery-server clients.
+    if (!options.network.discovery_server().empty() && std::getenv("FASTRTPS_DEFAULT_PROFILES_FILE")) {
+      // Fast DDS turns the profile's SIMPLE participants into discovery-server clients.
       setenv("ROS_DISCOVERY_SERVER", options.network.discovery_server().c_str(), 1);
     }
     participant_ =
@@ -570,7 +571,7 @@ class DdsBus final : public Bus, public dds::DomainParticipantListener {
     for (const auto& callback : discovery_callbacks_) callback(e);
   }
 
-  static dds::DomainParticipantQos participant_qos(const NetworkConfig& net) {
+  static dds::DomainParticipantQos participant_qos(const NetworkConfig& net, bool super_client) {
     dds::DomainParticipantQos qos = dds::PARTICIPANT_QOS_DEFAULT;
     auto& transport = qos.transport();
     transport.use_builtin_transports = false;
@@ -602,6 +603,18 @@ class DdsBus final : public Bus, public dds::DomainParticipantListener {
       if (colon != std::string::npos)
         locator.port = static_cast<uint32_t>(std::stoul(peer.substr(colon + 1)));
       builtin.initialPeersList.push_back(locator);
+    }
+    if (!net.discovery_server().empty()) {
+      // Server id 0 (its GUID prefix follows from the position, as for
+      // ROS_DISCOVERY_SERVER); the default port is 11811.
+      eprosima::fastdds::rtps::RemoteServerList_t servers;
+      if (!eprosima::fastdds::rtps::load_environment_server_info(net.discovery_server(), servers)) {
+        throw std::invalid_argument("network.discovery_server: not ip:port: '" +
+                                    net.discovery_server() + "'");
+      }
+      builtin.discovery_config.discoveryProtocol =
+          super_client ? rtps::DiscoveryProtocol_t::SUPER_CLIENT : rtps::DiscoveryProtocol_t::CLIENT;
+      builtin.discovery_config.m_DiscoveryServers = servers;
     }
     return qos;
   }

@@ -22,6 +22,10 @@ struct DdsOptions {
   std::string participant_name;  // shown by discovery tools
   std::string partition;         // applied to every writer and reader; empty = none
   NetworkConfig network;
+  // With network.discovery_server: a super-client learns every endpoint the
+  // server knows (the topic tools, the recorder); a plain client only those
+  // that match its own.
+  bool super_client = false;
 };
 
 // Creates a participant. Throws std::runtime_error (naming the domain and the

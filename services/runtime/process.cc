@@ -35,9 +35,11 @@ void drain(int fd, std::mutex& mutex, std::condition_variable& changed, std::str
 }  // namespace
 
 Process::Process(const std::string& program, const std::vector<std::string>& args,
-                 const std::string& log_path)
+                 const std::string& log_path, bool stdin_pipe)
     : program_(program), log_path_(log_path) {
   int out[2], err[2];
+  int in[2] = {-1, -1};
+  if (stdin_pipe && pipe2(in, O_CLOEXEC) != 0) throw std::runtime_error("pipe failed");
   if (!log_path.empty()) {
     const int fd = open(log_path.c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0644);
     if (fd < 0) throw std::runtime_error("cannot open log file " + log_path);
@@ -73,6 +75,7 @@ Process::Process(const std::string& program, const std::vector<std::string>& arg
     // SIGTERM (a clean stop) when the thread that started it is gone.
     prctl(PR_SET_PDEATHSIG, SIGTERM);
     if (getppid() != parent) _exit(1);
+    if (in[0] >= 0) dup2(in[0], STDIN_FILENO);
     dup2(out[1], STDOUT_FILENO);
     dup2(err[1], STDERR_FILENO);
     // The test runner may block signals in its threads; the child must not inherit that.
@@ -84,6 +87,10 @@ Process::Process(const std::string& program, const std::vector<std::string>& arg
   }
   close(out[1]);
   close(err[1]);
+  if (in[0] >= 0) {
+    close(in[0]);
+    stdin_ = in[1];
+  }
   if (!log_path.empty()) {
     out_closed_ = err_closed_ = true;
     return;
@@ -94,7 +101,13 @@ Process::Process(const std::string& program, const std::vector<std::string>& arg
                             std::ref(err_closed_));
 }
 
+void Process::close_stdin() {
+  if (stdin_ >= 0) close(stdin_);
+  stdin_ = -1;
+}
+
 Process::~Process() {
+  close_stdin();
   if (running()) {
     kill(pid_, SIGKILL);
     reap(true);

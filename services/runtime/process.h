@@ -20,8 +20,11 @@ class Process {
  public:
   // `program` is a path; `args` excludes argv[0]. With a `log_path`, stdout
   // and stderr are appended to that file instead of being collected.
+  // With `stdin_pipe`, the child's stdin is a pipe that close_stdin() (or
+  // the owner's end) closes: the child reads EOF (ssh passes it on to the
+  // remote command, deploy/launcher/remote.h); otherwise stdin is inherited.
   Process(const std::string& program, const std::vector<std::string>& args,
-          const std::string& log_path = "");
+          const std::string& log_path = "", bool stdin_pipe = false);
   ~Process();
   Process(const Process&) = delete;
   Process& operator=(const Process&) = delete;
@@ -32,6 +35,7 @@ class Process {
   bool wait_for_stderr(const std::string& text, std::chrono::milliseconds timeout);
 
   void signal(int signal_number);
+  void close_stdin();
   // Waits for the exit; returns the exit code (128 + signal if killed), or
   // nothing at the deadline.
   std::optional<int> wait_exit(std::chrono::milliseconds timeout);
@@ -56,6 +60,7 @@ class Process {
   std::string program_;
   std::string log_path_;
   int pid_ = -1;
+  int stdin_ = -1;  // our end of the child's stdin pipe, or -1
   std::thread out_thread_, err_thread_;
   std::mutex mutex_;
   std::condition_variable changed_;

@@ -311,6 +311,7 @@ int Service::run(int argc, char** argv, const Body& body) {
     options.domain_id = spec.domain_id();
     options.partition = spec.partition();
     options.network = spec.network();
+    options.super_client = observe_all_;
     options.participant_name = name_ + "@" + host_name() + ":" + std::to_string(getpid());
     ctx = std::make_unique<ServiceContext>(name_, spec, make_dds_bus(options), log, &topics_);
   } catch (const std::invalid_argument& e) {

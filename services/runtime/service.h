@@ -178,6 +178,11 @@ class Service {
   // The --describe JSON (also used by the launcher's wiring check).
   std::string describe_json() const;
 
+  // A tool that watches every topic (topic list/echo/hz, the recorder): with a
+  // discovery server it joins as a super-client, so that it learns of
+  // endpoints that match none of its own.
+  void observe_all_topics() { observe_all_ = true; }
+
  private:
   std::string name_;
   CLI::App app_;
@@ -186,6 +191,7 @@ class Service {
   std::vector<SpecTopics> spec_topics_;
   std::string component_;
   bool drives_time_ = false;
+  bool observe_all_ = false;
   std::string spec_path_;
   std::vector<std::string> overrides_;
   bool describe_ = false;

@@ -202,6 +202,55 @@ std::string origin_of(const FieldPath& path, const std::vector<const Layer*>& la
   return {};
 }
 
+// Hosts (deploy/launcher/remote.h): names unique, every placement names one,
+// and a run that spans hosts gives this machine an address they can reach.
+void host_violations(const ExperimentSpec& spec, std::vector<RangeViolation>& out) {
+  const auto* descriptor = ExperimentSpec::descriptor();
+  const auto* hosts = descriptor->FindFieldByName("hosts");
+  const auto* name = HostSpec::descriptor()->FindFieldByName("name");
+  std::string names;
+  for (int i = 0; i < spec.hosts_size(); ++i) {
+    names += (names.empty() ? "" : ", ") + spec.hosts(i).name();
+    for (int j = 0; j < i; ++j) {
+      if (spec.hosts(j).name() == spec.hosts(i).name()) {
+        out.push_back({{{hosts, i}, {name, -1}},
+                       "= \"" + spec.hosts(i).name() + "\": host name appears twice (also hosts[" +
+                           std::to_string(j) + "])"});
+      }
+    }
+  }
+  auto known = [&](const std::string& host) {
+    for (const HostSpec& h : spec.hosts())
+      if (h.name() == host) return true;
+    return false;
+  };
+  const std::string list = names.empty() ? "no hosts are declared" : "hosts: " + names;
+  const auto* services = descriptor->FindFieldByName("services");
+  const auto* host = ServiceLaunch::descriptor()->FindFieldByName("host");
+  for (int i = 0; i < spec.services_size(); ++i) {
+    const std::string& h = spec.services(i).host();
+    if (h.empty()) continue;
+    if (!known(h)) {
+      out.push_back({{{services, i}, {host, -1}}, "= \"" + h + "\": no such host (" + list + ")"});
+    } else if (spec.network().interfaces().empty()) {
+      out.push_back({{{services, i}, {host, -1}},
+                     "= \"" + h +
+                         "\": a service on another host needs network.interfaces to name this "
+                         "machine's address that the hosts reach (the default is loopback only)"});
+    }
+  }
+  const auto* discovery = descriptor->FindFieldByName("discovery");
+  const auto& d = spec.discovery();
+  if (!d.host().empty() && !known(d.host())) {
+    out.push_back({{{discovery, -1}, {DiscoveryServerLaunch::descriptor()->FindFieldByName("host"), -1}},
+                   "= \"" + d.host() + "\": no such host (" + list + ")"});
+  }
+  if (d.start() && spec.network().discovery_server().empty()) {
+    out.push_back({{{discovery, -1}, {DiscoveryServerLaunch::descriptor()->FindFieldByName("start"), -1}},
+                   "= true: network.discovery_server must give the server's ip:port"});
+  }
+}
+
 // Ranges from the protos (spec_check.h), then what crosses fields.
 std::vector<RangeViolation> violations_of(const ExperimentSpec& spec) {
   std::vector<RangeViolation> out = check_ranges(spec);
@@ -217,6 +266,7 @@ std::vector<RangeViolation> violations_of(const ExperimentSpec& spec) {
                std::to_string(spec.robots_size()) + ")"});
     }
   }
+  host_violations(spec, out);
   for (int i = 0; i < spec.robots_size(); ++i) {
     for (int j = 0; j < i; ++j) {
       if (spec.robots(j).id() == spec.robots(i).id()) {

@@ -1,5 +1,7 @@
 #include "services/runtime/spec_check.h"
 
+#include <arpa/inet.h>
+
 #include <cmath>
 #include <sstream>
 
@@ -54,8 +56,27 @@ std::string check_number(double v, const FieldRange& r, bool floating) {
   return {};
 }
 
+bool is_ipv4(const std::string& s) {
+  in_addr address{};
+  return inet_pton(AF_INET, s.c_str(), &address) == 1;
+}
+
+// "a.b.c.d" or "a.b.c.d:port" with a port in 1..65535.
+bool is_ipv4_endpoint(const std::string& s) {
+  const size_t colon = s.find(':');
+  if (colon == std::string::npos) return is_ipv4(s);
+  const std::string port = s.substr(colon + 1);
+  if (port.empty() || port.size() > 5 || port.find_first_not_of("0123456789") != std::string::npos)
+    return false;
+  const long n = std::stol(port);
+  return is_ipv4(s.substr(0, colon)) && n >= 1 && n <= 65535;
+}
+
 std::string check_string(const std::string& s, const FieldRange& r) {
   if (s.empty() && r.zero_is_default()) return {};
+  if (r.ipv4_address() && !is_ipv4(s)) return "is not an IPv4 address (a.b.c.d)";
+  if (r.ipv4_endpoint() && !is_ipv4_endpoint(s))
+    return "is not an IPv4 address with an optional port (a.b.c.d or a.b.c.d:port)";
   if (r.one_of_size() > 0) {
     std::string list;
     for (const std::string& choice : r.one_of()) {

@@ -40,3 +40,7 @@ foreach(t demo_test describe_test network_safety_test lockstep_test failover_tes
   add_dependencies(${t} direx direx-node direx-sim direx-controller direx-monitor
                    direx-demo-ping direx-demo-pong direx-test-slow-reader)
 endforeach()
+# Across hosts: network namespaces with their own sshd, made by the test (root only).
+direx_test(hosts_test hosts_test.cc DEPS direx_test_support LABELS integration)
+target_link_libraries(hosts_test PRIVATE direx_mcap direx_idl)
+add_dependencies(hosts_test direx direx-node direx-sim direx-controller direx-monitor)
