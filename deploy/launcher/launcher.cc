@@ -14,6 +14,7 @@
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <ctime>
@@ -850,21 +851,18 @@ int RunCommand(const Options& o) {
   if (!o.ssh_identity.empty()) spec.mutable_ssh()->set_identity_file(o.ssh_identity);
   if (!o.ssh_known_hosts.empty()) spec.mutable_ssh()->set_known_hosts(o.ssh_known_hosts);
   // The files ssh needs, for the hosts this run uses (remote.h).
-  for (const std::string& name : used_hosts(spec)) {
-    const HostSpec* h = nullptr;
-    for (const HostSpec& candidate : spec.hosts())
-      if (candidate.name() == name) h = &candidate;
-    for (const auto& [field, value] :
-         {std::pair<std::string, std::string>{"identity_file", h->identity_file().empty()
-                                                                   ? spec.ssh().identity_file()
-                                                                   : h->identity_file()},
-          {"known_hosts",
-           h->known_hosts().empty() ? spec.ssh().known_hosts() : h->known_hosts()}}) {
+  const std::vector<std::string> used = used_hosts(spec);
+  for (const HostSpec& h : spec.hosts()) {
+    if (std::find(used.begin(), used.end(), h.name()) == used.end()) continue;
+    const std::string identity =
+        h.identity_file().empty() ? spec.ssh().identity_file() : h.identity_file();
+    const std::string known = h.known_hosts().empty() ? spec.ssh().known_hosts() : h.known_hosts();
+    for (const auto& [field, value] : {std::pair<std::string, std::string>{"identity_file", identity},
+                                       {"known_hosts", known}}) {
       if (!value.empty() && !fs::exists(value)) {
-        std::cerr << "direx: error: host " << name << ": " << field << " \"" << value
-                  << "\": no such file (hosts[]." << field << ", ssh." << field
-                  << " or --ssh-" << (field == "identity_file" ? "identity" : "known-hosts")
-                  << ")" << std::endl;
+        std::cerr << "direx: error: host " << h.name() << ": " << field << " \"" << value
+                  << "\": no such file (hosts[]." << field << ", ssh." << field << " or --ssh-"
+                  << (field == "identity_file" ? "identity" : "known-hosts") << ")" << std::endl;
         return 2;
       }
     }

@@ -72,17 +72,23 @@ std::string remote_service_command(const RemoteHost& host, const std::string& pr
   // fd 3 keeps ssh's stdin for the watchdog: an asynchronous command's stdin
   // is /dev/null. The watchdog's output goes nowhere, so that the session
   // ends when the service does.
+  // The trap comes first: a SIGTERM at any point stops the service. fd 3
+  // keeps ssh's stdin for the watchdog (an asynchronous command's stdin is
+  // /dev/null); the watchdog's output goes nowhere, so that the session ends
+  // when the service does.
   const std::string script =
       "cd " + shell_quote(host.work_dir) +
       " || exit 1\n"
+      "t=; p=\n"
+      "trap 't=1; [ -n \"$p\" ] && kill -TERM $p 2>/dev/null' TERM HUP INT\n"
       "exec 3<&0\n" +
       line +
       " </dev/null &\n"
       "p=$!\n"
+      "[ -n \"$t\" ] && kill -TERM $p 2>/dev/null\n"
       "echo \"direx-remote: $(uname -n) $p\" >&2\n"
       "( cat <&3 >/dev/null 2>&1; kill -TERM $p 2>/dev/null ) >/dev/null 2>&1 &\n"
       "exec 3<&-\n"
-      "trap 'kill -TERM $p 2>/dev/null' TERM HUP INT\n"
       "while :; do wait $p; s=$?; kill -0 $p 2>/dev/null || break; done\n"
       "exit $s\n";
   return "exec sh -c " + shell_quote(script);

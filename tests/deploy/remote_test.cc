@@ -23,7 +23,7 @@ using ::testing::HasSubstr;
 namespace fs = std::filesystem;
 
 ExperimentSpec ThreeHosts() {
-  ExperimentSpec spec;
+  ExperimentSpec spec = default_spec();
   spec.mutable_network()->add_interfaces("10.77.0.1");
   for (const auto& [name, address] : {std::pair<const char*, const char*>{"a", "10.77.0.2"},
                                       {"b", "10.77.0.3"},
@@ -151,6 +151,7 @@ TEST(Remote, TermToTheScriptStopsTheService) {
                                                  "while :; do sleep 0.05; done"})},
             "", true);
   ASSERT_TRUE(p.wait_for_stdout("up", 10s)) << p.describe();
+  ASSERT_TRUE(p.wait_for_stderr("direx-remote: ", 10s)) << p.describe();
   p.signal(SIGTERM);
   EXPECT_EQ(p.wait_exit(10s).value_or(-1), 0) << p.describe();
 }
