@@ -1,5 +1,7 @@
 // A run across hosts (deploy/launcher/remote.h), on hosts the test makes:
-// three network namespaces a, b, c joined by veth pairs on a private bridge
+// network namespaces a, b, c (and d for the discovery server; a client on
+// the server's own address without shared memory never matched it here)
+// joined by veth pairs on a private bridge
 // (10.213.<domain>.0/24; the bridge, in this machine's own namespace, is .1),
 // each running its own sshd with a host key and a client key made for the test
 // in a temporary folder. No namespace has a route beyond the bridge's subnet,
@@ -9,7 +11,7 @@
 //
 //  * MultiHostEqualsSingleHost: sim on a, controller on b, recorder on c,
 //    lock-step, seed 1, with a Fast DDS discovery server the launcher starts
-//    on a: the same timeline_0.csv, byte for byte, as the run on this machine;
+//    on d: the same timeline_0.csv, byte for byte, as the run on this machine;
 //    `direx-monitor topic echo` on this machine sees sensors through the
 //    server; a capture on the machine's real interfaces counts 0 RTPS packets
 //    (and one on the bridge, the positive control, counts some).
@@ -86,7 +88,9 @@ std::set<std::string> InterfacesUp() {
   return names;
 }
 
-// Three namespaces a, b, c on a bridge, each with an sshd.
+// Namespaces a, b, c (the services) and d (the discovery server) on a
+// bridge, each with an sshd.
+constexpr int kHosts = 4;
 class TestHosts {
  public:
   explicit TestHosts(int domain)
@@ -124,7 +128,7 @@ class TestHosts {
       ip({"link", "set", Bridge(), "up"});
       fs::create_directories("/run/sshd");  // sshd's privilege separation folder
       std::ofstream known(dir_ / "known_hosts");
-      for (int i = 0; i < 3; ++i) {
+      for (int i = 0; i < kHosts; ++i) {
         const std::string ns = Namespace(i), outer = Veth(i, 0), inner = Veth(i, 1);
         ip({"netns", "add", ns});
         ip({"link", "add", outer, "type", "veth", "peer", "name", inner});
@@ -153,7 +157,7 @@ class TestHosts {
                                                      "-e", "-f", config.string()}));
       }
       known.close();
-      for (int i = 0; i < 3; ++i) {
+      for (int i = 0; i < kHosts; ++i) {
         // sshd is up when a command runs over it.
         const bool up = direx::testing::wait_until(
             [&] {
@@ -174,7 +178,7 @@ class TestHosts {
   // Every process in the namespaces (sshd and what it started), then the
   // namespaces (their veth ends go with them), the bridge, /dev/shm leftovers.
   void Remove() {
-    for (int i = 0; i < 3; ++i) {
+    for (int i = 0; i < kHosts; ++i) {
       std::string pids;
       if (Sh("/usr/sbin/ip", {"netns", "pids", Namespace(i)}, &pids) == 0) {
         std::istringstream list(pids);
@@ -182,7 +186,7 @@ class TestHosts {
       }
     }
     sshd_.clear();
-    for (int i = 0; i < 3; ++i) {
+    for (int i = 0; i < kHosts; ++i) {
       Sh("/usr/sbin/ip", {"netns", "del", Namespace(i)});
       Sh("/usr/sbin/ip", {"link", "del", Veth(i, 0)});
     }
@@ -207,10 +211,10 @@ class TestHosts {
   const std::string& prefix() const { return prefix_; }
 
   // The spec overrides that place the default experiment's services on the
-  // hosts: recorder on c, controller on b, sim on a, the discovery server on a.
+  // hosts: recorder on c, controller on b, sim on a, the discovery server on d.
   std::vector<std::string> Overrides(double lease_s) const {
     std::vector<std::string> sets;
-    for (int i = 0; i < 3; ++i) {
+    for (int i = 0; i < kHosts; ++i) {
       sets.insert(sets.end(), {"--set", "hosts[" + std::to_string(i) + "]={name: \"" + Name(i) +
                                             "\" address: \"" + Address(i) + "\" work_dir: \"" +
                                             (dir_ / ("work_" + Name(i))).string() + "\"}"});
@@ -220,7 +224,7 @@ class TestHosts {
         {"--set", "services[0]={name: \"monitor\" binary: \"direx-monitor\" args: \"record\" host: \"c\"}",
          "--set", "services[1]={name: \"controller\" binary: \"direx-controller\" host: \"b\"}",
          "--set", "services[2]={name: \"sim\" binary: \"direx-sim\" host: \"a\"}",
-         "--set", "discovery={start: true host: \"a\"}",
+         "--set", "discovery={start: true host: \"d\"}",
          "--ssh-identity", (dir_ / "client_key").string(),
          "--ssh-known-hosts", (dir_ / "known_hosts").string()});
     for (const std::string& s : Network(lease_s)) sets.insert(sets.end(), {"--set", s});
@@ -231,7 +235,7 @@ class TestHosts {
   std::vector<std::string> Network(double lease_s) const {
     std::ostringstream lease;
     lease << lease_s;
-    return {"network={interfaces: \"" + BridgeAddress() + "\" discovery_server: \"" + Address(0) +
+    return {"network={interfaces: \"" + BridgeAddress() + "\" discovery_server: \"" + Address(3) +
             ":11811\" disable_shm: true participant_lease_s: " + lease.str() + "}"};
   }
 
