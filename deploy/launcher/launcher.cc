@@ -390,6 +390,7 @@ std::string SshLine(const RemoteHost& host, const std::string& command) {
 // Each host gets its work folder and its spec (spec_<host>.pbtxt, also kept
 // in the run folder); a host that ssh cannot reach fails the run here.
 int Run::PrepareHosts() {
+  std::vector<std::pair<std::string, std::unique_ptr<Process>>> sends;
   for (const auto& [name, host] : hosts_) {
     const std::string file = "spec_" + name + ".pbtxt";
     std::ofstream(run_dir_ + "/" + file) << to_text(spec_for_host(spec_, host));
@@ -398,18 +399,22 @@ int Run::PrepareHosts() {
         SshLine(host, "mkdir -p " + shell_quote(host.work_dir) + " && cat > " +
                           shell_quote(host.work_dir + "/" + file)) +
         " < " + shell_quote(run_dir_ + "/" + file);
-    Process send("/bin/sh", {"-c", command});
-    const auto code = send.wait_exit(60s);
-    if (g_stop) return 130;
+    sends.emplace_back(name,
+                       std::make_unique<Process>("/bin/sh", std::vector<std::string>{"-c", command}));
+  }
+  int result = 0;
+  for (auto& [name, send] : sends) {
+    const auto code = send->wait_exit(60s);
     if (!code || *code != 0) {
-      std::cerr << "direx: error: cannot reach host " << name << " (" << host.destination
+      std::cerr << "direx: error: cannot reach host " << name << " ("
+                << hosts_.at(name).destination
                 << ") over ssh: " << (code ? "exit " + std::to_string(*code) : "timed out")
                 << "\n"
-                << send.stderr_text();
-      return 1;
+                << send->stderr_text();
+      result = 1;
     }
   }
-  return 0;
+  return g_stop ? 130 : result;
 }
 
 // `fast-discovery-server -i 0` at network.discovery_server, on this machine
@@ -444,24 +449,36 @@ int Run::StartDiscoveryServer() {
 // The files that the services of each host wrote in its work folder come into
 // the run folder; the work folder is removed once they are here.
 void Run::BringBack() {
+  // All hosts at once: each is a few ssh connections.
+  const auto started = Clock::now();
+  std::vector<std::pair<std::string, std::unique_ptr<Process>>> fetches;
   for (const auto& [name, host] : hosts_) {
     if (lost_hosts_.count(name)) {
       std::cerr << "direx: the files of host " << name << " were not brought back (the host "
                 << "was lost); they stay in " << host.work_dir << " there" << std::endl;
       continue;
     }
-    const std::string command = SshLine(host, "tar -C " + shell_quote(host.work_dir) + " -cf - .") +
-                                " | tar -C " + shell_quote(run_dir_) + " -xf -";
-    Process fetch("/bin/sh", {"-c", command});
-    const auto code = fetch.wait_exit(5min);
+    // The work folder goes once its files are here.
+    const std::string command =
+        SshLine(host, "tar -C " + shell_quote(host.work_dir) + " -cf - .") + " | tar -C " +
+        shell_quote(run_dir_) + " -xf - && exec " +
+        SshLine(host, "rm -rf " + shell_quote(host.work_dir));
+    fetches.emplace_back(name,
+                         std::make_unique<Process>("/bin/sh", std::vector<std::string>{"-c", command}));
+  }
+  for (auto& [name, fetch] : fetches) {
+    const auto code = fetch->wait_exit(5min);
     if (!code || *code != 0) {
       std::cerr << "direx: could not bring back the files of host " << name << " from "
-                << host.work_dir << ":\n"
-                << fetch.stderr_text();
-      continue;
+                << hosts_.at(name).work_dir << ":\n"
+                << fetch->stderr_text();
     }
-    Process remove("/bin/sh", {"-c", "exec " + SshLine(host, "rm -rf " + shell_quote(host.work_dir))});
-    remove.wait_exit(60s);
+  }
+  if (!fetches.empty()) {
+    std::cerr << "direx: brought back the files of " << fetches.size() << " host(s) in "
+              << std::fixed << std::setprecision(1)
+              << std::chrono::duration<double>(Clock::now() - started).count() << " s"
+              << std::defaultfloat << std::endl;
   }
 }
 

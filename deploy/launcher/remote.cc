@@ -51,7 +51,7 @@ RemoteHost remote_host(const ExperimentSpec& spec, const std::string& name,
   o = {"-o", "BatchMode=yes", "-o", "StrictHostKeyChecking=yes", "-o",
        "ConnectTimeout=" + seconds_text(connect), "-o",
        "ServerAliveInterval=" + seconds_text(alive), "-o", "ServerAliveCountMax=3", "-o",
-       "LogLevel=ERROR"};
+       "LogLevel=ERROR", "-o", "GSSAPIAuthentication=no"};
   if (!identity.empty()) o.insert(o.end(), {"-i", identity, "-o", "IdentitiesOnly=yes"});
   if (!known.empty()) o.insert(o.end(), {"-o", "UserKnownHostsFile=" + known});
   if (h.ssh_port() != 0) o.insert(o.end(), {"-p", std::to_string(h.ssh_port())});

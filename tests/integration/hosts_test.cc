@@ -321,6 +321,7 @@ TEST(Hosts, MultiHostEqualsSingleHost) {
   ASSERT_EQ(code.value_or(-1), 0) << multi.describe();
   const fs::path multi_dir = LastLine(multi.stdout_text());
   ASSERT_NE(single_dir, multi_dir);
+  std::cerr << multi.stderr_text();
 
   EXPECT_EQ(echo.wait_exit(30s).value_or(-1), 0) << echo.describe();
   EXPECT_THAT(echo.stdout_text(), HasSubstr("\"robot_id\"")) << echo.describe();
