@@ -276,6 +276,39 @@ std::vector<std::string> Common(int domain, const std::string& runs, const std::
           "--set", "sim.lockstep_timeout_s=60", "--quiet"};
 }
 
+// A bad host spec exits 2 naming file:line before any process or folder exists.
+TEST(Hosts, BadHostSpecExitsTwoNamingTheLine) {
+  const fs::path dir = fs::path(::testing::TempDir()) / "hosts_bad";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const std::string runs = (dir / "runs").string();
+  struct Case {
+    std::string text, where, what;
+  };
+  const std::vector<Case> cases = {
+      {"hosts { name: \"a\" address: \"10.0.0.300\" }\n", ":1:19", "is not an IPv4 address"},
+      {"network { interfaces: \"10.0.0.1\" }\nhosts { name: \"a\" address: \"10.0.0.2\" }\n"
+       "services { name: \"sim\" binary: \"direx-sim\" host: \"z\" }\n",
+       ":3:44", "services[0].host = \"z\": no such host (hosts: a)"},
+      {"hosts { name: \"a\" address: \"10.0.0.2\" }\n"
+       "services { name: \"sim\" binary: \"direx-sim\" host: \"a\" }\n",
+       ":2:44", "needs network.interfaces"},
+      {"hosts { name: \"a/b\" address: \"10.0.0.2\" }\n", ":1:9", "one path component"},
+      {"hosts { name: \"a\" address: \"10.0.0.2\" ssh_port: 70000 }\n", ":1:39", "must be in"},
+      {"network { discovery_server: \"10.0.0.2:0\" }\n", ":1:11", "optional port"},
+      {"discovery { start: true }\n", ":1:13", "network.discovery_server must give"},
+  };
+  for (size_t i = 0; i < cases.size(); ++i) {
+    const std::string spec = (dir / ("bad" + std::to_string(i) + ".pbtxt")).string();
+    std::ofstream(spec) << cases[i].text;
+    Process direx(binary("direx"), {"run", spec, "--runs-dir", runs});
+    EXPECT_EQ(direx.wait_exit(30s).value_or(-1), 2) << direx.describe();
+    EXPECT_THAT(direx.stderr_text(), HasSubstr(spec + cases[i].where)) << cases[i].text;
+    EXPECT_THAT(direx.stderr_text(), HasSubstr(cases[i].what)) << cases[i].text;
+  }
+  EXPECT_FALSE(fs::exists(runs));
+}
+
 TEST(Hosts, MultiHostEqualsSingleHost) {
   if (const std::string why = Skip(); !why.empty()) GTEST_SKIP() << why;
   const int domain = direx::testing::unique_domain_id();
@@ -376,6 +409,12 @@ TEST(Hosts, LinkFailureNamesTheLostHostAndTheRecordingReadsBack) {
   ASSERT_TRUE(direx.wait_for_stderr("lost host b (" + hosts.Address(1) + ")", 20s))
       << direx.describe();
   const double seconds = std::chrono::duration<double>(Clock::now() - down).count();
+  {
+    std::istringstream err(direx.stderr_text());
+    for (std::string line; std::getline(err, line);)
+      if (line.find("lost host") != std::string::npos)
+        std::cerr << line << "\n  (" << seconds << " s after the link went down)\n";
+  }
   // The lease, plus the heartbeat period and the launcher's poll.
   EXPECT_LT(seconds, kLease + 2.5);
   EXPECT_THAT(direx.stderr_text(), HasSubstr("controller"));
