@@ -71,7 +71,7 @@ struct Planned {
   std::string binary;             // path
   std::vector<std::string> args;  // without --spec
   std::vector<uint32_t> robots;
-  std::string host;               // a name in spec.hosts; empty = this machine
+  std::string host;  // a name in spec.hosts; empty = this machine
 };
 
 std::string SelfDir() {
@@ -299,15 +299,14 @@ bool Run::Connect() {
     std::cerr << "direx: error: " << e.what() << std::endl;
     return false;
   }
-  health_ = std::make_unique<Subscriber<Health>>(*bus_, core_topic("health"),
-                                                 [this](const Health& h, const SampleInfo&) {
-                                                   std::lock_guard<std::mutex> lock(health_mutex_);
-                                                   health_by_pid_[static_cast<int>(h.pid())] = h;
-                                                   const std::string key =
-                                                       h.host() + ":" + std::to_string(h.pid());
-                                                   health_by_key_[key] = h;
-                                                   seen_[key] = Clock::now();
-                                                 });
+  health_ = std::make_unique<Subscriber<Health>>(
+      *bus_, core_topic("health"), [this](const Health& h, const SampleInfo&) {
+        std::lock_guard<std::mutex> lock(health_mutex_);
+        health_by_pid_[static_cast<int>(h.pid())] = h;
+        const std::string key = h.host() + ":" + std::to_string(h.pid());
+        health_by_key_[key] = h;
+        seen_[key] = Clock::now();
+      });
   control_ = std::make_unique<Publisher<SimControl>>(*bus_, core_topic("sim_control"));
   return true;
 }
@@ -370,8 +369,7 @@ bool Run::KeyOf(Child& c) {
 
 // A local program, or one on `host` over ssh under the stdin watchdog (remote.h).
 std::unique_ptr<Process> Run::Launch(const std::string& host, const std::string& program,
-                                     const std::vector<std::string>& args,
-                                     const std::string& log) {
+                                     const std::vector<std::string>& args, const std::string& log) {
   if (host.empty()) return std::make_unique<Process>(program, args, log);
   const RemoteHost& h = hosts_.at(host);
   static const std::string ssh = FindInPath("ssh");
@@ -399,17 +397,15 @@ int Run::PrepareHosts() {
         SshLine(host, "mkdir -p " + shell_quote(host.work_dir) + " && cat > " +
                           shell_quote(host.work_dir + "/" + file)) +
         " < " + shell_quote(run_dir_ + "/" + file);
-    sends.emplace_back(name,
-                       std::make_unique<Process>("/bin/sh", std::vector<std::string>{"-c", command}));
+    sends.emplace_back(
+        name, std::make_unique<Process>("/bin/sh", std::vector<std::string>{"-c", command}));
   }
   int result = 0;
   for (auto& [name, send] : sends) {
     const auto code = send->wait_exit(60s);
     if (!code || *code != 0) {
-      std::cerr << "direx: error: cannot reach host " << name << " ("
-                << hosts_.at(name).destination
-                << ") over ssh: " << (code ? "exit " + std::to_string(*code) : "timed out")
-                << "\n"
+      std::cerr << "direx: error: cannot reach host " << name << " (" << hosts_.at(name).destination
+                << ") over ssh: " << (code ? "exit " + std::to_string(*code) : "timed out") << "\n"
                 << send->stderr_text();
       result = 1;
     }
@@ -459,12 +455,11 @@ void Run::BringBack() {
       continue;
     }
     // The work folder goes once its files are here.
-    const std::string command =
-        SshLine(host, "tar -C " + shell_quote(host.work_dir) + " -cf - .") + " | tar -C " +
-        shell_quote(run_dir_) + " -xf - && exec " +
-        SshLine(host, "rm -rf " + shell_quote(host.work_dir));
-    fetches.emplace_back(name,
-                         std::make_unique<Process>("/bin/sh", std::vector<std::string>{"-c", command}));
+    const std::string command = SshLine(host, "tar -C " + shell_quote(host.work_dir) + " -cf - .") +
+                                " | tar -C " + shell_quote(run_dir_) + " -xf - && exec " +
+                                SshLine(host, "rm -rf " + shell_quote(host.work_dir));
+    fetches.emplace_back(
+        name, std::make_unique<Process>("/bin/sh", std::vector<std::string>{"-c", command}));
   }
   for (auto& [name, fetch] : fetches) {
     const auto code = fetch->wait_exit(5min);
@@ -662,9 +657,10 @@ int Run::Supervise(bool in_process, const std::string& time_driver) {
       for (const Child& c : children_)
         if (c.host == host) names += (names.empty() ? "" : ", ") + c.name;
       std::ostringstream line;
-      line << "lost host " << host << " (" << hosts_.at(host).spec.address() << "): "
-           << silent->name << " sent no heartbeat for " << std::fixed << std::setprecision(1)
-           << silent_s << " s (participant lease " << lease_s << " s); lost there: " << names;
+      line << "lost host " << host << " (" << hosts_.at(host).spec.address()
+           << "): " << silent->name << " sent no heartbeat for " << std::fixed
+           << std::setprecision(1) << silent_s << " s (participant lease " << lease_s
+           << " s); lost there: " << names;
       std::cerr << "\ndirex: error: " << line.str() << std::endl;
       MarkLost(host);
       why = "lost host " + host;
@@ -874,8 +870,8 @@ int RunCommand(const Options& o) {
     const std::string identity =
         h.identity_file().empty() ? spec.ssh().identity_file() : h.identity_file();
     const std::string known = h.known_hosts().empty() ? spec.ssh().known_hosts() : h.known_hosts();
-    for (const auto& [field, value] : {std::pair<std::string, std::string>{"identity_file", identity},
-                                       {"known_hosts", known}}) {
+    for (const auto& [field, value] :
+         {std::pair<std::string, std::string>{"identity_file", identity}, {"known_hosts", known}}) {
       if (!value.empty() && !fs::exists(value)) {
         std::cerr << "direx: error: host " << h.name() << ": " << field << " \"" << value
                   << "\": no such file (hosts[]." << field << ", ssh." << field << " or --ssh-"

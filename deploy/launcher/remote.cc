@@ -40,18 +40,21 @@ RemoteHost remote_host(const ExperimentSpec& spec, const std::string& name,
   const HostSpec& h = host.spec;
   host.destination = (h.user().empty() ? "" : h.user() + "@") + h.address();
   host.bin_dir = h.bin_dir().empty() ? local_bin_dir : h.bin_dir();
-  host.work_dir = h.work_dir().empty() ? "/tmp/direx-remote/" + run_id + "/" + h.name()
-                                       : h.work_dir();
+  host.work_dir =
+      h.work_dir().empty() ? "/tmp/direx-remote/" + run_id + "/" + h.name() : h.work_dir();
   const SshConfig& ssh = spec.ssh();
   const std::string identity = h.identity_file().empty() ? ssh.identity_file() : h.identity_file();
   const std::string known = h.known_hosts().empty() ? ssh.known_hosts() : h.known_hosts();
   const double connect = ssh.connect_timeout_s() > 0 ? ssh.connect_timeout_s() : 10;
   const double alive = ssh.alive_interval_s() > 0 ? ssh.alive_interval_s() : 1;
   auto& o = host.ssh_options;
-  o = {"-o", "BatchMode=yes", "-o", "StrictHostKeyChecking=yes", "-o",
-       "ConnectTimeout=" + seconds_text(connect), "-o",
-       "ServerAliveInterval=" + seconds_text(alive), "-o", "ServerAliveCountMax=3", "-o",
-       "LogLevel=ERROR", "-o", "GSSAPIAuthentication=no"};
+  o = {"-o", "BatchMode=yes",
+       "-o", "StrictHostKeyChecking=yes",
+       "-o", "ConnectTimeout=" + seconds_text(connect),
+       "-o", "ServerAliveInterval=" + seconds_text(alive),
+       "-o", "ServerAliveCountMax=3",
+       "-o", "LogLevel=ERROR",
+       "-o", "GSSAPIAuthentication=no"};
   if (!identity.empty()) o.insert(o.end(), {"-i", identity, "-o", "IdentitiesOnly=yes"});
   if (!known.empty()) o.insert(o.end(), {"-o", "UserKnownHostsFile=" + known});
   if (h.ssh_port() != 0) o.insert(o.end(), {"-p", std::to_string(h.ssh_port())});

@@ -436,7 +436,8 @@ class DdsBus final : public Bus, public dds::DomainParticipantListener {
       qos = participant_qos(resolved_network(options.network), options.super_client);
     }
     qos.name(options.participant_name.empty() ? "direx" : options.participant_name);
-    if (!options.network.discovery_server().empty() && std::getenv("FASTRTPS_DEFAULT_PROFILES_FILE")) {
+    if (!options.network.discovery_server().empty() &&
+        std::getenv("FASTRTPS_DEFAULT_PROFILES_FILE")) {
       // Fast DDS turns the profile's SIMPLE participants into discovery-server clients.
       setenv("ROS_DISCOVERY_SERVER", options.network.discovery_server().c_str(), 1);
     }
@@ -612,8 +613,9 @@ class DdsBus final : public Bus, public dds::DomainParticipantListener {
         throw std::invalid_argument("network.discovery_server: not ip:port: '" +
                                     net.discovery_server() + "'");
       }
-      builtin.discovery_config.discoveryProtocol =
-          super_client ? rtps::DiscoveryProtocol_t::SUPER_CLIENT : rtps::DiscoveryProtocol_t::CLIENT;
+      builtin.discovery_config.discoveryProtocol = super_client
+                                                       ? rtps::DiscoveryProtocol_t::SUPER_CLIENT
+                                                       : rtps::DiscoveryProtocol_t::CLIENT;
       builtin.discovery_config.m_DiscoveryServers = servers;
     }
     return qos;

@@ -242,12 +242,14 @@ void host_violations(const ExperimentSpec& spec, std::vector<RangeViolation>& ou
   const auto* discovery = descriptor->FindFieldByName("discovery");
   const auto& d = spec.discovery();
   if (!d.host().empty() && !known(d.host())) {
-    out.push_back({{{discovery, -1}, {DiscoveryServerLaunch::descriptor()->FindFieldByName("host"), -1}},
-                   "= \"" + d.host() + "\": no such host (" + list + ")"});
+    out.push_back(
+        {{{discovery, -1}, {DiscoveryServerLaunch::descriptor()->FindFieldByName("host"), -1}},
+         "= \"" + d.host() + "\": no such host (" + list + ")"});
   }
   if (d.start() && spec.network().discovery_server().empty()) {
-    out.push_back({{{discovery, -1}, {DiscoveryServerLaunch::descriptor()->FindFieldByName("start"), -1}},
-                   "= true: network.discovery_server must give the server's ip:port"});
+    out.push_back(
+        {{{discovery, -1}, {DiscoveryServerLaunch::descriptor()->FindFieldByName("start"), -1}},
+         "= true: network.discovery_server must give the server's ip:port"});
   }
 }
 

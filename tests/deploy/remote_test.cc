@@ -147,8 +147,9 @@ TEST(Remote, TermToTheScriptStopsTheService) {
   host.work_dir = ::testing::TempDir();
   Process p("/bin/sh",
             {"-c", remote_service_command(host, "sh",
-                                          {"-c", "trap 'exit 0' TERM; echo up; "
-                                                 "while :; do sleep 0.05; done"})},
+                                          {"-c",
+                                           "trap 'exit 0' TERM; echo up; "
+                                           "while :; do sleep 0.05; done"})},
             "", true);
   ASSERT_TRUE(p.wait_for_stdout("up", 10s)) << p.describe();
   ASSERT_TRUE(p.wait_for_stderr("direx-remote: ", 10s)) << p.describe();

@@ -51,8 +51,11 @@ using ::testing::HasSubstr;
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 
-const char* const kTools[] = {"/usr/sbin/ip", "/usr/sbin/sshd", "/usr/bin/ssh",
-                              "/usr/bin/ssh-keygen", "/usr/bin/fast-discovery-server",
+const char* const kTools[] = {"/usr/sbin/ip",
+                              "/usr/sbin/sshd",
+                              "/usr/bin/ssh",
+                              "/usr/bin/ssh-keygen",
+                              "/usr/bin/fast-discovery-server",
                               "/usr/bin/tcpdump"};
 
 std::string Read(const fs::path& path) {
@@ -195,10 +198,20 @@ class TestHosts {
   }
 
   std::vector<std::string> SshArgs(int i, const std::string& command) const {
-    return {"-i", (dir_ / "client_key").string(), "-o", "IdentitiesOnly=yes", "-o",
-            "UserKnownHostsFile=" + (dir_ / "known_hosts").string(), "-o",
-            "StrictHostKeyChecking=yes", "-o", "BatchMode=yes", "-o", "ConnectTimeout=5",
-            "root@" + Address(i), command};
+    return {"-i",
+            (dir_ / "client_key").string(),
+            "-o",
+            "IdentitiesOnly=yes",
+            "-o",
+            "UserKnownHostsFile=" + (dir_ / "known_hosts").string(),
+            "-o",
+            "StrictHostKeyChecking=yes",
+            "-o",
+            "BatchMode=yes",
+            "-o",
+            "ConnectTimeout=5",
+            "root@" + Address(i),
+            command};
   }
 
   std::string Name(int i) const { return std::string(1, static_cast<char>('a' + i)); }
@@ -221,11 +234,11 @@ class TestHosts {
     }
     sets.insert(
         sets.end(),
-        {"--set", "services[0]={name: \"monitor\" binary: \"direx-monitor\" args: \"record\" host: \"c\"}",
+        {"--set",
+         "services[0]={name: \"monitor\" binary: \"direx-monitor\" args: \"record\" host: \"c\"}",
          "--set", "services[1]={name: \"controller\" binary: \"direx-controller\" host: \"b\"}",
-         "--set", "services[2]={name: \"sim\" binary: \"direx-sim\" host: \"a\"}",
-         "--set", "discovery={start: true host: \"d\"}",
-         "--ssh-identity", (dir_ / "client_key").string(),
+         "--set", "services[2]={name: \"sim\" binary: \"direx-sim\" host: \"a\"}", "--set",
+         "discovery={start: true host: \"d\"}", "--ssh-identity", (dir_ / "client_key").string(),
          "--ssh-known-hosts", (dir_ / "known_hosts").string()});
     for (const std::string& s : Network(lease_s)) sets.insert(sets.end(), {"--set", s});
     return sets;
@@ -267,11 +280,14 @@ long Captured(Process& capture) {
   return std::stol(err.substr(start == std::string::npos ? 0 : start + 1, at));
 }
 
-std::string Spec() { return std::string(DIREX_SOURCE_DIR) + "/deploy/experiments/sphere_homeokinesis.pbtxt"; }
+std::string Spec() {
+  return std::string(DIREX_SOURCE_DIR) + "/deploy/experiments/sphere_homeokinesis.pbtxt";
+}
 
 std::vector<std::string> Common(int domain, const std::string& runs, const std::string& duration) {
   return {"--runs-dir", runs, "--duration", duration, "--set",
-          "domain_id=" + std::to_string(domain), "--set", "partition=hosts-" + std::to_string(domain),
+          "domain_id=" + std::to_string(domain), "--set",
+          "partition=hosts-" + std::to_string(domain),
           // A lock-step miss would change the run: on a loaded machine give it room.
           "--set", "sim.lockstep_timeout_s=60", "--quiet"};
 }
@@ -340,8 +356,16 @@ TEST(Hosts, MultiHostEqualsSingleHost) {
 
   // topic echo on this machine, a super-client of the discovery server on a,
   // waiting for the run's sensors from before the run starts.
-  std::vector<std::string> echo_args = {"topic", "echo", "sensors", "--count", "3", "--wait", "60",
-                                        "--set", "domain_id=" + std::to_string(domain), "--set",
+  std::vector<std::string> echo_args = {"topic",
+                                        "echo",
+                                        "sensors",
+                                        "--count",
+                                        "3",
+                                        "--wait",
+                                        "60",
+                                        "--set",
+                                        "domain_id=" + std::to_string(domain),
+                                        "--set",
                                         "partition=hosts-" + std::to_string(domain)};
   for (const std::string& s : hosts.Network(3)) echo_args.insert(echo_args.end(), {"--set", s});
   Process echo(binary("direx-monitor"), echo_args);
