@@ -75,7 +75,9 @@ TEST(NetworkSafety, NoDdsTrafficLeavesLoopback) {
   std::vector<std::unique_ptr<Process>> captures;
   std::vector<std::string> names;
   for (const auto& name : interfaces_up()) {
-    if (name == "lo") continue;
+    // lo, and the private bridge and veths of tests/integration/hosts_test.cc
+    // (its namespaces carry their own RTPS; it checks the real interfaces itself).
+    if (name == "lo" || name.rfind("dx", 0) == 0) continue;
     auto p = std::make_unique<Process>(tcpdump,
                                        std::vector<std::string>{"-i", name, "-n", "-l", kFilter});
     if (!p->wait_for_stderr("listening on", 10s)) continue;  // e.g. an interface without IPv4
