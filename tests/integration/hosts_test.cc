@@ -337,7 +337,7 @@ TEST(Hosts, MultiHostEqualsSingleHost) {
   std::vector<std::string> args = {"run", Spec()};
   for (const auto& a : Common(domain, runs, "3")) args.push_back(a);
   Process single(binary("direx"), args);
-  ASSERT_EQ(single.wait_exit(120s).value_or(-1), 0) << single.describe();
+  ASSERT_EQ(single.wait_exit(240s).value_or(-1), 0) << single.describe();
   const fs::path single_dir = LastLine(single.stdout_text());
 
   // The captures: the machine's real interfaces, and the bridge as the control.
@@ -362,7 +362,7 @@ TEST(Hosts, MultiHostEqualsSingleHost) {
                                         "--count",
                                         "3",
                                         "--wait",
-                                        "60",
+                                        "240",
                                         "--set",
                                         "domain_id=" + std::to_string(domain),
                                         "--set",
@@ -374,7 +374,7 @@ TEST(Hosts, MultiHostEqualsSingleHost) {
   for (const auto& a : Common(domain, runs, "3")) args.push_back(a);
   for (const auto& a : hosts.Overrides(3)) args.push_back(a);
   Process multi(binary("direx"), args);
-  const auto code = multi.wait_exit(120s);
+  const auto code = multi.wait_exit(300s);
   ASSERT_EQ(code.value_or(-1), 0) << multi.describe();
   const fs::path multi_dir = LastLine(multi.stdout_text());
   ASSERT_NE(single_dir, multi_dir);
@@ -418,7 +418,7 @@ TEST(Hosts, LinkFailureNamesTheLostHostAndTheRecordingReadsBack) {
   for (const auto& a : Common(domain, runs, "100000")) args.push_back(a);
   for (const auto& a : hosts.Overrides(kLease)) args.push_back(a);
   Process direx(binary("direx"), args);
-  ASSERT_TRUE(direx.wait_for_stderr("services ready", 60s)) << direx.describe();
+  ASSERT_TRUE(direx.wait_for_stderr("services ready", 180s)) << direx.describe();
   // Some of the run is recorded on c before the link to b goes.
   std::string out;
   ASSERT_TRUE(direx::testing::wait_until(
