@@ -184,8 +184,20 @@ class TestHosts {
     for (int i = 0; i < kHosts; ++i) {
       std::string pids;
       if (Sh("/usr/sbin/ip", {"netns", "pids", Namespace(i)}, &pids) == 0) {
+        // SIGTERM first: a login shell's rc files (pyenv rehash in root's
+        // .bashrc) keep a lock that only a clean exit removes.
         std::istringstream list(pids);
-        for (int pid = 0; list >> pid;) kill(pid, SIGKILL);
+        std::vector<int> all;
+        for (int pid = 0; list >> pid;) all.push_back(pid);
+        for (int pid : all) kill(pid, SIGTERM);
+        direx::testing::wait_until(
+            [&] {
+              for (int pid : all)
+                if (kill(pid, 0) == 0) return false;
+              return true;
+            },
+            3s);
+        for (int pid : all) kill(pid, SIGKILL);
       }
     }
     sshd_.clear();
