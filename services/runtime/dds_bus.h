@@ -27,6 +27,10 @@ struct DdsOptions {
   // participant authenticates, is access-controlled and encrypts. The
   // identity must be set (resolved_security).
   SecurityConfig security;
+  // With network.discovery_server: a super-client learns every endpoint the
+  // server knows (the topic tools, the recorder); a plain client only those
+  // that match its own.
+  bool super_client = false;
 };
 
 // Creates a participant. Throws std::runtime_error (naming the domain and the

@@ -49,3 +49,7 @@ direx_test(security_test security_test.cc DEPS direx_test_support nlohmann_json:
            LABELS integration)
 add_dependencies(security_test direx direx-sim direx-controller direx-monitor direx-player
                  direx-trainer)
+# Across hosts: network namespaces with their own sshd, made by the test (root only).
+direx_test(hosts_test hosts_test.cc DEPS direx_test_support LABELS integration)
+target_link_libraries(hosts_test PRIVATE direx_mcap direx_idl)
+add_dependencies(hosts_test direx direx-node direx-sim direx-controller direx-monitor)

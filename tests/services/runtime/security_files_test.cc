@@ -47,11 +47,14 @@ TEST(SecurityFiles, OnlyDriversPublishMotorsAndOnlyTheSimTheWorld) {
       EXPECT_EQ(publishes(world), id.name == "sim") << id.name << " " << world;
     }
   }
-  for (const char* watcher : {"monitor", "bridge"}) {
-    const SecurityIdentity* id = find_security_identity(watcher);
-    ASSERT_NE(id, nullptr);
-    EXPECT_EQ(id->publishes, (std::vector<std::string>{"health", "schema"}));
-  }
+  const SecurityIdentity* monitor = find_security_identity("monitor");
+  ASSERT_NE(monitor, nullptr);
+  EXPECT_EQ(monitor->publishes, (std::vector<std::string>{"health", "schema"}));
+  // The bridge sends the page's controls, and no data stream.
+  const SecurityIdentity* bridge = find_security_identity("bridge");
+  ASSERT_NE(bridge, nullptr);
+  EXPECT_EQ(bridge->publishes,
+            (std::vector<std::string>{"sim_control", "options", "parameters", "health", "schema"}));
 }
 
 TEST(SecurityFiles, ResolvedSecurityNeedsADirAndAnIdentity) {
