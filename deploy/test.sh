@@ -7,8 +7,9 @@
 #   build-tsan  ThreadSanitizer, the runtime tests (DIREX_TSAN_LABELS)
 # DIREX_SANITIZERS picks them: 0 (none: the normal suite only, the default
 # until the sanitized suites have passed end to end within CI's time limit,
-# issue 11), 1 (both), asan, tsan. Tests labelled `lint` (clang_format) run
-# only when asked for (-L lint) until the tree is formatted (deploy/format.sh). Extra arguments go to ctest for the normal suite
+# issue 11), 1 (both), asan, tsan. The normal suite includes the `lint` test
+# (clang_format: every file as deploy/format.sh leaves it; run deploy/format.sh
+# before committing). Extra arguments go to ctest for the normal suite
 # and turn the sanitizers off unless DIREX_SANITIZERS is set, e.g.
 # deploy/test.sh -R Demo, or -L long to run the long experiments. The fuzzers'
 # short run (tests/fuzz/run.sh) follows the normal suite unless DIREX_FUZZ=0.
@@ -34,7 +35,7 @@ stage "normal suite"
 if [[ $# -gt 0 ]]; then
   ctest --test-dir "$build" --output-on-failure -j2 "$@" || status=$?
 else
-  ctest --test-dir "$build" --output-on-failure -j2 -LE 'long|lint' || status=$?
+  ctest --test-dir "$build" --output-on-failure -j2 -LE long || status=$?
 fi
 
 # Fuzzing (tests/fuzz/run.sh): the libFuzzer targets built with clang-14 and
