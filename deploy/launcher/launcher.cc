@@ -785,8 +785,14 @@ void Run::Summarise(double wall_s, const std::string& bin_dir) {
   if (!fs::exists(run_dir_ + "/recording.mcap") || !fs::exists(monitor)) return;
   Process report(monitor, {"report", run_dir_}, run_dir_ + "/logs/report.log");
   const auto rc = report.wait_exit(5min);
-  if (!rc || *rc != 0) {
-    std::cerr << "direx: the report failed:\n" << report.tail(10);
+  if (!rc) {
+    std::cerr << "direx: the report did not finish within 5 min (a busy machine?); the run is "
+                 "complete, make the report with: direx-monitor report "
+              << run_dir_ << "\n";
+    return;
+  }
+  if (*rc != 0) {
+    std::cerr << "direx: the report failed (exit " << *rc << "):\n" << report.tail(10);
     return;
   }
   try {
