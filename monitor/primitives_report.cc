@@ -9,6 +9,7 @@
 
 #include "direx/idl/model.pb.h"
 #include "monitor/descriptors.h"
+#include "monitor/plot_text.h"
 #include "monitor/run_summary.h"
 #include "services/runtime/spec.h"
 
@@ -178,7 +179,7 @@ nlohmann::json summarize_primitives(const std::string& run_dir_arg,
          << "plot for [k=0:" << replayed - 1 << "] 'plots/" << name
          << ".dat' index k with lines title sprintf('primitive %d', k)\n";
       gp.close();
-      const std::string command = "cd '" + run_dir.string() + "' && " + options.gnuplot +
+      const std::string command = "cd " + Quote(run_dir.string()) + " && " + options.gnuplot +
                                   " plots/" + name + ".gp > plots/" + name + ".log 2>&1";
       if (std::system(command.c_str()) == 0) {
         md << "\n![Primitives, robot " << robot.id() << "](plots/" << name << ".png)\n";

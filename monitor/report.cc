@@ -18,31 +18,13 @@
 #include "direx/idl/motor.pb.h"
 #include "direx/idl/sensor.pb.h"
 #include "monitor/mcap_reader.h"
+#include "monitor/plot_text.h"
 
 namespace direx::monitor {
 namespace {
 
 namespace fs = std::filesystem;
 using nlohmann::json;
-
-std::string Sanitize(const std::string& s) {
-  std::string out;
-  for (char c : s) out += std::isalnum(static_cast<unsigned char>(c)) ? c : '_';
-  return out.empty() ? "_" : out;
-}
-
-std::string Quote(const std::string& s) {
-  std::string out = "'";
-  for (char c : s) out += c == '\'' ? std::string("'\\''") : std::string(1, c);
-  return out + "'";
-}
-
-// A gnuplot single-quoted string: a quote inside is doubled.
-std::string GpQuote(const std::string& s) {
-  std::string out = "'";
-  for (char c : s) out += c == '\'' ? std::string("''") : std::string(1, c);
-  return out + "'";
-}
 
 // Data files of the plots, opened on first use, keyed by their file name.
 class Series {

@@ -15,6 +15,7 @@
 #include <stdexcept>
 
 #include "deploy/sweep/stats.h"
+#include "monitor/plot_text.h"
 #include "services/runtime/seed.h"
 
 namespace direx::sweep {
@@ -24,25 +25,9 @@ namespace fs = std::filesystem;
 
 constexpr size_t kMaxLines = 8;
 
-std::string Sanitize(const std::string& s) {
-  std::string out;
-  for (char c : s) out += std::isalnum(static_cast<unsigned char>(c)) ? c : '_';
-  return out.empty() ? "_" : out;
-}
-
-// A shell single-quoted string.
-std::string Quote(const std::string& s) {
-  std::string out = "'";
-  for (char c : s) out += c == '\'' ? std::string("'\\''") : std::string(1, c);
-  return out + "'";
-}
-
-// A gnuplot single-quoted string: a quote inside is doubled.
-std::string GpQuote(const std::string& s) {
-  std::string out = "'";
-  for (char c : s) out += c == '\'' ? std::string("''") : std::string(1, c);
-  return out + "'";
-}
+using monitor::GpQuote;
+using monitor::Quote;
+using monitor::Sanitize;
 
 bool ParseNumber(const std::string& text, double* x) {
   if (text.empty()) return false;
