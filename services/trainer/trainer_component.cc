@@ -309,13 +309,11 @@ void TrainerComponent::Train(RobotTrainer& r) {
   learner::TrainedPrimitives p;
   try {
     if (by_axis) {
-      const int k = config.max_primitives() > 0 ? static_cast<int>(config.max_primitives()) : 8;
+      const learner::SegmenterParams& seg = r.trainer->params();  // the spec's, resolved
       const double angle = config.cluster_max_angle_deg() > 0 ? config.cluster_max_angle_deg() : 20;
-      const int steps = r.trainer->steps();
-      p = r.trainer->Train(
-          monitor::AxisClusterLabels(r.traj, r.trainer->params().washout, steps, k, angle,
-                                     r.trainer->params().evidence_tau_steps, L,
-                                     derive_seed(spec_.seed(), "trainer_axis", r.id)));
+      p = r.trainer->Train(monitor::AxisClusterLabels(
+          r.traj, seg.washout, r.trainer->steps(), seg.max_behaviours, angle,
+          seg.evidence_tau_steps, L, derive_seed(spec_.seed(), "trainer_axis", r.id)));
     } else {
       p = r.trainer->Train();
     }
