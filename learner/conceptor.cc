@@ -73,13 +73,18 @@ void RecurrentInput(const ConceptorNetwork& net, ConceptorState& state) {
   state.pre += net.reservoir.b;
 }
 
-void FinishStep(const ConceptorNetwork& net, ConceptorState& state) {
+// z = (1 − a) x + a tanh(pre).
+void Leak(const ConceptorNetwork& net, ConceptorState& state) {
   const double a = net.reservoir.params.leak_rate;
   if (a == 1.0) {
     state.z = FastTanh(state.pre.array());
   } else {
     state.z = (1.0 - a) * state.x.array() + a * FastTanh(state.pre.array());
   }
+}
+
+void FinishStep(const ConceptorNetwork& net, ConceptorState& state) {
+  Leak(net, state);
   DenseMatVec(state.C, state.z, state.x);
   state.y.noalias() = net.W_out * state.x;
 }
@@ -401,6 +406,19 @@ void ConceptorStep(const ConceptorNetwork& net, ConceptorState& state,
   RecurrentInput(net, state);
   state.pre.noalias() += net.reservoir.W_in * u;
   FinishStep(net, state);
+}
+
+void ConceptorStepCrossFade(const ConceptorNetwork& net, ConceptorState& state,
+                            const Eigen::Ref<const Eigen::VectorXd>& u, const Eigen::MatrixXd& from,
+                            const Eigen::MatrixXd& to, double lambda, Eigen::VectorXd& scratch) {
+  assert(u.size() == net.reservoir.params.input_size && scratch.size() == state.x.size());
+  RecurrentInput(net, state);
+  state.pre.noalias() += net.reservoir.W_in * u;
+  Leak(net, state);
+  DenseMatVec(from, state.z, state.x);
+  DenseMatVec(to, state.z, scratch);
+  state.x = (1.0 - lambda) * state.x + lambda * scratch;
+  state.y.noalias() = net.W_out * state.x;
 }
 
 void Regenerate(const ConceptorNetwork& net, ConceptorState& state,

@@ -181,6 +181,13 @@ void ConceptorStep(const ConceptorNetwork& network, ConceptorState& state);
 void ConceptorStep(const ConceptorNetwork& network, ConceptorState& state,
                    const Eigen::Ref<const Eigen::VectorXd>& u);
 
+/// The same step under the cross-fade (1 − λ) C_from + λ C_to without forming it:
+/// x ← (1 − λ) C_from z + λ C_to z (two N² products instead of three N² passes and one;
+/// state.C is not used). `scratch` must have N entries. Does not allocate.
+void ConceptorStepCrossFade(const ConceptorNetwork& network, ConceptorState& state,
+                            const Eigen::Ref<const Eigen::VectorXd>& u, const Eigen::MatrixXd& from,
+                            const Eigen::MatrixXd& to, double lambda, Eigen::VectorXd& scratch);
+
 /// Runs out.cols() steps and stores y as columns of out (D x steps).
 void Regenerate(const ConceptorNetwork& network, ConceptorState& state,
                 Eigen::Ref<Eigen::MatrixXd> out);

@@ -289,12 +289,29 @@ PrimitivePlayer::PrimitivePlayer(const ConceptorNetwork& network, int sensors, i
   from_ = state_.C;
   target_ = state_.C;
   u_ = Eigen::VectorXd::Zero(sensors + motors);
+  fade_scratch_ = Eigen::VectorXd::Zero(n);
+}
+
+void PrimitivePlayer::SettleFade() {
+  if (morph_left_ == 0) return;
+  // Where the fade is now: the conceptor of the last step taken.
+  const double lambda = 1.0 - static_cast<double>(morph_left_) / morph_steps_;
+  state_.C = from_ + lambda * (target_ - from_);
+  morph_left_ = 0;
+}
+
+double PrimitivePlayer::NextFade() {
+  --morph_left_;
+  const double lambda = 1.0 - static_cast<double>(morph_left_) / morph_steps_;
+  if (morph_left_ == 0) state_.C = target_;  // the fade is over: one copy
+  return lambda;
 }
 
 void PrimitivePlayer::Select(int index, int morph_steps) {
   Require(index >= 0 && index < primitives(), "primitive " + std::to_string(index) +
                                                   " does not exist (the model has " +
                                                   std::to_string(primitives()) + ")");
+  SettleFade();
   from_ = state_.C;
   target_ = network_.primitives[static_cast<std::size_t>(index)].C;
   morph_steps_ = std::max(0, morph_steps);
@@ -308,6 +325,7 @@ void PrimitivePlayer::Blend(const Eigen::Ref<const Eigen::VectorXd>& w, int morp
                                         std::to_string(w.size()));
   Require(w.allFinite() && (w.array() >= 0).all() && std::abs(w.sum() - 1.0) <= 1e-6,
           "blend weights must be finite, >= 0 and sum to 1");
+  SettleFade();
   from_ = state_.C;
   target_.setZero();
   for (int k = 0; k < primitives(); ++k) {
@@ -328,27 +346,29 @@ void PrimitivePlayer::ResetState() {
 
 void PrimitivePlayer::Step(const Eigen::Ref<const Eigen::VectorXd>& sensors,
                            Eigen::Ref<Eigen::VectorXd> motors) {
-  if (morph_left_ > 0) {
-    --morph_left_;
-    const double lambda = 1.0 - static_cast<double>(morph_left_) / morph_steps_;
-    state_.C = from_ + lambda * (target_ - from_);
-  }
   u_.head(sensors_) = sensors;  // u_.tail holds y_(t-1)
-  ConceptorStep(network_, state_, u_);
+  StepReservoir();
   motors = state_.y.cwiseMax(-1.0).cwiseMin(1.0);
   u_.tail(motors_) = motors;
 }
 
 void PrimitivePlayer::Follow(const Eigen::Ref<const Eigen::VectorXd>& sensors,
                              const Eigen::Ref<const Eigen::VectorXd>& applied) {
-  if (morph_left_ > 0) {
-    --morph_left_;
-    const double lambda = 1.0 - static_cast<double>(morph_left_) / morph_steps_;
-    state_.C = from_ + lambda * (target_ - from_);
-  }
   u_.head(sensors_) = sensors;
-  ConceptorStep(network_, state_, u_);
+  StepReservoir();
   u_.tail(motors_) = applied;
+}
+
+void PrimitivePlayer::StepReservoir() {
+  if (morph_left_ > 0) {
+    const bool last = morph_left_ == 1;
+    const double lambda = NextFade();
+    if (!last) {
+      ConceptorStepCrossFade(network_, state_, u_, from_, target_, lambda, fade_scratch_);
+      return;
+    }
+  }
+  ConceptorStep(network_, state_, u_);
 }
 
 }  // namespace direx::learner

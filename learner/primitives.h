@@ -138,10 +138,16 @@ class PrimitivePlayer {
   bool morphing() const { return morph_left_ > 0; }
 
  private:
+  // The fade's λ for the step about to be taken (and state_.C = target_ when it ends).
+  double NextFade();
+  // Ends a fade where it is: state_.C becomes the conceptor of the last step.
+  void SettleFade();
+  void StepReservoir();
+
   ConceptorNetwork network_;
-  ConceptorState state_;
+  ConceptorState state_;  // state_.C: the conceptor in use, except during a fade
   Eigen::MatrixXd from_, target_;
-  Eigen::VectorXd u_;
+  Eigen::VectorXd u_, fade_scratch_;
   int sensors_, motors_;
   int morph_steps_ = 0, morph_left_ = 0;
 };

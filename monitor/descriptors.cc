@@ -330,6 +330,69 @@ std::vector<int> AxisClusterLabels(const Trajectory& traj, int begin, int end, i
   return labels;
 }
 
+SettledSegmentation SettledLabels(const Trajectory& traj,
+                                  const std::vector<std::pair<int, int>>& holds, int steps,
+                                  int settle_steps, int max_groups, double body_length_m,
+                                  int omega_offset) {
+  RequireOmega(traj, omega_offset);
+  if (steps < 0 || steps > static_cast<int>(traj.steps()) || settle_steps < 0 || max_groups < 1 ||
+      !(body_length_m > 0)) {
+    throw std::invalid_argument(
+        "SettledLabels: steps in [0, trajectory], settle_steps >= 0, max_groups >= 1 and a "
+        "positive body length");
+  }
+  SettledSegmentation out;
+  out.labels.assign(static_cast<std::size_t>(steps), -1);
+  std::vector<int> founder;  // per group: its founding stretch
+  std::vector<int> group_steps;
+  std::vector<int> group_of;  // per stretch
+  for (const auto& [hold_begin, hold_end] : holds) {
+    SettledStretch st;
+    st.begin = std::max(0, hold_begin + settle_steps);
+    st.end = std::min(hold_end, steps);
+    if (st.end - st.begin < 4) continue;  // nothing left to describe in halves
+    const int mid = st.begin + (st.end - st.begin) / 2;
+    st.first = DescribeSphereRange(traj, st.begin, mid, body_length_m, omega_offset);
+    st.second = DescribeSphereRange(traj, mid, st.end, body_length_m, omega_offset);
+    st.whole = DescribeSphereRange(traj, st.begin, st.end, body_length_m, omega_offset);
+    st.settled = IsRoll(st.first) && IsRoll(st.second) && Reproduces(st.second, st.first);
+    int g = -1;
+    if (st.settled) {
+      for (std::size_t k = 0; k < founder.size() && g < 0; ++k) {
+        if (Reproduces(st.whole, out.stretches[static_cast<std::size_t>(founder[k])].whole)) {
+          g = static_cast<int>(k);
+        }
+      }
+      if (g < 0) {
+        g = static_cast<int>(founder.size());
+        founder.push_back(static_cast<int>(out.stretches.size()));
+        group_steps.push_back(0);
+      }
+      group_steps[static_cast<std::size_t>(g)] += st.end - st.begin;
+    }
+    group_of.push_back(g);
+    out.stretches.push_back(st);
+  }
+  // Number the groups by steps, largest first (ties: found first).
+  std::vector<int> order(founder.size());
+  for (std::size_t k = 0; k < order.size(); ++k) order[k] = static_cast<int>(k);
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
+    return group_steps[static_cast<std::size_t>(a)] > group_steps[static_cast<std::size_t>(b)];
+  });
+  std::vector<int> rank(founder.size(), -1);
+  for (std::size_t r = 0; r < order.size() && static_cast<int>(r) < max_groups; ++r) {
+    rank[static_cast<std::size_t>(order[r])] = static_cast<int>(r);
+  }
+  for (std::size_t i = 0; i < out.stretches.size(); ++i) {
+    SettledStretch& st = out.stretches[i];
+    if (group_of[i] < 0) continue;
+    st.label = rank[static_cast<std::size_t>(group_of[i])];
+    if (st.label < 0) continue;
+    for (int s = st.begin; s < st.end; ++s) out.labels[static_cast<std::size_t>(s)] = st.label;
+  }
+  return out;
+}
+
 double AdjustedRandIndex(const std::vector<int>& a, const std::vector<int>& b) {
   if (a.size() != b.size()) throw std::invalid_argument("AdjustedRandIndex: sizes differ");
   std::map<std::pair<int, int>, double> nij;

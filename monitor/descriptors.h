@@ -12,6 +12,7 @@
 #include <array>
 #include <cstdint>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "monitor/behaviour.h"
@@ -78,6 +79,29 @@ Clustering ClusterWindows(const Trajectory& traj, int begin, int end, int window
 std::vector<int> AxisClusterLabels(const Trajectory& traj, int begin, int end, int k,
                                    double max_angle_deg, double smooth_steps, double body_length_m,
                                    std::uint64_t seed, int omega_offset = 3);
+
+// Segmentation by held loops (the trainer's `SETTLED`; docs/primitives.md, "Settled
+// behaviours"). `holds` are the stream's stretches [begin, end) in which the controller
+// held its parameters. Each is described after `settle_steps`: it is *settled* when both
+// halves of the rest are rolls (IsRoll) and the second half reproduces the first
+// (Reproduces, 15 % and 20°), so the held loop kept one roll. Settled stretches are
+// grouped in time order: a stretch joins the first group whose founding stretch it
+// reproduces, else it founds a new group. Groups are numbered by steps, largest first, and
+// the first `max_groups` label their stretches' settled steps (−1 elsewhere).
+struct SettledStretch {
+  int begin = 0, end = 0;  // the described steps, after settling
+  Descriptor first, second, whole;
+  bool settled = false;
+  int label = -1;  // the group, or −1 (not settled, or a group beyond max_groups)
+};
+struct SettledSegmentation {
+  std::vector<int> labels;  // per step of [0, steps)
+  std::vector<SettledStretch> stretches;
+};
+SettledSegmentation SettledLabels(const Trajectory& traj,
+                                  const std::vector<std::pair<int, int>>& holds, int steps,
+                                  int settle_steps, int max_groups, double body_length_m,
+                                  int omega_offset = 3);
 
 // Adjusted Rand index of two labelings of the same items (labels < 0 are left out of both).
 double AdjustedRandIndex(const std::vector<int>& a, const std::vector<int>& b);

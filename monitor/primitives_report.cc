@@ -133,8 +133,10 @@ nlohmann::json summarize_primitives(const std::string& run_dir_arg,
           pj["speed_error"] = target.speed > 0 ? replay.speed / target.speed - 1 : std::nan("");
           pj["reproduces"] = ok;
           pj["episode"] = episodes[static_cast<std::size_t>(k + 1)];
+          // Every 10th step (10 Hz at 100 Hz is a smooth path) and the last: fewer points
+          // to draw.
           for (std::size_t s = 0; s < tr.steps(); ++s) {
-            dat << tr.px[s] << ' ' << tr.py[s] << '\n';
+            if (s % 10 == 0 || s + 1 == tr.steps()) dat << tr.px[s] << ' ' << tr.py[s] << '\n';
           }
           dat << "\n\n";
         }

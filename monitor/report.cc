@@ -50,6 +50,20 @@ class Series {
   std::map<std::string, std::unique_ptr<std::ofstream>> files_;
 };
 
+// " every K " so that a plot of `file` draws at most about `max_points` of its rows: a
+// 100 Hz run of 18 minutes has 108,000 rows per series, and drawing them all is most of a
+// report's time (docs/BENCHMARKS.md). Empty when the file is short enough.
+std::string Every(const fs::path& file, long max_points = 4000) {
+  std::ifstream in(file, std::ios::binary);
+  long rows = 0;
+  char buffer[1 << 16];
+  while (in.read(buffer, sizeof buffer) || in.gcount() > 0) {
+    rows += std::count(buffer, buffer + in.gcount(), '\n');
+  }
+  const long k = (rows + max_points - 1) / max_points;
+  return k > 1 ? " every " + std::to_string(k) + " " : " ";
+}
+
 // What the scan found, for the plots and the text.
 struct Collected {
   std::map<std::uint32_t, bool> tle_robots;
@@ -73,7 +87,7 @@ void RunGnuplot(const ReportOptions& options, const fs::path& run_dir,
   const fs::path log = run_dir / "plots" / (script_name + ".log");
   const std::string command = "cd " + Quote(run_dir.string()) + " && " + Quote(options.gnuplot) +
                               " " + Quote("plots/" + script_name + ".gp") + " >" +
-                              Quote(log.string()) + " 2>&1";
+                              Quote("plots/" + script_name + ".log") + " 2>&1";  // after the cd
   const int status = std::system(command.c_str());
   if (status != 0 || !fs::exists(run_dir / "plots" / (script_name + ".png"))) {
     std::ifstream in(log);
@@ -318,14 +332,16 @@ ReportResult WriteReport(const std::string& run_dir_arg, const ReportOptions& op
   }
   for (const auto& [robot, unused] : found.tle_robots) {
     const std::string name = "tle_r" + std::to_string(robot);
+    const std::string every = Every(run_dir / "plots" / (name + ".dat"));
     RunGnuplot(
         options, run_dir, name,
         Header(name + ".png", "Time-loop error, robot " + std::to_string(robot),
                found.simulated_time ? "simulated time (s)" : "time since the first message (s)",
                "TLE") +
-            "plot 'plots/" + name +
-            ".dat' using 1:2 with lines lw 1 lc rgb '#9ecae1' title 'TLE', "
-            "'' using 1:3 with lines lw 2 lc rgb '#08519c' title 'running mean (" +
+            "plot 'plots/" + name + ".dat'" + every +
+            "using 1:2 with lines lw 1 lc rgb '#9ecae1' title 'TLE', "
+            "''" +
+            every + "using 1:3 with lines lw 2 lc rgb '#08519c' title 'running mean (" +
             std::to_string(window) + " samples)'\n");
     result.plots.push_back("plots/" + name + ".png");
     md << "![TLE, robot " << robot << "](plots/" << name << ".png)\n\n";
@@ -340,8 +356,9 @@ ReportResult WriteReport(const std::string& run_dir_arg, const ReportOptions& op
       const std::string name = "motors_" + Sanitize(key.first) + "_r" + std::to_string(key.second);
       std::string plot = "plot ";
       const int shown = std::min(n, options.max_motors);
+      const std::string every = Every(run_dir / "plots" / (name + ".dat"));
       for (int i = 0; i < shown; ++i) {
-        plot += std::string(i ? ", '' " : "'plots/" + name + ".dat' ") +
+        plot += std::string(i ? ", ''" : "'plots/" + name + ".dat'") + every +
                 "using 1:" + std::to_string(i + 2) + " with lines title 'u" + std::to_string(i) +
                 "'";
       }
@@ -388,6 +405,7 @@ ReportResult WriteReport(const std::string& run_dir_arg, const ReportOptions& op
     md << "## Trajectory (seen from above)\n\n";
     for (const auto& [robot, unused] : found.trajectories) {
       const std::string name = "trajectory_r" + std::to_string(robot);
+      const std::string every = Every(run_dir / "plots" / (name + ".dat"));
       RunGnuplot(
           options, run_dir, name,
           Header(name + ".png", "Trajectory of robot " + std::to_string(robot) + " (x-y plane)",
@@ -397,8 +415,8 @@ ReportResult WriteReport(const std::string& run_dir_arg, const ReportOptions& op
               name +
               ".dat' using 1:2 nooutput\n"
               "plot 'plots/" +
-              name +
-              ".dat' using 1:2 with lines lc rgb '#08519c' title 'path', "
+              name + ".dat'" + every +
+              "using 1:2 with lines lc rgb '#08519c' title 'path', "
               "'' every ::0::0 using 1:2 with points pt 7 ps 1.5 lc rgb '#2ca02c' title 'start', "
               "'' every ::(STATS_records-1) using 1:2 with points pt 7 ps 1.5 lc rgb '#d62728' "
               "title 'end'\n");

@@ -35,6 +35,10 @@ Params ParamsFromConfig(const direx::ControllerConfig& c, int num_sensors, int n
     }
     p.learning_steps = std::llround(c.learn_for_s() / control_dt);
   }
+  if (c.has_hold() && c.hold().hold_s() > 0) {
+    p.hold_learn_steps = std::llround(c.hold().learn_s() / control_dt);
+    p.hold_steps = std::llround(c.hold().hold_s() / control_dt);
+  }
   if (p.form == Form::kSox) {
     DIREX_COPY(c, eps_c, p.sox.eps_c);
     DIREX_COPY(c, eps_a, p.sox.eps_a);

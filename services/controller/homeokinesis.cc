@@ -53,6 +53,8 @@ void Params::Validate() const {
   if (warmup_steps != -1) CheckRange("warmup_steps", warmup_steps, 0, 1e9);
   if (learning_steps != -1)
     CheckRange("learning_steps", static_cast<double>(learning_steps), 0, 1e15);
+  CheckRange("hold_learn_steps", static_cast<double>(hold_learn_steps), 0, 1e12);
+  CheckRange("hold_steps", static_cast<double>(hold_steps), 0, 1e12);
   CheckRange("s4delay", s4delay, 1, 9);
   CheckRange("s4avg", s4avg, 1, 9);
   CheckRange("control_dt", control_dt, 1e-6, 10);
@@ -338,7 +340,8 @@ StepInfo Homeokinesis::Step(const Eigen::Ref<const Eigen::VectorXd>& x,
     const int prev = Column(t - d);
     const bool apply = t >= params_.EffectiveWarmup() &&
                        (params_.learning_steps < 0 ||
-                        state_.stats.steps <= static_cast<std::uint64_t>(params_.learning_steps));
+                        state_.stats.steps <= static_cast<std::uint64_t>(params_.learning_steps)) &&
+                       !params_.Holding(state_.stats.steps);
     if (params_.form == Form::kSox) {
       LearnSox(state_.x_history.col(prev), state_.y_history.col(prev), state_.x_smooth, apply,
                &info);

@@ -126,6 +126,17 @@ struct Params {
   // parameters stop changing, so the learned C, h and the model are frozen and y = g(Cx + h)
   // with them from then on (the "learned C frozen" control). -1 = learn for ever.
   std::int64_t learning_steps = -1;
+  // Holds (controller.hold, docs/primitives.md "Settled behaviours"): of every period of
+  // hold_learn_steps + hold_steps calls, counted from the first, the parameters change in
+  // the first hold_learn_steps only. hold_steps 0 = no holds. Each range [0, 1e12].
+  std::int64_t hold_learn_steps = 0;
+  std::int64_t hold_steps = 0;
+  // Whether the call with 1-based index `step` falls in a hold.
+  bool Holding(std::uint64_t step) const {
+    if (hold_steps <= 0 || step == 0) return false;
+    const auto period = static_cast<std::uint64_t>(hold_learn_steps + hold_steps);
+    return (step - 1) % period >= static_cast<std::uint64_t>(hold_learn_steps);
+  }
   // d: assumed motor→sensor delay in control steps. Range [1, 9].
   int s4delay = 1;
   // k: sensor smoothing (Sox: exponential average with 1/k; motor space: k-step moving

@@ -91,6 +91,7 @@ struct PlayerComponent::RobotPlayer {
   int tour_k = -1;                   // primitive the tour plays (−1: not started)
   uint64_t tour_episode = 0;         // the episode it plays in
   bool tour_done = false;
+  bool nothing_to_play = false;  // the trainer's model came with no primitive
   Eigen::VectorXd x, y;
   MotorCommand command;
 };
@@ -159,6 +160,17 @@ PlayerComponent::RobotPlayer& PlayerComponent::PlayerFor(uint32_t robot) {
 
 bool PlayerComponent::Install(RobotPlayer& r) {
   r.has_pending_model = false;
+  if (r.pending_model.primitives_size() == 0 && !r.player) {
+    // The trainer's word that it found nothing (services/trainer/trainer_component.h):
+    // there is nothing to wait for, so the tour ends before it starts and the controller
+    // keeps the robot.
+    r.nothing_to_play = true;
+    log_.warn(
+        "robot {}: model version {} has no primitive (the trainer found no behaviour); "
+        "nothing to play, relaying",
+        r.id, r.pending_model.version());
+    return false;
+  }
   try {
     auto player = std::make_unique<learner::PrimitivePlayer>(
         learner::NetworkFromProto(r.pending_model), r.n, r.m);
@@ -313,7 +325,8 @@ void PlayerComponent::TryAnswer(RobotPlayer& r) {
     return derive_seed(spec_.seed(), "player_tour", static_cast<uint64_t>(r.id) * 1000 + k);
   };
   // The tour starts: reset the robot for primitive 0.
-  if (config.tour() && r.tour_k < 0 && r.episode == r.first_episode && tick >= tour_tick_) {
+  if (config.tour() && r.tour_k < 0 && r.episode == r.first_episode && tick >= tour_tick_ &&
+      !r.nothing_to_play) {
     if (!r.player) return;  // the trainer's model is on its way; lock-step waits for us
     r.tour_k = 0;
     r.tour_episode = 0;

@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cmath>
 #include <fstream>
+#include <sstream>
 #include <thread>
 
 #include "learner/model_io.h"
@@ -68,6 +69,51 @@ learner::SegmenterParams SegmenterFor(const ExperimentSpec& spec, double control
   return p;
 }
 
+double SettleS(const ExperimentSpec& spec) {
+  return spec.trainer().settle_s() > 0 ? spec.trainer().settle_s() : 10.0;
+}
+
+// The stream's stretches under a held controller (controller.hold, counted in ticks from
+// the first, as services/controller/homeokinesis.h Params::Holding), up to `steps`.
+std::vector<std::pair<int, int>> HoldsOf(const ExperimentSpec& spec, double control_dt, int steps) {
+  const HoldSchedule& h = spec.controller().hold();
+  const long learn = std::lround(h.learn_s() / control_dt);
+  const long period = learn + std::lround(h.hold_s() / control_dt);
+  std::vector<std::pair<int, int>> holds;
+  if (period <= learn) return holds;
+  for (long start = 0; start + learn < steps; start += period) {
+    holds.emplace_back(static_cast<int>(start + learn),
+                       static_cast<int>(std::min<long>(start + period, steps)));
+  }
+  return holds;
+}
+
+// Every hold of a SETTLED segmentation: what the held loop did after settling, and which
+// primitive it became (trainer_<robot>.json "holds").
+nlohmann::json HoldsJson(const monitor::SettledSegmentation& held, double control_dt) {
+  auto describe = [](const monitor::Descriptor& d) {
+    return nlohmann::json{{"speed", d.speed},
+                          {"axis", {d.axis[0], d.axis[1], d.axis[2]}},
+                          {"coherence", d.coherence}};
+  };
+  nlohmann::json holds = nlohmann::json::array();
+  for (const monitor::SettledStretch& st : held.stretches) {
+    holds.push_back({{"begin_s", st.begin * control_dt},
+                     {"end_s", st.end * control_dt},
+                     {"first_half", describe(st.first)},
+                     {"second_half", describe(st.second)},
+                     {"settled", st.settled},
+                     {"primitive", st.label}});
+  }
+  return holds;
+}
+
+int CountSettled(const monitor::SettledSegmentation& held) {
+  int n = 0;
+  for (const monitor::SettledStretch& st : held.stretches) n += st.settled;
+  return n;
+}
+
 const RobotSpec* RobotOf(const ExperimentSpec& spec, uint32_t id) {
   for (const RobotSpec& r : spec.robots()) {
     if (r.id() == id) return &r;
@@ -112,6 +158,20 @@ const ComponentKind& TrainerKind() {
         }
         if (!std::isfinite(spec.trainer().train_at_s()) || spec.trainer().train_at_s() < 0) {
           throw std::invalid_argument("trainer.train_at_s must be finite and >= 0");
+        }
+        if (spec.trainer().segmentation() == TrainerConfig::SETTLED) {
+          const HoldSchedule& h = spec.controller().hold();
+          if (!(h.hold_s() > 0) || !(h.learn_s() > 0)) {
+            throw std::invalid_argument(
+                "trainer.segmentation SETTLED stores what the controller's holds settle "
+                "into: set controller.hold { learn_s: > 0 hold_s: > 0 }");
+          }
+          if (SettleS(spec) >= h.hold_s()) {
+            std::ostringstream what;
+            what << "trainer.settle_s (" << SettleS(spec)
+                 << " s) must be shorter than controller.hold.hold_s (" << h.hold_s() << " s)";
+            throw std::invalid_argument(what.str());
+          }
         }
       },
       [](ComponentContext& c) -> std::unique_ptr<Component> {
@@ -298,13 +358,15 @@ void TrainerComponent::Train(RobotTrainer& r) {
   const double L = BodyLength(spec_, r.id);
   const TrainerConfig& config = spec_.trainer();
   const bool by_axis = config.segmentation() == TrainerConfig::AXIS_CLUSTERS;
-  if (by_axis && !has_omega) {
+  const bool settled = config.segmentation() == TrainerConfig::SETTLED;
+  if ((by_axis || settled) && !has_omega) {
     log_.error(
-        "robot {}: trainer.segmentation AXIS_CLUSTERS needs a sphere with angular "
-        "velocity sensors; training skipped",
-        r.id);
+        "robot {}: trainer.segmentation {} needs a sphere with angular velocity sensors; "
+        "training skipped",
+        r.id, TrainerConfig::Segmentation_Name(config.segmentation()));
     return;
   }
+  monitor::SettledSegmentation held;
   const auto t0 = std::chrono::steady_clock::now();
   learner::TrainedPrimitives p;
   try {
@@ -314,11 +376,38 @@ void TrainerComponent::Train(RobotTrainer& r) {
       p = r.trainer->Train(monitor::AxisClusterLabels(
           r.traj, seg.washout, r.trainer->steps(), seg.max_behaviours, angle,
           seg.evidence_tau_steps, L, derive_seed(spec_.seed(), "trainer_axis", r.id)));
+    } else if (settled) {
+      const int steps = r.trainer->steps();
+      held = monitor::SettledLabels(r.traj, HoldsOf(spec_, control_dt_, steps), steps,
+                                    static_cast<int>(std::lround(SettleS(spec_) / control_dt_)),
+                                    r.trainer->params().max_behaviours, L);
+      p = r.trainer->Train(held.labels);
     } else {
       p = r.trainer->Train();
     }
   } catch (const std::exception& e) {
     log_.error("robot {}: training on {} steps failed: {}", r.id, r.trainer->steps(), e.what());
+    // What was seen is still reported: with SETTLED, why no hold became a behaviour.
+    nlohmann::json report = {
+        {"robot", r.id},
+        {"steps", r.trainer->steps()},
+        {"segmentation", TrainerConfig::Segmentation_Name(config.segmentation())},
+        {"error", e.what()}};
+    if (settled) {
+      report["holds"] = HoldsJson(held, control_dt_);
+      report["holds_settled"] = CountSettled(held);
+    }
+    r.report = report;
+    WriteFiles(r, nullptr);
+    // A model with no primitive says "nothing found": a player waiting for the model
+    // (lock-step, the tour) goes on instead of holding the run.
+    Model none;
+    none.set_robot_id(r.id);
+    none.set_version(1);
+    none.set_created_by(kSource);
+    models_pub_->publish(none);
+    ++models_;
+    PublishMetric(r.id, "primitives", 0, "", static_cast<uint64_t>(r.trainer->steps()));
     return;
   }
   const double train_s =
@@ -415,10 +504,14 @@ void TrainerComponent::Train(RobotTrainer& r) {
                           {"bic", cl.bic},
                           {"adjusted_rand_index", ari}};
   }
-  report["segmentation"] = by_axis ? "axis_clusters" : "evidence";
-  if (by_axis) {
+  report["segmentation"] = by_axis ? "axis_clusters" : settled ? "settled" : "evidence";
+  if (settled) {
+    report["holds"] = HoldsJson(held, control_dt_);
+    report["holds_settled"] = CountSettled(held);
+  }
+  if (by_axis || settled) {
     // How the conceptor-evidence cut (which ran on the same stream) agrees with the rolls.
-    report["evidence_vs_axis_adjusted_rand_index"] =
+    report["evidence_vs_labels_adjusted_rand_index"] =
         monitor::AdjustedRandIndex(r.trainer->labels(), p.labels);
     report["evidence_behaviours"] = r.trainer->behaviours();
   }
@@ -428,14 +521,7 @@ void TrainerComponent::Train(RobotTrainer& r) {
   models_pub_->publish(model);
   ++models_;
   auto metric = [&](const std::string& name, double value, const std::string& primitive) {
-    Metric mm;
-    mm.set_robot_id(r.id);
-    mm.set_name(name);
-    mm.set_value(value);
-    mm.set_tick(static_cast<uint64_t>(steps));
-    mm.set_source(kSource);
-    if (!primitive.empty()) (*mm.mutable_labels())["primitive"] = primitive;
-    metrics_->publish(mm);
+    PublishMetric(r.id, name, value, primitive, static_cast<uint64_t>(steps));
   };
   for (int k = 0; k < K; ++k)
     metric("nrmse", p.nrmse[static_cast<std::size_t>(k)], std::to_string(k));
@@ -445,6 +531,12 @@ void TrainerComponent::Train(RobotTrainer& r) {
     metric("baseline_k", baseline_k, "");
     metric("agreement_ari", ari, "");
   }
+  if (settled) {
+    metric("holds", static_cast<double>(held.stretches.size()), "");
+    metric("holds_settled", CountSettled(held), "");
+    log_.info("robot {}: {} of {} holds settled into one roll", r.id, CountSettled(held),
+              held.stretches.size());
+  }
   log_.info("robot {}: {} primitives ({} distinct) from {} steps in {:.2f} s; nrmse {}", r.id, K,
             distinct, steps, train_s, [&] {
               std::string s;
@@ -452,9 +544,26 @@ void TrainerComponent::Train(RobotTrainer& r) {
                 s += (s.empty() ? "" : ", ") + std::to_string(e).substr(0, 5);
               return s;
             }());
-  if (!out_dir_.empty()) {
-    try {
-      const std::string bytes = SerializeModel(model);
+  WriteFiles(r, &model);
+}
+
+void TrainerComponent::PublishMetric(uint32_t robot, const std::string& name, double value,
+                                     const std::string& primitive, uint64_t tick) {
+  Metric m;
+  m.set_robot_id(robot);
+  m.set_name(name);
+  m.set_value(value);
+  m.set_tick(tick);
+  m.set_source(kSource);
+  if (!primitive.empty()) (*m.mutable_labels())["primitive"] = primitive;
+  metrics_->publish(m);
+}
+
+void TrainerComponent::WriteFiles(const RobotTrainer& r, const Model* model) {
+  if (out_dir_.empty()) return;
+  try {
+    if (model != nullptr) {
+      const std::string bytes = SerializeModel(*model);
       for (const std::string& name :
            {std::string("model_") + std::to_string(r.id) + ".pb",
             spec_.robots_size() <= 1 ? std::string("model.pb") : std::string()}) {
@@ -463,11 +572,11 @@ void TrainerComponent::Train(RobotTrainer& r) {
         out << bytes;
         if (!out) throw std::runtime_error("cannot write " + out_dir_ + "/" + name);
       }
-      std::ofstream js(out_dir_ + "/trainer_" + std::to_string(r.id) + ".json");
-      js << report.dump(2) << "\n";
-    } catch (const std::exception& e) {
-      log_.error("robot {}: {}", r.id, e.what());
     }
+    std::ofstream js(out_dir_ + "/trainer_" + std::to_string(r.id) + ".json");
+    js << r.report.dump(2) << "\n";
+  } catch (const std::exception& e) {
+    log_.error("robot {}: {}", r.id, e.what());
   }
 }
 

@@ -6,7 +6,8 @@
 //               motors   MotorCommand  command  y_t as applied (or trainer.motor_topic
 //                                               "exploration": the controller's proposal)
 //   publishes   models   Model         bulk     latched: the network with one primitive per
-//                                               behaviour, each with its descriptor
+//                                               behaviour, each with its descriptor (none:
+//                                               training found no behaviour)
 //               metrics  Metric        stream   nrmse per primitive, primitives, distinct
 //                                               behaviours, the baseline's k and agreement
 //
@@ -60,6 +61,10 @@ class TrainerComponent final : public Component {
   RobotTrainer* TrainerFor(uint32_t robot, int sensors, int motors);
   void Advance(RobotTrainer& r);
   void Train(RobotTrainer& r);
+  // model_<robot>.pb (and model.pb) if `model`, and trainer_<robot>.json, into out_dir_.
+  void WriteFiles(const RobotTrainer& r, const Model* model);
+  void PublishMetric(uint32_t robot, const std::string& name, double value,
+                     const std::string& primitive, uint64_t tick);
 
   const ExperimentSpec& spec_;
   spdlog::logger& log_;

@@ -1,7 +1,7 @@
 // Cost of one step of the primitive player (issue 13: ≤ 20 µs at N = 200, no
 // allocation), at the sphere's size with angular-velocity sensors (6 sensors, 3 motors):
 //   Library/N     learner::PrimitivePlayer::Step, one primitive selected
-//   Morphing/N    the same during a cross-fade (C recomputed every step)
+//   Morphing/N    the same during a cross-fade (two conceptor products, C not formed)
 //   Component/N   the player component on the in-memory bus: a SensorSample (with the
 //                 task signals and energy audit the sim sends) published, decoded,
 //                 played, the MotorCommand encoded and delivered to a reader

@@ -212,5 +212,43 @@ TEST(PrimitivePlayer, MorphsLinearlyToABlend) {
   EXPECT_FALSE(player.morphing());
 }
 
+// The player's cross-fade (two products, C never formed) steps as the conceptor
+// (1 − λ) C_from + λ C_to would, and a switch in mid-fade starts from where the fade is.
+TEST(PrimitivePlayer, CrossFadeStepsUnderTheLinearBlendAndASwitchStartsWhereItIs) {
+  const TrainedPrimitives p = Stream(1).Train();
+  ASSERT_GE(p.network.primitives.size(), 2u);
+  const Eigen::MatrixXd& C0 = p.network.primitives[0].C;
+  const Eigen::MatrixXd& C1 = p.network.primitives[1].C;
+  PrimitivePlayer player(p.network, kSensors, kMotors);
+  player.Select(0, 0);
+  ConceptorState ref = MakeConceptorState(p.network);
+  ref.C = C0;
+  Eigen::VectorXd u = Eigen::VectorXd::Zero(kSensors + kMotors);
+  Eigen::VectorXd x, y, out(kMotors);
+  double max_diff = 0;
+  auto step_both = [&](int t, const Eigen::MatrixXd& C) {
+    Sample(0, t, x, y);
+    player.Step(x, out);
+    ref.C = C;
+    u.head(kSensors) = x;
+    ConceptorStep(p.network, ref, u);
+    const Eigen::VectorXd ry = ref.y.cwiseMax(-1.0).cwiseMin(1.0);
+    u.tail(kMotors) = ry;
+    max_diff = std::max(max_diff, (out - ry).cwiseAbs().maxCoeff());
+  };
+  for (int t = 0; t < 10; ++t) step_both(t, C0);
+  player.Select(1, 50);
+  for (int t = 10; t < 30; ++t) step_both(t, C0 + (t - 9) / 50.0 * (C1 - C0));
+  EXPECT_TRUE(player.morphing());
+  // Back to 0 in mid-fade, from the blend of the last step (λ = 20/50).
+  const Eigen::MatrixXd from = C0 + 20 / 50.0 * (C1 - C0);
+  player.Select(0, 10);
+  for (int t = 30; t < 40; ++t) step_both(t, from + (t - 29) / 10.0 * (C0 - from));
+  EXPECT_FALSE(player.morphing());
+  for (int t = 40; t < 60; ++t) step_both(t, C0);
+  EXPECT_LT(max_diff, 1e-9);
+  EXPECT_GT(out.norm(), 0);
+}
+
 }  // namespace
 }  // namespace direx::learner

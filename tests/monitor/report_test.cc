@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -47,7 +48,7 @@ std::uint16_t Channel(mcap::Writer& w, const std::string& topic) {
 // three motors, and NRMSE of two primitives every second.
 // Without `close`, the file is copied after the last flush while the writer
 // is still open: what a kill -9 leaves (no summary, no footer).
-void WriteRun(const fs::path& path, bool close) {
+void WriteRun(const fs::path& path, bool close, std::uint64_t ticks = 500) {
   const fs::path written = close ? path : fs::path(path.string() + ".open");
   auto w = std::make_unique<mcap::Writer>(written.string());
   const auto sensors = Channel<SensorSample>(*w, "sensors");
@@ -55,7 +56,7 @@ void WriteRun(const fs::path& path, bool close) {
   const auto state = Channel<ControllerState>(*w, "controller_state");
   const auto metrics = Channel<Metric>(*w, "metrics");
   const std::uint64_t t0 = 1'700'000'000'000'000'000ULL;
-  for (std::uint64_t tick = 0; tick < 500; ++tick) {
+  for (std::uint64_t tick = 0; tick < ticks; ++tick) {
     const std::uint64_t t = t0 + tick * 20'000'000ULL;
     const double s = 0.02 * static_cast<double>(tick);
     for (std::uint32_t robot = 0; robot < 2; ++robot) {
@@ -131,6 +132,43 @@ TEST_F(ReportTest, PlotsEverythingFromARecording) {
   EXPECT_DOUBLE_EQ(t, 0);
   EXPECT_DOUBLE_EQ(e, 1);
   EXPECT_DOUBLE_EQ(mean, 1);
+}
+
+// A run folder named relative to the working directory (direx-monitor report RUN from the
+// runs folder): gnuplot runs inside the folder, so its log must not be named relative too.
+TEST_F(ReportTest, PlotsARunFolderGivenByARelativePath) {
+  WriteRun(dir_ / "recording.mcap", true);
+  const fs::path cwd = fs::current_path();
+  fs::current_path(dir_.parent_path());
+  ReportResult r;
+  try {
+    r = WriteReport(dir_.filename().string());
+  } catch (...) {
+    fs::current_path(cwd);
+    throw;
+  }
+  fs::current_path(cwd);
+  EXPECT_EQ(r.plots.size(), 7u);
+  EXPECT_TRUE(IsPng(dir_ / "plots/tle_r0.png"));
+}
+
+// Long series are drawn with `every K`, at most about 4000 points of each; the data files
+// keep every sample.
+TEST_F(ReportTest, DrawsAtMostAboutFourThousandPointsOfALongSeries) {
+  WriteRun(dir_ / "recording.mcap", true, 9000);
+  WriteReport(dir_.string());
+  for (const char* plot : {"tle_r0", "motors_motors_r0", "trajectory_r0"}) {
+    EXPECT_NE(Slurp(dir_ / "plots" / (std::string(plot) + ".gp")).find(" every 3 using 1:2"),
+              std::string::npos)
+        << plot;
+  }
+  const std::string tle = Slurp(dir_ / "plots/tle_r0.dat");
+  EXPECT_EQ(std::count(tle.begin(), tle.end(), '\n'), 9000);
+  // 500 samples: drawn whole.
+  fs::remove_all(dir_ / "plots");
+  WriteRun(dir_ / "recording.mcap", true);
+  WriteReport(dir_.string());
+  EXPECT_EQ(Slurp(dir_ / "plots/tle_r0.gp").find(" every "), std::string::npos);
 }
 
 TEST_F(ReportTest, ReportsATruncatedRecording) {

@@ -476,6 +476,37 @@ TEST(MotorSpace, LearningStepsFreezeEveryParameterAfterThem) {
   EXPECT_EQ(hk.state().b, learned.b);
 }
 
+TEST(MotorSpace, HoldsKeepEveryParameterAndLearningResumesAfterThem) {
+  // controller.hold: of every 150 calls, learn in the first 100 and hold for 50.
+  Params p;
+  p.form = Form::kMotorSpace;
+  p.num_sensors = 6;
+  p.num_motors = 3;
+  p.hold_learn_steps = 100;
+  p.hold_steps = 50;
+  EXPECT_FALSE(p.Holding(100));
+  EXPECT_TRUE(p.Holding(101));
+  EXPECT_TRUE(p.Holding(150));
+  EXPECT_FALSE(p.Holding(151));
+  Homeokinesis hk(p);
+  VectorXd y(3);
+  std::mt19937_64 rng(12);
+  for (int period = 0; period < 2; ++period) {
+    for (int t = 0; t < 100; ++t) hk.Step(RandomMatrix(6, 1, 0.5, rng), y);
+    const State before = hk.state();
+    for (int t = 0; t < 50; ++t) EXPECT_FALSE(hk.Step(RandomMatrix(6, 1, 0.5, rng), y).learned);
+    EXPECT_EQ(hk.state().C, before.C);
+    EXPECT_EQ(hk.state().h, before.h);
+    EXPECT_EQ(hk.state().A, before.A);
+    hk.Step(RandomMatrix(6, 1, 0.5, rng), y);
+    EXPECT_NE(hk.state().C, before.C);  // learning again
+    for (int t = 0; t < 99; ++t) hk.Step(RandomMatrix(6, 1, 0.5, rng), y);
+    for (int t = 0; t < 50; ++t) hk.Step(RandomMatrix(6, 1, 0.5, rng), y);
+  }
+  p.hold_steps = -1;
+  EXPECT_THROW(Homeokinesis{p}, std::invalid_argument);
+}
+
 TEST(MotorSpace, UpdatesAreClippedAtSquashSize) {
   Params p;
   p.form = Form::kMotorSpace;

@@ -8,6 +8,7 @@
 #include <spdlog/spdlog.h>
 
 #include <cmath>
+#include <functional>
 
 #include "learner/model_io.h"
 #include "learner/primitives.h"
@@ -71,11 +72,12 @@ Model ModelOf(const learner::ConceptorNetwork& net, uint64_t version) {
 }
 
 struct Harness {
-  Harness() {
+  explicit Harness(const std::function<void(ExperimentSpec&)>& edit = {}) {
     spec.set_seed(2);
     spec.add_robots()->set_id(0);
     spec.mutable_controller()->set_ownership_strength(10);
     spec.mutable_player()->set_relay_exploration(true);
+    if (edit) edit(spec);
     log = std::make_shared<spdlog::logger>("test", std::make_shared<spdlog::sinks::null_sink_mt>());
     const auto table = PlayerKind().topics(spec);
     sensors = std::make_unique<Publisher<SensorSample>>(*bus, topic_in(table, "sensors"));
@@ -150,6 +152,40 @@ TEST(PlayerComponent, RelaysTheControllerUntilItPlaysThenPlaysLikeTheLibrary) {
   }
   EXPECT_EQ(h.counters["relayed_steps"].load(), 1u);
   EXPECT_EQ(h.counters["played_steps"].load(), 299u);
+}
+
+// The tour waits at its tick for the trainer's model (lock-step holds the run meanwhile);
+// a model with no primitive (the trainer found no behaviour) ends that wait: the player
+// relays the controller on, and no episode is reset.
+TEST(PlayerComponent, AModelWithNoPrimitiveEndsTheTourBeforeItStarts) {
+  auto touring = [](ExperimentSpec& spec) {
+    spec.mutable_player()->set_tour(true);
+    spec.mutable_trainer()->set_train_at_s(0.5);  // tick 50 at 100 Hz
+  };
+  for (const bool empty_model : {false, true}) {
+    Harness h(touring);
+    for (uint64_t t = 0; t < 200; ++t) {
+      if (t == 20 && empty_model) {
+        Model none;
+        none.set_robot_id(0);
+        none.set_version(1);
+        h.models->publish(none);
+      }
+      h.Sense(t, 0);
+      h.Propose(t, 0.1);
+    }
+    if (!empty_model) {
+      EXPECT_EQ(h.out.size(), 50u) << "without a model the tour waits at its tick";
+      continue;
+    }
+    ASSERT_EQ(h.out.size(), 200u);
+    for (const MotorCommand& m : h.out) {
+      EXPECT_FALSE(m.reset_after()) << "tick " << m.tick();
+      EXPECT_EQ(m.values(0), 0.1);
+    }
+    EXPECT_EQ(h.counters["played_steps"].load(), 0u);
+    EXPECT_EQ(h.counters["bad_models"].load(), 0u);
+  }
 }
 
 TEST(PlayerComponent, ABadModelOrOptionIsCountedAndTheRobotKeepsItsBehaviour) {

@@ -10,6 +10,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <sstream>
 
 #include "services/runtime/memory_bus.h"
@@ -56,7 +57,9 @@ void Stream(uint64_t t, SensorSample* s, MotorCommand* m, uint64_t episode = 1) 
 }
 
 struct Harness {
-  explicit Harness(const std::string& dir) : spec(Spec(dir)) {
+  explicit Harness(const std::string& dir, const std::function<void(ExperimentSpec&)>& edit = {})
+      : spec(Spec(dir)) {
+    if (edit) edit(spec);
     log = std::make_shared<spdlog::logger>("test", std::make_shared<spdlog::sinks::null_sink_mt>());
     const auto table = TrainerKind().topics(spec);
     sensors = std::make_unique<Publisher<SensorSample>>(*bus, topic_in(table, "sensors"));
@@ -201,6 +204,89 @@ TEST(TrainerComponent, RefusesABadConfigByName) {
   spec = Spec("/tmp");
   spec.mutable_trainer()->set_evidence_threshold(1.5);
   EXPECT_THROW(TrainerKind().check(spec), std::invalid_argument);
+  // SETTLED needs the controller's holds, longer than the settling.
+  spec = Spec("/tmp");
+  spec.mutable_trainer()->set_segmentation(TrainerConfig::SETTLED);
+  try {
+    TrainerKind().check(spec);
+    FAIL() << "accepted SETTLED without controller.hold";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("controller.hold"), std::string::npos);
+  }
+  spec.mutable_controller()->mutable_hold()->set_learn_s(5);
+  spec.mutable_controller()->mutable_hold()->set_hold_s(15);
+  EXPECT_NO_THROW(TrainerKind().check(spec));  // settles after the default 10 s
+  spec.mutable_trainer()->set_settle_s(15);
+  EXPECT_THROW(TrainerKind().check(spec), std::invalid_argument);
+}
+
+// controller.hold {learn_s 5 hold_s 15}: holds [5 s, 20 s) and [25 s, 40 s), settled after
+// 2 s; the first rolls about x, the second about y, so each is one primitive.
+TEST(TrainerComponent, SettledSegmentationStoresEachHeldRoll) {
+  const fs::path dir = TempDir("settled");
+  Harness h(dir.string(), [](ExperimentSpec& spec) {
+    spec.mutable_controller()->mutable_hold()->set_learn_s(5);
+    spec.mutable_controller()->mutable_hold()->set_hold_s(15);
+    spec.mutable_trainer()->set_segmentation(TrainerConfig::SETTLED);
+    spec.mutable_trainer()->set_settle_s(2);
+  });
+  TrainerKind().check(h.spec);
+  SensorSample s;
+  MotorCommand m;
+  for (uint64_t t = 0; t <= kTrainTick; ++t) {
+    Stream(t, &s, &m);
+    h.sensors->publish(s);
+    if (t < kTrainTick) h.motors->publish(m);
+  }
+  ASSERT_EQ(h.got.size(), 1u);
+  ASSERT_EQ(h.got[0].primitives_size(), 2);
+  const nlohmann::json report = h.component->report(0);
+  EXPECT_EQ(report["segmentation"], "settled");
+  ASSERT_EQ(report["holds"].size(), 2u);
+  EXPECT_DOUBLE_EQ(report["holds"][0]["begin_s"].get<double>(), 7.0);
+  EXPECT_DOUBLE_EQ(report["holds"][0]["end_s"].get<double>(), 20.0);
+  EXPECT_DOUBLE_EQ(report["holds"][1]["begin_s"].get<double>(), 27.0);
+  EXPECT_EQ(report["holds_settled"], 2);
+  // The faster roll (about y, 1.2 L/s) and the slower (about x, 0.5 L/s) have the same
+  // number of steps: each primitive is one hold, and its descriptor is that hold's roll.
+  const Primitive& p0 = h.got[0].primitives(0);
+  const Primitive& p1 = h.got[0].primitives(1);
+  EXPECT_NEAR(p0.behaviour().at("axis_x"), 1.0, 1e-9);
+  EXPECT_NEAR(p0.behaviour().at("speed"), 0.5, 1e-9);
+  EXPECT_NEAR(p1.behaviour().at("axis_y"), 1.0, 1e-9);
+  EXPECT_NEAR(p1.behaviour().at("speed"), 1.2, 1e-9);
+  EXPECT_TRUE(fs::exists(dir / "trainer_0.json"));
+  fs::remove_all(dir);
+}
+
+// Holds that span the change of roll never settle: no behaviour, and the trainer says so
+// with a model of no primitive (a waiting player goes on) and a report of its holds.
+TEST(TrainerComponent, SettledSegmentationWithNothingSettledPublishesAnEmptyModel) {
+  const fs::path dir = TempDir("unsettled");
+  Harness h(dir.string(), [](ExperimentSpec& spec) {
+    spec.mutable_controller()->mutable_hold()->set_learn_s(15);
+    spec.mutable_controller()->mutable_hold()->set_hold_s(10);
+    spec.mutable_trainer()->set_segmentation(TrainerConfig::SETTLED);
+    spec.mutable_trainer()->set_settle_s(2);
+  });
+  SensorSample s;
+  MotorCommand m;
+  for (uint64_t t = 0; t <= kTrainTick; ++t) {
+    Stream(t, &s, &m);
+    h.sensors->publish(s);
+    if (t < kTrainTick) h.motors->publish(m);
+  }
+  ASSERT_EQ(h.got.size(), 1u);
+  EXPECT_EQ(h.got[0].primitives_size(), 0);
+  EXPECT_EQ(h.got[0].version(), 1u);
+  const nlohmann::json report = h.component->report(0);
+  EXPECT_EQ(report["holds_settled"], 0);
+  ASSERT_EQ(report["holds"].size(), 1u);  // [17 s, 25 s): x, then y from 20 s
+  EXPECT_FALSE(report["holds"][0]["settled"].get<bool>());
+  EXPECT_NE(report["error"].get<std::string>().find("no behaviour"), std::string::npos);
+  EXPECT_TRUE(fs::exists(dir / "trainer_0.json"));
+  EXPECT_FALSE(fs::exists(dir / "model.pb"));
+  fs::remove_all(dir);
 }
 
 }  // namespace
