@@ -5,13 +5,17 @@
 
 #include <algorithm>
 #include <chrono>
+#include <sstream>
 #include <stdexcept>
 #include <thread>
 
+#include "direx/idl/controller.pb.h"
+#include "direx/idl/parameter.pb.h"
 #include "direx/idl/schema.pb.h"
 #include "monitor/mcap_reader.h"
 #include "monitor/proto_schema.h"
 #include "monitor/replay.h"
+#include "services/controller/runtime_parameters.h"
 #include "services/runtime/core_topics.h"
 
 namespace direx::monitor {
@@ -20,6 +24,16 @@ namespace {
 
 const google::protobuf::Descriptor* LinkedType(const std::string& type) {
   return google::protobuf::DescriptorPool::generated_pool()->FindMessageTypeByName(type);
+}
+
+// The protocol's name of a controller runtime parameter.
+constexpr std::string_view kControllerPrefix = "controller.";
+
+std::string RuntimeParameterNames() {
+  std::string names;
+  for (const char* n : controller::kRuntimeParameters)
+    names += (names.empty() ? "" : ", ") + std::string(kControllerPrefix) + n;
+  return names;
 }
 
 }  // namespace
@@ -32,6 +46,19 @@ Bridge::Bridge(Bus& bus, BridgeServer& server, BridgeOptions options)
     writers_[name] = bus_.create_writer(core_topic(name));
   }
   server_.OnClientPublication([this](const ClientPublication& p) { OnPublication(p); });
+  // The protocol's parameters are the controller's, through the bus.
+  if (writers_.count("parameters") && Wanted("controller_state") && Wanted("parameter_replies")) {
+    next_request_ =
+        static_cast<std::uint64_t>(std::chrono::duration_cast<std::chrono::nanoseconds>(
+                                       std::chrono::system_clock::now().time_since_epoch())
+                                       .count());
+    ParameterHandlers h;
+    h.get = [this] { return ParametersInForce(); };
+    h.set = [this](const Parameter& p, ParameterHandlers::Done done) {
+      SetParameter(p, std::move(done));
+    };
+    server_.SetParameterHandlers(std::move(h));
+  }
   // Announced schemas make foreign types streamable.
   schema_reader_ = bus_.create_reader(core_topic("schema"), [this](const RawSample& s) {
     SchemaAnnouncement a;
@@ -54,11 +81,7 @@ Bridge::Bridge(Bus& bus, BridgeServer& server, BridgeOptions options)
   });
   // The core topics at once: nothing of a run is missed while discovery
   // catches up (a deep reliable transient-local reader matches every profile).
-  for (TopicSpec spec : core_topics()) {
-    if (!Wanted(spec.name)) continue;
-    spec.qos = Qos::kStream;
-    pending_[spec.name] = spec;
-  }
+  for (const TopicSpec& spec : observed_core_topics(options_.topics)) pending_[spec.name] = spec;
   SubscribePending();
   loop_ = std::thread([this] {
     while (!stop_) {
@@ -68,6 +91,7 @@ Bridge::Bridge(Bus& bus, BridgeServer& server, BridgeOptions options)
         wake_ = false;
       }
       if (!stop_) SubscribePending();
+      ExpireParameterRequests();
     }
   });
   hook_ = std::make_shared<Hook>();
@@ -90,10 +114,20 @@ Bridge::~Bridge() {
   loop_cv_.notify_all();
   if (loop_.joinable()) loop_.join();
   server_.OnClientPublication({});
-  std::lock_guard<std::mutex> lock(mutex_);
-  readers_.clear();
-  schema_reader_.reset();
-  writers_.clear();
+  server_.SetParameterHandlers({});
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    readers_.clear();
+    schema_reader_.reset();
+    writers_.clear();
+  }
+  // What the controller did not answer yet is answered now.
+  std::map<std::uint64_t, AskedParameter> left;
+  {
+    std::lock_guard<std::mutex> lock(asked_mutex_);
+    left.swap(asked_);
+  }
+  for (auto& [id, a] : left) a.done("controller." + a.name + ": the bridge stops", std::nullopt);
 }
 
 bool Bridge::Wanted(const std::string& topic) const {
@@ -106,13 +140,7 @@ void Bridge::OnEndpoint(const DiscoveredEndpoint& e) {
   {
     std::lock_guard<std::mutex> lock(mutex_);
     if (subscribed_.count(e.topic) || pending_.count(e.topic)) return;
-    TopicSpec spec;
-    spec.name = e.topic;
-    spec.type = e.type;
-    spec.qos = Qos::kStream;
-    spec.keyed = e.keyed;
-    spec.exclusive_ownership = e.exclusive_ownership;
-    pending_[e.topic] = spec;
+    pending_[e.topic] = observed_topic(e);
   }
   std::lock_guard<std::mutex> lock(loop_mutex_);
   wake_ = true;
@@ -124,12 +152,7 @@ void Bridge::SubscribePending() {
   {
     std::lock_guard<std::mutex> lock(mutex_);
     for (const auto& [name, spec] : pending_) {
-      std::string schema;
-      if (const auto* d = LinkedType(spec.type)) {
-        schema = FileDescriptorSetFor(d);
-      } else if (const auto it = announced_.find(spec.type); it != announced_.end()) {
-        schema = it->second;
-      }
+      std::string schema = SchemaOf(spec.type, announced_);
       if (!schema.empty()) todo.emplace_back(spec, schema);
     }
   }
@@ -140,12 +163,19 @@ void Bridge::SubscribePending() {
     ad.schema = schema;
     const std::uint32_t channel = server_.AddChannel(ad);
     const bool keyed = spec.keyed;
-    auto reader = bus_.create_reader(spec, [this, channel, keyed](const RawSample& s) {
-      ++received_;
-      // Reception time, as the recorder logs it (monitor/recorder.h).
-      server_.Publish(channel, static_cast<std::uint64_t>(s.info.reception_time_ns), s.payload,
-                      keyed ? RobotIdOf(s.payload) : 0);
-    });
+    const bool state = spec.name == "controller_state", replies = spec.name == "parameter_replies";
+    auto reader =
+        bus_.create_reader(spec, [this, channel, keyed, state, replies](const RawSample& s) {
+          ++received_;
+          if (state && s.valid) {
+            std::lock_guard<std::mutex> lock(state_mutex_);
+            last_state_[RobotIdOf(s.payload)].assign(s.payload.data(), s.payload.size());
+          }
+          if (replies && s.valid) OnParameterReply(s);
+          // Reception time, as the recorder logs it (monitor/recorder.h).
+          server_.Publish(channel, static_cast<std::uint64_t>(s.info.reception_time_ns), s.payload,
+                          keyed ? RobotIdOf(s.payload) : 0);
+        });
     std::lock_guard<std::mutex> lock(mutex_);
     pending_.erase(spec.name);
     subscribed_.insert(spec.name);
@@ -182,11 +212,166 @@ void Bridge::OnPublication(const ClientPublication& p) {
   ++forwarded_;
 }
 
+std::vector<Parameter> Bridge::ParametersInForce() {
+  std::string payload;
+  {
+    std::lock_guard<std::mutex> lock(state_mutex_);
+    if (last_state_.empty()) return {};
+    payload = last_state_.begin()->second;  // the lowest robot
+  }
+  ControllerState state;
+  if (!state.ParseFromString(payload)) return {};
+  return {{std::string(kControllerPrefix) + "eps_c", state.eps_c()},
+          {std::string(kControllerPrefix) + "eps_a", state.eps_a()},
+          {std::string(kControllerPrefix) + "noise.strength", state.noise_strength()}};
+}
+
+void Bridge::SetParameter(const Parameter& asked, ParameterHandlers::Done done) {
+  // Only the component is the bridge's to know; the name and the value are
+  // the controller's to check.
+  if (asked.name.rfind(kControllerPrefix, 0) != 0) {
+    return done("parameter '" + asked.name + "': the bridge has the controller's runtime " +
+                    "parameters only (" + RuntimeParameterNames() + ")",
+                std::nullopt);
+  }
+  ParameterRequest request;
+  request.set_all_robots(true);
+  request.set_component("controller");
+  request.set_name(asked.name.substr(kControllerPrefix.size()));
+  request.set_value(asked.value);
+  request.set_source("foxglove");
+  AskedParameter a;
+  a.name = request.name();
+  a.deadline = std::chrono::steady_clock::now() +
+               std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                   std::chrono::duration<double>(options_.parameter_timeout_s));
+  a.done = std::move(done);
+  {
+    std::lock_guard<std::mutex> lock(state_mutex_);
+    for (const auto& [robot, payload] : last_state_) a.robots.insert(robot);
+  }
+  {
+    std::lock_guard<std::mutex> lock(asked_mutex_);
+    request.set_request_id(++next_request_);
+    asked_[request.request_id()] = std::move(a);
+  }
+  ++parameter_requests_;
+  bool ok = false;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    const auto w = writers_.find("parameters");
+    ok = w != writers_.end() && w->second->write_serialized(request.SerializeAsString(), 0);
+  }
+  if (ok) return;
+  ParameterHandlers::Done failed;
+  {
+    std::lock_guard<std::mutex> lock(asked_mutex_);
+    const auto it = asked_.find(request.request_id());
+    if (it == asked_.end()) return;
+    failed = std::move(it->second.done);
+    asked_.erase(it);
+  }
+  failed("controller." + request.name() + ": the bus refused the request", std::nullopt);
+}
+
+namespace {
+
+// The answer to a setParameters from the controller's replies: accepted by
+// every robot, or the refusals, robot by robot.
+std::string Refusals(const std::map<std::uint32_t, std::pair<bool, std::string>>& replies) {
+  std::string why;
+  for (const auto& [robot, r] : replies) {
+    if (r.first) continue;
+    why += (why.empty() ? "" : "; ") +
+           (replies.size() > 1 ? "robot " + std::to_string(robot) + ": " : std::string()) +
+           r.second;
+  }
+  return why;
+}
+
+}  // namespace
+
+void Bridge::OnParameterReply(const RawSample& s) {
+  ParameterReply reply;
+  if (!reply.ParseFromArray(s.payload.data(), static_cast<int>(s.payload.size())) ||
+      reply.component() != "controller") {
+    return;
+  }
+  // Whoever asked: clients that follow the parameter see the value in force.
+  bool lowest = true;
+  {
+    std::lock_guard<std::mutex> lock(state_mutex_);
+    lowest = last_state_.empty() || last_state_.begin()->first >= reply.robot_id();
+  }
+  if (reply.accepted() && lowest) {
+    server_.UpdateParameter({std::string(kControllerPrefix) + reply.name(), reply.current()});
+  }
+  ParameterHandlers::Done done;
+  std::string why;
+  std::optional<double> in_force;
+  {
+    std::lock_guard<std::mutex> lock(asked_mutex_);
+    const auto it = asked_.find(reply.request_id());
+    if (it == asked_.end()) return;  // another client's, or answered already
+    AskedParameter& a = it->second;
+    a.replies[reply.robot_id()] = {reply.accepted(), reply.message()};
+    if (!a.in_force || reply.robot_id() <= a.replies.begin()->first) a.in_force = reply.current();
+    for (std::uint32_t robot : a.robots) {
+      if (!a.replies.count(robot)) return;  // more to come
+    }
+    if (a.robots.empty()) return;  // no robot known: the timeout answers
+    done = std::move(a.done);
+    why = Refusals(a.replies);
+    in_force = a.in_force;
+    asked_.erase(it);
+  }
+  done(why, in_force);
+}
+
+void Bridge::ExpireParameterRequests() {
+  const auto now = std::chrono::steady_clock::now();
+  std::vector<std::pair<ParameterHandlers::Done, std::pair<std::string, std::optional<double>>>>
+      expired;
+  {
+    std::lock_guard<std::mutex> lock(asked_mutex_);
+    for (auto it = asked_.begin(); it != asked_.end();) {
+      AskedParameter& a = it->second;
+      if (now < a.deadline) {
+        ++it;
+        continue;
+      }
+      std::ostringstream timeout;
+      timeout << options_.parameter_timeout_s;
+      std::string why = Refusals(a.replies);
+      if (a.replies.empty()) {
+        why = "controller." + a.name + ": no controller answered within " + timeout.str() + " s";
+        ++parameter_timeouts_;
+      } else {
+        std::string silent;
+        for (std::uint32_t robot : a.robots) {
+          if (!a.replies.count(robot))
+            silent += (silent.empty() ? "" : ", ") + std::to_string(robot);
+        }
+        if (!silent.empty()) {
+          why += (why.empty() ? "" : "; ") + ("controller." + a.name + ": no reply for robot " +
+                                              silent + " within " + timeout.str() + " s");
+          ++parameter_timeouts_;
+        }
+      }
+      expired.push_back({std::move(a.done), {why, a.in_force}});
+      it = asked_.erase(it);
+    }
+  }
+  for (auto& [done, result] : expired) done(result.first, result.second);
+}
+
 BridgeStats Bridge::stats() const {
   BridgeStats s;
   s.received = received_;
   s.forwarded = forwarded_;
   s.refused = refused_;
+  s.parameter_requests = parameter_requests_;
+  s.parameter_timeouts = parameter_timeouts_;
   std::lock_guard<std::mutex> lock(mutex_);
   s.topics = subscribed_.size();
   return s;

@@ -11,6 +11,7 @@
 #include <fstream>
 #include <mutex>
 #include <nlohmann/json.hpp>
+#include <set>
 #include <sstream>
 #include <stdexcept>
 #include <thread>
@@ -100,6 +101,8 @@ struct BridgeServer::Impl {
     std::map<std::uint32_t, std::uint32_t> subscription_channel;  // subscription -> channel
     std::map<std::uint32_t, std::uint32_t> channel_subscription;  // channel -> subscription
     std::map<std::uint32_t, ClientChannel> advertised;            // client channels
+    std::set<std::string> parameter_updates;                      // subscribeParameterUpdates
+    std::map<std::string, double> told;                           // the last update sent, by name
     std::deque<std::string> queue;  // binary frames waiting for the socket
     bool flush_scheduled = false;
     bool closed = false;
@@ -124,8 +127,8 @@ struct BridgeServer::Impl {
   std::uint32_t next_channel = 1;
   std::map<Hdl, std::shared_ptr<Client>, std::owner_less<Hdl>> clients;
   std::uint64_t next_client = 1;
-  std::vector<Parameter> parameters;
-  ParameterSetter setter;
+  std::vector<Parameter> parameters;  // the values in force, as last known
+  ParameterHandlers parameter_handlers;
   std::function<void(const ClientPublication&)> on_publication;
   BridgeServerStats totals;  // counters only; per_client is filled by stats()
   std::uint64_t dropped_by_closed = 0, sent_by_closed = 0, decimated_by_closed = 0;
@@ -139,6 +142,7 @@ struct BridgeServer::Impl {
             {"schemaEncoding", c.schema_encoding}};
   }
 
+  // Called with `mutex` held.
   json ParameterValues(const std::vector<std::string>& names, const std::string& id) const {
     json list = json::array();
     for (const Parameter& p : parameters) {
@@ -148,6 +152,16 @@ struct BridgeServer::Impl {
     json out{{"op", "parameterValues"}, {"parameters", list}};
     if (!id.empty()) out["id"] = id;
     return out;
+  }
+  // Called with `mutex` held.
+  void Remember(const Parameter& p) {
+    for (Parameter& q : parameters) {
+      if (q.name == p.name) {
+        q.value = p.value;
+        return;
+      }
+    }
+    parameters.push_back(p);
   }
 
   // Server thread only.
@@ -174,7 +188,10 @@ struct BridgeServer::Impl {
     {
       std::lock_guard<std::mutex> lock(mutex);
       client->id = next_client++;
-      if (setter) info["capabilities"].push_back("parameters");
+      if (parameter_handlers.set) {
+        info["capabilities"].push_back("parameters");
+        info["capabilities"].push_back("parametersSubscribe");
+      }
       for (const auto& [id, c] : channels) advertise["channels"].push_back(ChannelJson(id, c));
       clients[hdl] = client;
     }
@@ -264,7 +281,9 @@ struct BridgeServer::Impl {
       if (op == "advertise") return ClientAdvertise(*client, m.at("channels"));
       if (op == "unadvertise") return ClientUnadvertise(*client, m.at("channelIds"));
       if (op == "getParameters") return GetParameters(*client, m);
-      if (op == "setParameters") return SetParameterValues(*client, m);
+      if (op == "setParameters") return SetParameterValues(client, m);
+      if (op == "subscribeParameterUpdates") return SubscribeParameterUpdates(*client, m, true);
+      if (op == "unsubscribeParameterUpdates") return SubscribeParameterUpdates(*client, m, false);
       SendText(hdl, Status(1, "unsupported operation '" + op + "'"));
     } catch (const json::exception& e) {
       BadMessage(*client, std::string("malformed request: ") + e.what());
@@ -361,25 +380,56 @@ struct BridgeServer::Impl {
 
   void GetParameters(Client& client, const json& m) {
     std::vector<std::string> names = m.value("parameterNames", std::vector<std::string>());
+    std::function<std::vector<Parameter>()> get;
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      get = parameter_handlers.get;
+    }
+    const std::vector<Parameter> now = get ? get() : std::vector<Parameter>();
     json reply;
     {
       std::lock_guard<std::mutex> lock(mutex);
+      for (const Parameter& p : now) Remember(p);
       reply = ParameterValues(names, m.value("id", std::string()));
     }
     SendText(client.hdl, reply);
   }
 
-  void SetParameterValues(Client& client, const json& m) {
-    ParameterSetter set;
+  void SubscribeParameterUpdates(Client& client, const json& m, bool subscribe) {
+    const auto names = m.at("parameterNames").get<std::vector<std::string>>();
+    std::lock_guard<std::mutex> lock(mutex);
+    for (const std::string& n : names) {
+      if (subscribe) {
+        client.parameter_updates.insert(n);
+      } else {
+        client.parameter_updates.erase(n);
+      }
+    }
+  }
+
+  // One setParameters: answered once every change asked is done.
+  struct ParameterRequest {
+    std::shared_ptr<Client> client;
+    std::string id;
+    std::vector<std::string> names;
+    std::size_t left = 0;
+    std::vector<std::string> errors;
+  };
+
+  void SetParameterValues(const std::shared_ptr<Client>& client, const json& m) {
+    decltype(parameter_handlers.set) set;
     {
       std::lock_guard<std::mutex> lock(mutex);
-      set = setter;
+      set = parameter_handlers.set;
     }
-    std::vector<std::string> names;
+    auto request = std::make_shared<ParameterRequest>();
+    request->client = client;
+    request->id = m.value("id", std::string());
+    std::vector<std::pair<Parameter, std::string>> asked;  // change, or why not
     for (const json& p : m.at("parameters")) {
       Parameter parameter{p.at("name").get<std::string>(), 0};
-      names.push_back(parameter.name);
-      const json& v = p.at("value");
+      request->names.push_back(parameter.name);
+      const json& v = p.contains("value") ? p.at("value") : json();
       std::string error;
       if (!v.is_number()) {
         error = "parameter '" + parameter.name + "': expected a number, got " + v.dump();
@@ -387,23 +437,40 @@ struct BridgeServer::Impl {
         error = "this bridge has no parameters";
       } else {
         parameter.value = v.get<double>();
-        error = set(parameter);
       }
-      if (!error.empty()) {
-        SendText(client.hdl, Status(2, error));
-      } else {
-        std::lock_guard<std::mutex> lock(mutex);
-        for (Parameter& q : parameters) {
-          if (q.name == parameter.name) q.value = parameter.value;
-        }
-      }
+      asked.emplace_back(parameter, error);
     }
-    json reply;
-    {
+    request->left = asked.size() + 1;  // + 1: this loop, so that the reply waits for it
+    const auto done = [this, request](const std::string& error, std::optional<double> in_force,
+                                      const std::string& name) {
       std::lock_guard<std::mutex> lock(mutex);
-      reply = ParameterValues(names, m.value("id", std::string()));
+      if (!error.empty()) request->errors.push_back(error);
+      if (in_force) Remember({name, *in_force});
+      if (--request->left > 0) return;
+      json reply = ParameterValues(request->names, request->id);
+      std::vector<json> statuses;
+      for (const std::string& e : request->errors) {
+        json status = Status(2, e);
+        if (!request->id.empty()) status["id"] = request->id;
+        statuses.push_back(status);
+      }
+      asio::post(server.get_io_service(), [this, request, reply, statuses] {
+        if (request->client->closed) return;
+        for (const json& status : statuses) SendText(request->client->hdl, status);
+        SendText(request->client->hdl, reply);
+      });
+    };
+    for (const auto& [parameter, error] : asked) {
+      if (!error.empty()) {
+        done(error, std::nullopt, parameter.name);
+        continue;
+      }
+      const std::string name = parameter.name;
+      set(parameter, [done, name](const std::string& e, std::optional<double> in_force) {
+        done(e, in_force, name);
+      });
     }
-    SendText(client.hdl, reply);
+    done("", std::nullopt, "");
   }
 
   // Hands queued frames to the socket while it buffers less than the high
@@ -611,17 +678,31 @@ void BridgeServer::OnClientPublication(std::function<void(const ClientPublicatio
   impl_->on_publication = std::move(handler);
 }
 
-void BridgeServer::SetParameters(std::vector<Parameter> parameters, ParameterSetter setter) {
+void BridgeServer::SetParameterHandlers(ParameterHandlers handlers) {
   std::lock_guard<std::mutex> lock(impl_->mutex);
-  impl_->parameters = std::move(parameters);
-  impl_->setter = std::move(setter);
+  impl_->parameter_handlers = std::move(handlers);
 }
 
 void BridgeServer::UpdateParameter(const Parameter& parameter) {
-  std::lock_guard<std::mutex> lock(impl_->mutex);
-  for (Parameter& p : impl_->parameters) {
-    if (p.name == parameter.name) p.value = parameter.value;
+  Impl& i = *impl_;
+  std::vector<Hdl> to;
+  json values;
+  {
+    std::lock_guard<std::mutex> lock(i.mutex);
+    i.Remember(parameter);
+    for (const auto& [h, c] : i.clients) {
+      if (!c->parameter_updates.count(parameter.name)) continue;
+      const auto told = c->told.find(parameter.name);
+      if (told != c->told.end() && told->second == parameter.value) continue;
+      c->told[parameter.name] = parameter.value;
+      to.push_back(h);
+    }
+    values = i.ParameterValues({parameter.name}, "");
   }
+  if (to.empty()) return;
+  asio::post(i.server.get_io_service(), [&i, to, values] {
+    for (const Hdl& h : to) i.SendText(h, values);
+  });
 }
 
 BridgeServerStats BridgeServer::stats() const {

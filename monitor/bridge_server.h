@@ -7,7 +7,8 @@
 //                     binary 0x01 message data: u32 subscription id, u64 log
 //                     time (ns), payload, little endian
 //   client -> server  JSON  subscribe, unsubscribe, advertise, unadvertise,
-//                     getParameters, setParameters
+//                     getParameters, setParameters, subscribeParameterUpdates,
+//                     unsubscribeParameterUpdates
 //                     binary 0x01 client message data: u32 channel id, payload
 // Plain HTTP GETs on the same port serve the files of `static_dir`.
 //
@@ -29,6 +30,7 @@
 #include <functional>
 #include <map>
 #include <memory>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -80,10 +82,18 @@ struct Parameter {
   double value = 0;
 };
 
-// Answers a setParameters: returns an empty string when the value was taken,
-// else the reason (sent to the client as an error status).
-using ParameterSetter = std::function<std::string(const Parameter&)>;
-
+// The `parameters` capability, answered by its owner (e.g. the bridge, which
+// asks the run's controller). Both may be called on the server thread.
+struct ParameterHandlers {
+  // The parameters and their values in force now (a getParameters).
+  std::function<std::vector<Parameter>()> get;
+  // Called once per change asked in a setParameters: `done` (from any
+  // thread, once) with an empty error and the value in force after it, or
+  // with the reason it was refused and the value still in force (nullopt
+  // when unknown).
+  using Done = std::function<void(const std::string& error, std::optional<double> in_force)>;
+  std::function<void(const Parameter& asked, Done done)> set;
+};
 struct ClientStats {
   std::uint64_t id = 0;
   std::string remote;
@@ -137,11 +147,15 @@ class BridgeServer {
 
   // Handlers; set before clients connect (called on the server thread).
   void OnClientPublication(std::function<void(const ClientPublication&)> handler);
-  // Announces the `parameters` capability with these parameters; `setter`
-  // checks and applies a change. The values are sent back to the client
-  // after every setParameters, as the protocol asks.
-  void SetParameters(std::vector<Parameter> parameters, ParameterSetter setter);
-  // Changes the value shown for a parameter (e.g. after the setter applied it).
+  // Announces the `parameters` and `parametersSubscribe` capabilities,
+  // answered by `handlers`. After a setParameters, once every change is
+  // done, the client gets an error status (id = the request's) per refused
+  // change and then the parameterValues of the names it set, as the
+  // protocol asks.
+  void SetParameterHandlers(ParameterHandlers handlers);
+  // A parameter's value in force changed (whoever changed it): clients that
+  // subscribed to its updates get a parameterValues when it differs from the
+  // last one they were told.
   void UpdateParameter(const Parameter& parameter);
 
   BridgeServerStats stats() const;

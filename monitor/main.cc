@@ -584,8 +584,13 @@ int BridgeCommand(int argc, char** argv) {
   cli.add_option("--nice", nice, "Scheduling niceness of the bridge's threads (0: unchanged)")
       ->capture_default_str()
       ->check(CLI::Range(0, 19));
-  // In a run's services: the start barrier waits until its readers matched.
-  service.declare_for_spec(direx::monitor::RecorderTopics);
+  // In a run's services: the start barrier waits until its readers matched,
+  // the ones the recorder has (the same table, the same filter).
+  service.declare_for_spec([](const direx::ExperimentSpec& spec) {
+    return direx::monitor::ObserverTopics(
+        {spec.monitor().topics().begin(), spec.monitor().topics().end()},
+        "streamed to the live view");
+  });
   cli.add_option("--duration", duration_s, "Stop after this many seconds (0: until stopped)");
   return service.run(argc, argv, [&](ServiceContext& ctx) {
     if (nice > 0 && NiceEveryThread(nice) != 0) {
@@ -647,6 +652,8 @@ int BridgeCommand(int argc, char** argv) {
         ctx.counters()["received"] = b.received;
         ctx.counters()["forwarded"] = b.forwarded;
         ctx.counters()["refused"] = b.refused;
+        ctx.counters()["parameter_requests"] = b.parameter_requests;
+        ctx.counters()["parameter_timeouts"] = b.parameter_timeouts;
       }
     };
     if (!replay.empty()) {
@@ -716,17 +723,17 @@ int main(int argc, char** argv) {
   }
   if (command == "--describe") {
     // What `record` does: it subscribes to every core topic (and to any other
-    // topic once its schema is announced).
+    // topic once its schema is announced), as RecorderTopics declares.
     json topics = json::array();
-    for (const auto& t : direx::core_topics()) {
-      topics.push_back({{"topic", t.name},
-                        {"type", t.type},
+    for (const auto& d : direx::monitor::ObserverTopics({}, "recorded by `direx-monitor record`")) {
+      topics.push_back({{"topic", d.spec.name},
+                        {"type", d.spec.type},
                         {"direction", "subscribe"},
-                        {"qos", direx::to_string(t.qos)},
-                        {"keyed", t.keyed},
-                        {"exclusive_ownership", t.exclusive_ownership},
+                        {"qos", direx::to_string(d.spec.qos)},
+                        {"keyed", d.spec.keyed},
+                        {"exclusive_ownership", d.spec.exclusive_ownership},
                         {"rate_hz", 0},
-                        {"description", "recorded by `direx-monitor record`"}});
+                        {"description", d.description}});
     }
     std::cout << direx::describe_json("direx-monitor", topics) << std::endl;
     return 0;

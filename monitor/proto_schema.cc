@@ -51,6 +51,14 @@ std::string FileDescriptorSetFor(const pb::Descriptor* descriptor) {
   return set.SerializeAsString();
 }
 
+std::string SchemaOf(const std::string& type, const std::map<std::string, std::string>& announced) {
+  if (const auto* d = pb::DescriptorPool::generated_pool()->FindMessageTypeByName(type)) {
+    return FileDescriptorSetFor(d);
+  }
+  const auto it = announced.find(type);
+  return it == announced.end() ? std::string() : it->second;
+}
+
 std::string DescribeBytes(std::string_view bytes, std::size_t max_shown) {
   std::string out = std::to_string(bytes.size()) + (bytes.size() == 1 ? " byte" : " bytes");
   if (bytes.empty()) return out;

@@ -22,6 +22,11 @@ namespace direx::monitor {
 // writes it).
 std::string FileDescriptorSetFor(const google::protobuf::Descriptor* descriptor);
 
+// The schema of a topic's type for a tool that follows a run: the
+// FileDescriptorSet of a type linked into this binary, else the one announced
+// for it on `schema` (`announced`: type -> serialized set), else empty.
+std::string SchemaOf(const std::string& type, const std::map<std::string, std::string>& announced);
+
 // The result of decoding one payload.
 struct DecodeResult {
   // The payload is a well-formed message of the type with no unknown fields.

@@ -29,20 +29,22 @@ std::string HexOf(const void* data, std::size_t size) {
 }
 }  // namespace
 
-std::vector<TopicDecl> RecorderTopics(const ExperimentSpec& spec) {
-  const auto& wanted = spec.monitor().topics();
+std::vector<TopicDecl> ObserverTopics(const std::vector<std::string>& wanted,
+                                      const std::string& description) {
   std::vector<TopicDecl> table;
-  for (TopicSpec topic : core_topics()) {
-    if (!wanted.empty() && std::find(wanted.begin(), wanted.end(), topic.name) == wanted.end())
-      continue;
-    topic.qos = Qos::kStream;
+  for (const TopicSpec& topic : observed_core_topics(wanted)) {
     TopicDecl decl;
     decl.spec = topic;
-    decl.description = "recorded";
+    decl.description = description;
     decl.optional = true;
     table.push_back(decl);
   }
   return table;
+}
+
+std::vector<TopicDecl> RecorderTopics(const ExperimentSpec& spec) {
+  return ObserverTopics({spec.monitor().topics().begin(), spec.monitor().topics().end()},
+                        "recorded");
 }
 
 namespace {
@@ -129,11 +131,7 @@ Recorder::Recorder(Bus& bus, RecorderOptions options) : bus_(bus), options_(std:
       options_.metrics, options_.metrics_path.empty() ? nullptr : &metrics_csv_);
   // The core topics are subscribed at once, before their writers exist, so
   // that nothing of a run is missed while discovery catches up.
-  for (TopicSpec spec : core_topics()) {
-    if (!Wanted(spec.name)) continue;
-    spec.qos = Qos::kStream;
-    pending_[spec.name] = spec;
-  }
+  for (const TopicSpec& spec : observed_core_topics(options_.topics)) pending_[spec.name] = spec;
   SubscribePending();
   loop_ = std::thread([this] { Loop(); });
   // The bus keeps its discovery callbacks for its lifetime: they reach this
@@ -165,15 +163,7 @@ void Recorder::OnEndpoint(const DiscoveredEndpoint& e) {
   {
     std::lock_guard<std::mutex> lock(topics_mutex_);
     if (subscribed_.count(e.topic) || pending_.count(e.topic)) return;
-    TopicSpec spec;
-    spec.name = e.topic;
-    spec.type = e.type;
-    // A deep reliable transient-local reader matches every direx profile and
-    // keeps up with bursts; only the ownership kind must equal the writer's.
-    spec.qos = Qos::kStream;
-    spec.keyed = e.keyed;
-    spec.exclusive_ownership = e.exclusive_ownership;
-    pending_[e.topic] = spec;
+    pending_[e.topic] = observed_topic(e);
   }
   {
     std::lock_guard<std::mutex> lock(loop_mutex_);
@@ -183,13 +173,8 @@ void Recorder::OnEndpoint(const DiscoveredEndpoint& e) {
 }
 
 std::string Recorder::SchemaFor(const std::string& type) {
-  if (const auto* d =
-          google::protobuf::DescriptorPool::generated_pool()->FindMessageTypeByName(type)) {
-    return FileDescriptorSetFor(d);
-  }
   std::lock_guard<std::mutex> lock(topics_mutex_);
-  const auto it = announced_.find(type);
-  return it == announced_.end() ? std::string() : it->second;
+  return SchemaOf(type, announced_);
 }
 
 void Recorder::SubscribePending() {

@@ -182,9 +182,15 @@ class Recorder {
   std::size_t rejected_bytes_ = 0;
 };
 
-// The recorder's table: an optional subscription to every core topic it
-// records (spec monitor.topics, empty = all), each with the deep `stream`
-// reader it creates. Optional: a run need not publish every core topic.
+// The table of a tool that follows a whole run (the recorder, the live view
+// bridge): an optional subscription to each core topic of `wanted` (empty =
+// all), with the deep `stream` reader it creates (observed_core_topics(),
+// services/runtime/core_topics.h). Optional: a run need not publish every
+// core topic.
+std::vector<TopicDecl> ObserverTopics(const std::vector<std::string>& wanted,
+                                      const std::string& description);
+
+// The recorder's table: ObserverTopics of spec monitor.topics, "recorded".
 std::vector<TopicDecl> RecorderTopics(const ExperimentSpec& spec);
 
 // The recorder as a component: records to RUN_DIR/recording.mcap with

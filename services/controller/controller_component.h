@@ -53,15 +53,13 @@
 #include "direx/idl/motor.pb.h"
 #include "direx/idl/parameter.pb.h"
 #include "direx/idl/sensor.pb.h"
+#include "services/controller/runtime_parameters.h"
 #include "services/runtime/component.h"
 #include "services/runtime/topic.h"
 
 namespace direx::controller {
 
 const ComponentKind& ControllerKind();
-
-// The controller's runtime parameters: field paths in ControllerConfig.
-inline constexpr const char* kRuntimeParameters[] = {"eps_c", "eps_a", "noise.strength"};
 
 class ControllerComponent final : public Component {
  public:

@@ -1,8 +1,10 @@
 // The core topics of a direx run (DESIGN.md "Messages and topics"): names,
 // message types and QoS in one table, for tools that follow a whole run (the
-// recorder subscribes to these at start, before their writers appear).
+// recorder and the live view bridge subscribe to these at start, before their
+// writers appear: observed_core_topics()).
 #pragma once
 
+#include <algorithm>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -46,6 +48,36 @@ inline TopicSpec core_topic(const std::string& name) {
     if (t.name == name) return t;
   }
   throw std::logic_error("no core topic '" + name + "'");
+}
+
+// How a tool that follows a whole run (the recorder, the live view bridge)
+// reads a topic: a deep reliable transient-local reader matches every direx
+// profile and keeps up with bursts; only the ownership kind must equal the
+// writer's, and the key the type's.
+inline TopicSpec observed(TopicSpec topic) {
+  topic.qos = Qos::kStream;
+  return topic;
+}
+
+// The core topics such a tool subscribes to at once, in table order: those
+// named in `wanted`, or every one when it is empty.
+inline std::vector<TopicSpec> observed_core_topics(const std::vector<std::string>& wanted = {}) {
+  std::vector<TopicSpec> out;
+  for (const TopicSpec& t : core_topics()) {
+    if (wanted.empty() || std::find(wanted.begin(), wanted.end(), t.name) != wanted.end())
+      out.push_back(observed(t));
+  }
+  return out;
+}
+
+// The topic of a discovered writer, as such a tool reads it.
+inline TopicSpec observed_topic(const DiscoveredEndpoint& writer) {
+  TopicSpec spec;
+  spec.name = writer.topic;
+  spec.type = writer.type;
+  spec.keyed = writer.keyed;
+  spec.exclusive_ownership = writer.exclusive_ownership;
+  return observed(spec);
 }
 
 }  // namespace direx

@@ -11,8 +11,11 @@
 
 #include <algorithm>
 #include <chrono>
+#include <mutex>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <thread>
+#include <vector>
 
 #include "tests/support/wait.h"
 
@@ -223,33 +226,84 @@ TEST(BridgeServer, DecimatesEachChannelAndRobotToItsRate) {
   EXPECT_LE(static_cast<double>(passed), 2 * (10 + 10 * elapsed_s + 1) + 5) << elapsed_s;
 }
 
-TEST(BridgeServer, SetsParametersThroughItsSetterAndReportsARefusal) {
+// The `parameters` capability answered by its owner, later and from another
+// thread (as the bridge does with the controller's replies): a refusal is an
+// error status with the request's id, then the values in force; accepted
+// changes are sent to the clients that subscribed to their updates, once.
+TEST(BridgeServer, AnswersSetParametersWhenItsOwnerDoesAndSendsUpdatesToSubscribers) {
   BridgeServer server(LocalAnyPort());
-  server.SetParameters({{"learning_rate", 0.1}}, [](const Parameter& p) -> std::string {
-    if (p.value < 0 || p.value > 1)
-      return "learning_rate must be in [0, 1], got " + std::to_string(p.value);
-    return "";
-  });
+  std::mutex mutex;
+  double rate = 0.1;
+  std::vector<std::thread> answers;
+  ParameterHandlers h;
+  h.get = [&] {
+    std::lock_guard<std::mutex> lock(mutex);
+    return std::vector<Parameter>{{"learning_rate", rate}, {"noise", 0.05}};
+  };
+  h.set = [&](const Parameter& p, ParameterHandlers::Done done) {
+    answers.emplace_back([&, p, done] {
+      std::lock_guard<std::mutex> lock(mutex);
+      if (p.name != "learning_rate") return done("no parameter '" + p.name + "'", std::nullopt);
+      if (p.value < 0 || p.value > 1)
+        return done("learning_rate must be in [0, 1], got " + std::to_string(p.value), rate);
+      rate = p.value;
+      done("", rate);
+    });
+  };
+  server.SetParameterHandlers(h);
   RawClient client(server.port(), "foxglove.websocket.v1", 1 << 16);
   const auto info = client.ReadOp("serverInfo");
   ASSERT_FALSE(info.is_null());
   const auto& caps = info["capabilities"];
   EXPECT_NE(std::find(caps.begin(), caps.end(), "parameters"), caps.end()) << info.dump();
+  EXPECT_NE(std::find(caps.begin(), caps.end(), "parametersSubscribe"), caps.end()) << info.dump();
 
+  client.SendText(R"({"op":"getParameters","id":"g","parameterNames":[]})");
+  auto values = client.ReadOp("parameterValues");
+  EXPECT_EQ(values["id"], "g");
+  ASSERT_EQ(values["parameters"].size(), 2u) << values.dump();
+  EXPECT_EQ(values["parameters"][0]["name"], "learning_rate");
+  EXPECT_EQ(values["parameters"][0]["value"], 0.1);
+
+  client.SendText(R"({"op":"subscribeParameterUpdates","parameterNames":["learning_rate"]})");
   client.SendText(
       R"({"op":"setParameters","id":"a","parameters":[{"name":"learning_rate","value":5}]})");
   const auto status = client.ReadOp("status");
   EXPECT_EQ(status["level"], 2) << status.dump();
+  EXPECT_EQ(status["id"], "a") << status.dump();
   EXPECT_NE(status["message"].get<std::string>().find("must be in [0, 1]"), std::string::npos);
-  auto values = client.ReadOp("parameterValues");
+  values = client.ReadOp("parameterValues");
   EXPECT_EQ(values["id"], "a");
+  ASSERT_EQ(values["parameters"].size(), 1u) << values.dump();
   EXPECT_EQ(values["parameters"][0]["value"], 0.1) << values.dump();
 
   client.SendText(
-      R"({"op":"setParameters","id":"b","parameters":[{"name":"learning_rate","value":0.25}]})");
+      R"({"op":"setParameters","id":"b","parameters":[{"name":"learning_rate","value":0.25},)"
+      R"({"name":"momentum","value":1},{"name":"noise","value":"high"}]})");
+  // Two refusals (the owner's and the bridge's: not a number), then the values.
+  std::vector<std::string> refusals;
+  for (int i = 0; i < 2; ++i) refusals.push_back(client.ReadOp("status")["message"]);
+  std::sort(refusals.begin(), refusals.end());
+  EXPECT_EQ(refusals[0], "no parameter 'momentum'");
+  EXPECT_EQ(refusals[1], "parameter 'noise': expected a number, got \"high\"");
   values = client.ReadOp("parameterValues");
   EXPECT_EQ(values["id"], "b");
+  EXPECT_EQ(values["parameters"][0]["name"], "learning_rate");
   EXPECT_EQ(values["parameters"][0]["value"], 0.25) << values.dump();
+
+  // The owner says the value changed: one update without an id; the same
+  // value again is no news.
+  server.UpdateParameter({"learning_rate", 0.5});
+  server.UpdateParameter({"learning_rate", 0.5});
+  server.UpdateParameter({"noise", 0.2});  // not subscribed
+  server.UpdateParameter({"learning_rate", 0.75});
+  values = client.ReadOp("parameterValues");
+  EXPECT_FALSE(values.contains("id")) << values.dump();
+  EXPECT_EQ(values["parameters"][0]["value"], 0.5) << values.dump();
+  values = client.ReadOp("parameterValues");
+  EXPECT_EQ(values["parameters"][0]["name"], "learning_rate") << values.dump();
+  EXPECT_EQ(values["parameters"][0]["value"], 0.75) << values.dump();
+  for (std::thread& t : answers) t.join();
 }
 
 }  // namespace
