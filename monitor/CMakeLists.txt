@@ -125,8 +125,10 @@ target_compile_definitions(monitor_cli_test PRIVATE
 # The bridge against real runs, with npm @foxglove/ws-protocol as the client
 # and the live view page in Debian's headless Chromium (playwright-core).
 direx_test(bridge_test ${PROJECT_SOURCE_DIR}/tests/monitor/bridge_test.cc
-  DEPS direx_mcap direx_idl nlohmann_json::nlohmann_json direx_test_support LABELS integration)
-add_dependencies(bridge_test direx direx-sim direx-controller direx-monitor)
+  DEPS direx_mcap direx_idl direx_learner nlohmann_json::nlohmann_json direx_test_support
+  LABELS integration)
+add_dependencies(bridge_test direx direx-sim direx-controller direx-trainer direx-player
+                 direx-monitor)
 target_compile_options(bridge_test PRIVATE -Wno-null-dereference)  # nlohmann, inlined
 
 # Throughput benchmark of the recorder beside a raw DDS receiver (timed CLI).

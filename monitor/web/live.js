@@ -35,11 +35,14 @@ const state = {
   // shown), the requests sent, and every reply to them.
   params: { robot: null, tick: null, eps_c: null, eps_a: null, noise_strength: null,
             requests: {}, replies: [], shown: null },
-  options: { sent: [], seen: null },   // choices sent; the last `options` message on the bus
+  // Choices sent; the last `options` message on the bus; what the player
+  // reports it plays (metric "playing") and from which tick.
+  options: { sent: [], seen: null, playing: null },
   nrmse: {},         // "robot/primitive" -> latest NRMSE
   primitives: null,  // how many the trainer found (metric "primitives")
   episodes: [],      // ended episodes: {robot, episode, reward, length_s}
   rewardSeen: false, // some END carried a non-zero reward, or a "reward" metric came
+  bars: { nrmse: null, episodes: null },  // the data the NRMSE and episode bars plot
 };
 window.liveview = state;
 
@@ -137,7 +140,7 @@ function addStatus(level, message) {
 
 // ---------------------------------------------------------------- controls
 
-const BUTTONS = { sim_control: ["pause", "step", "resume"], options: ["play"],
+const BUTTONS = { sim_control: ["pause", "step", "resume", "reset"], options: ["play"],
                   parameters: [...document.querySelectorAll(".set-param")].map((b) => b.id) };
 
 function enableClientTopic(topic, schemaName, type) {
@@ -193,6 +196,7 @@ document.getElementById("play").onclick = () => {
 
 document.getElementById("pause").onclick = () => sendSimControl({ command: "PAUSE" });
 document.getElementById("resume").onclick = () => sendSimControl({ command: "RESUME" });
+document.getElementById("reset").onclick = () => sendSimControl({ command: "RESET", robot_id: state.robot ?? 0 });
 document.getElementById("step").onclick = () =>
   sendSimControl({ command: "STEP", steps: Number(document.getElementById("steps").value) || 1 });
 
@@ -249,8 +253,11 @@ function redraw() {
     const d = motorPlot.plot.data, n = d[0].length;
     Object.assign(state.motors, { points: n, tick: d[0][n - 1], values: d.slice(1).map((s) => s[n - 1]) });
   }
-  for (const p of [nrmsePlot, rewardPlot]) {
-    if (p.dirty) { p.plot.setData(p.data); p.dirty = false; }
+  for (const [name, p] of [["nrmse", nrmsePlot], ["episodes", rewardPlot]]) {
+    if (!p.dirty) continue;
+    p.plot.setData(p.data);
+    p.dirty = false;
+    state.bars[name] = p.plot.data.map((series) => [...series]);  // what the bars show now
   }
   drawScene();
   requestAnimationFrame(redraw);
@@ -382,6 +389,14 @@ const handlers = {
       nrmsePlot.dirty = true;
       document.getElementById("nrmse-info").textContent =
         `(from \`metrics\`: ${keys.length} primitives, training tick ${m.tick})`;
+    } else if (m.name === "playing") {
+      const labels = Array.isArray(m.labels) ? Object.fromEntries(m.labels.map((e) => [e.key, e.value]))
+                                             : m.labels || {};
+      state.options.playing = { robot: m.robot_id, option: m.value, tick: m.tick,
+                                episode: labels.episode === undefined ? null : Number(labels.episode) };
+      document.getElementById("player-echo").textContent = m.value >= 0
+        ? `player: robot ${m.robot_id} plays primitive ${m.value} from tick ${m.tick}`
+        : `player: robot ${m.robot_id} plays a blend from tick ${m.tick}`;
     } else if (m.name === "reward") {
       state.rewardSeen = true;
     }

@@ -3,6 +3,7 @@
 #include <Eigen/Dense>
 #include <chrono>
 #include <cmath>
+#include <optional>
 #include <thread>
 
 #include "learner/model_io.h"
@@ -29,6 +30,8 @@ std::vector<TopicDecl> TopicsFor(const ExperimentSpec&) {
                                         "the controller's proposal, relayed until playing")),
       publishes<MotorCommand>("motors", Qos::kCommand, 100, "y_t with player.ownership_strength",
                               /*exclusive_ownership=*/true),
+      publishes<Metric>("metrics", Qos::kStream, 0,
+                        "playing: the option chosen on `options`, from the first tick played"),
   };
 }
 
@@ -81,7 +84,8 @@ struct PlayerComponent::RobotPlayer {
   Model pending_model;
   std::unique_ptr<learner::PrimitivePlayer> player;
   uint64_t model_version = 0;
-  bool playing = false;  // an option chose what to play
+  bool playing = false;       // an option chose what to play
+  std::optional<int> chosen;  // an option applied, not reported yet
   uint64_t first_episode = 0, episode = 0;
   bool waiting = false;  // the sample of `tick` not answered yet
   uint64_t tick = 0;     // of the last sample; its x_t is in `x` (copied, not the
@@ -118,6 +122,7 @@ PlayerComponent::PlayerComponent(ComponentContext& c)
   const std::vector<TopicDecl> table = TopicsFor(spec_);
   motors_ = std::make_unique<Publisher<MotorCommand>>(c.bus, topic_in(table, "motors"),
                                                       WriterOptions{Strength(spec_)});
+  metrics_ = std::make_unique<Publisher<Metric>>(c.bus, topic_in(table, "metrics"));
   models_ = std::make_unique<Subscriber<Model>>(
       c.bus, topic_in(table, "models"), [this](const Model& m, const SampleInfo&) { OnModel(m); },
       &c.counters);
@@ -227,6 +232,7 @@ void PlayerComponent::Apply(RobotPlayer& r, const OptionChoice& o) {
       r.player->Blend(w, morph);
     }
     r.playing = true;
+    r.chosen = o.option();
   } catch (const std::exception& e) {
     ++bad_options_;
     log_.warn("robot {}: option refused, behaviour unchanged: {}", r.id, e.what());
@@ -346,6 +352,19 @@ void PlayerComponent::TryAnswer(RobotPlayer& r) {
     r.player->Step(r.x, r.y);
     ++played_;
     Publish(r, tick, false, 0);
+    if (r.chosen) {
+      // The tick from which the choice plays (the live view shows it).
+      Metric m;
+      m.set_robot_id(r.id);
+      m.set_name("playing");
+      m.set_value(*r.chosen);
+      m.set_tick(tick);
+      m.set_source(kSource);
+      (*m.mutable_labels())["primitive"] = std::to_string(*r.chosen);
+      (*m.mutable_labels())["episode"] = std::to_string(r.episode);
+      metrics_->publish(m);
+      r.chosen.reset();
+    }
     return;
   }
   if (!config.relay_exploration()) {

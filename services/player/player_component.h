@@ -8,6 +8,9 @@
 //               exploration  MotorCommand  command  the controller's proposal (relay)
 //   publishes   motors       MotorCommand  command  exclusive, strength player.ownership_strength
 //                                                   (above the controller's)
+//               metrics      Metric        stream   "playing": an option's primitive (label
+//                                                   primitive, value; −1 a blend) and the first
+//                                                   tick played with it
 //
 // Per robot, one of three modes:
 //   relay  forwards the controller's exploration y_t as its own command for tick t (so
@@ -30,6 +33,7 @@
 #include <mutex>
 #include <set>
 
+#include "direx/idl/metric.pb.h"
 #include "direx/idl/model.pb.h"
 #include "direx/idl/motor.pb.h"
 #include "direx/idl/options.pb.h"
@@ -73,6 +77,7 @@ class PlayerComponent final : public Component {
   std::atomic<uint64_t>& bad_samples_;
 
   std::unique_ptr<Publisher<MotorCommand>> motors_;
+  std::unique_ptr<Publisher<Metric>> metrics_;
   std::mutex mutex_;
   std::map<uint32_t, std::unique_ptr<RobotPlayer>> robots_;
   // Last: their callbacks may run as soon as they exist.

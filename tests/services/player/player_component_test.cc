@@ -85,6 +85,9 @@ struct Harness {
     motors = std::make_unique<Subscriber<MotorCommand>>(
         *bus, topic_in(table, "motors"),
         [this](const MotorCommand& m, const SampleInfo&) { out.push_back(m); });
+    metrics = std::make_unique<Subscriber<Metric>>(
+        *bus, topic_in(table, "metrics"),
+        [this](const Metric& m, const SampleInfo&) { reports.push_back(m); });
     ComponentContext context{*bus, spec, {}, counters, *log};
     component = std::make_unique<PlayerComponent>(context);
   }
@@ -122,6 +125,8 @@ struct Harness {
   std::unique_ptr<Publisher<OptionChoice>> options;
   std::unique_ptr<Subscriber<MotorCommand>> motors;
   std::vector<MotorCommand> out;
+  std::unique_ptr<Subscriber<Metric>> metrics;
+  std::vector<Metric> reports;
   std::unique_ptr<PlayerComponent> component;
 };
 
@@ -150,6 +155,12 @@ TEST(PlayerComponent, RelaysTheControllerUntilItPlaysThenPlaysLikeTheLibrary) {
   }
   EXPECT_EQ(h.counters["relayed_steps"].load(), 1u);
   EXPECT_EQ(h.counters["played_steps"].load(), 299u);
+  // It says once what it plays and from which tick.
+  ASSERT_EQ(h.reports.size(), 1u);
+  EXPECT_EQ(h.reports[0].name(), "playing");
+  EXPECT_EQ(h.reports[0].value(), 1.0);
+  EXPECT_EQ(h.reports[0].tick(), 1u);
+  EXPECT_EQ(h.reports[0].labels().at("primitive"), "1");
 }
 
 TEST(PlayerComponent, ABadModelOrOptionIsCountedAndTheRobotKeepsItsBehaviour) {
