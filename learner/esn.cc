@@ -263,33 +263,46 @@ Eigen::MatrixXd RidgeSolve(const Eigen::Ref<const Eigen::MatrixXd>& features,
   return ldlt.solve(rhs).transpose();
 }
 
-EsnModel Train(const EsnModel& untrained, const Eigen::Ref<const Eigen::MatrixXd>& inputs,
-               const Eigen::Ref<const Eigen::MatrixXd>& targets, EsnState* final_state) {
-  const EsnParams& p = untrained.params;
+void FitReadout(EsnModel& model, const Eigen::Ref<const Eigen::MatrixXd>& inputs,
+                const Eigen::Ref<const Eigen::MatrixXd>& targets, EsnState* final_state) {
+  const EsnParams& p = model.params;
   Require(inputs.rows() == p.input_size, "inputs must have input_size rows");
   Require(targets.rows() == p.output_size, "targets must have output_size rows");
   Require(inputs.cols() == targets.cols(), "inputs and targets must have the same length");
   Require(inputs.cols() > p.washout, "inputs must be longer than washout");
   CheckFinite(inputs, "inputs");
   CheckFinite(targets, "targets");
-  EsnState state = MakeState(untrained);
-  const Eigen::MatrixXd all = CollectFeatures(untrained, state, inputs);
+  EsnState state = MakeState(model);
+  const Eigen::MatrixXd all = CollectFeatures(model, state, inputs);
   const Eigen::Index used = inputs.cols() - p.washout;
-  EsnModel trained = untrained;
-  trained.W_out =
+  // The old readout (if any) is replaced, never read: features do not use it.
+  model.W_out =
       RidgeSolve(all.rightCols(used), targets.rightCols(used), p.ridge, p.readout_uses_bias);
   if (final_state) {
-    Readout(trained, state);
+    Readout(model, state);
     *final_state = std::move(state);
   }
+}
+
+void FitPredictor(EsnModel& model, const Eigen::Ref<const Eigen::MatrixXd>& series,
+                  EsnState* final_state) {
+  Require(series.cols() >= 2, "series must have at least 2 samples");
+  const Eigen::Index t = series.cols();
+  FitReadout(model, series.leftCols(t - 1), series.rightCols(t - 1), final_state);
+}
+
+EsnModel Train(const EsnModel& untrained, const Eigen::Ref<const Eigen::MatrixXd>& inputs,
+               const Eigen::Ref<const Eigen::MatrixXd>& targets, EsnState* final_state) {
+  EsnModel trained = untrained;
+  FitReadout(trained, inputs, targets, final_state);
   return trained;
 }
 
 EsnModel TrainPredictor(const EsnModel& untrained, const Eigen::Ref<const Eigen::MatrixXd>& series,
                         EsnState* final_state) {
-  Require(series.cols() >= 2, "series must have at least 2 samples");
-  const Eigen::Index t = series.cols();
-  return Train(untrained, series.leftCols(t - 1), series.rightCols(t - 1), final_state);
+  EsnModel trained = untrained;
+  FitPredictor(trained, series, final_state);
+  return trained;
 }
 
 }  // namespace direx::learner

@@ -147,9 +147,25 @@ Eigen::MatrixXd RidgeSolve(const Eigen::Ref<const Eigen::MatrixXd>& features,
                            const Eigen::Ref<const Eigen::MatrixXd>& targets, double ridge,
                            bool unregularised_first);
 
+/// Teacher-forced training of the readout of `model` in place, on its own
+/// reservoir: drives a zero state with `inputs` (K x T), discards the first
+/// params.washout steps and sets W_out by ridge regression on `targets`
+/// (L x T). W, W_in and b are not touched, so one reservoir (MakeReservoir)
+/// can be fitted many times; each fit gives the bits Train would give from
+/// the same reservoir. `final_state`, if given, receives the state after the
+/// last input (ready for generation).
+void FitReadout(EsnModel& model, const Eigen::Ref<const Eigen::MatrixXd>& inputs,
+                const Eigen::Ref<const Eigen::MatrixXd>& targets, EsnState* final_state = nullptr);
+
+/// FitReadout as a one-step-ahead predictor of a series (D x T), as
+/// TrainPredictor.
+void FitPredictor(EsnModel& model, const Eigen::Ref<const Eigen::MatrixXd>& series,
+                  EsnState* final_state = nullptr);
+
 /// Teacher-forced training: drives a zero state with `inputs` (K x T),
 /// discards the first params.washout steps and fits W_out to `targets`
-/// (L x T). Returns the trained model; `final_state`, if given, receives the
+/// (L x T). Returns a trained copy of `untrained` (FitReadout without
+/// touching the argument); `final_state`, if given, receives the
 /// state after the last input (ready for generation).
 EsnModel Train(const EsnModel& untrained, const Eigen::Ref<const Eigen::MatrixXd>& inputs,
                const Eigen::Ref<const Eigen::MatrixXd>& targets, EsnState* final_state = nullptr);

@@ -71,6 +71,35 @@ TEST(Esn, GeneratesASineInClosedLoop) {
   EXPECT_LT(Nrmse(s.middleCols(600, 500), out), 1e-3);
 }
 
+// One reservoir, fitted again and again in place (the Python ESN's way):
+// each fit has the bits of Train on a fresh reservoir of the same seed, and
+// the reservoir itself is not touched.
+TEST(Esn, FitReadoutReusesTheReservoirWithTrainsBits) {
+  const Eigen::RowVectorXd a = Sine(800, 20.0), b = Sine(800, 13.1);
+  EsnModel reused = MakeReservoir(SineParams());
+  const Eigen::MatrixXd W = reused.W, W_in = reused.W_in;
+  for (const Eigen::RowVectorXd* s : {&a, &b, &a}) {
+    EsnState s_reused, s_fresh;
+    FitPredictor(reused, *s, &s_reused);
+    const EsnModel fresh = TrainPredictor(MakeReservoir(SineParams()), *s, &s_fresh);
+    EXPECT_EQ(reused.W_out, fresh.W_out);
+    EXPECT_EQ(s_reused.x, s_fresh.x);
+    EXPECT_EQ(s_reused.y, s_fresh.y);
+    EXPECT_EQ(reused.W, W);
+    EXPECT_EQ(reused.W_in, W_in);
+  }
+  // The readout is replaced, so a fit on `a` after `b` forgets `b`.
+  EsnModel once = MakeReservoir(SineParams());
+  FitPredictor(once, a);
+  EXPECT_EQ(reused.W_out, once.W_out);
+  // Bad data is refused before the readout changes.
+  const Eigen::MatrixXd before = reused.W_out;
+  Eigen::RowVectorXd bad = a;
+  bad(500) = std::nan("");
+  ExpectThrowsNaming([&] { FitPredictor(reused, bad); }, "inputs");
+  EXPECT_EQ(reused.W_out, before);
+}
+
 TEST(Esn, VectorInputsAndOutputs) {
   // Two sines of different periods through one network.
   Eigen::MatrixXd s(2, 900);
