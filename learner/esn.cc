@@ -90,6 +90,34 @@ EsnModel MakeReservoir(const EsnParams& params) {
   return m;
 }
 
+EsnParams UserEsnParams() {
+  EsnParams p;
+  p.leak_rate = 0.7;
+  p.spectral_radius = 1.1;
+  p.input_scaling = 0.5;
+  p.bias_scaling = 0.2;
+  p.ridge = 1e-7;
+  p.readout_uses_input = true;
+  return p;
+}
+
+void ScaleInputsToSeries(EsnModel& model, const Eigen::Ref<const Eigen::MatrixXd>& series) {
+  Require(series.rows() == model.W_in.cols(), "series must have input_size rows");
+  Require(series.cols() >= 2, "series must have at least 2 samples to scale the inputs to");
+  CheckFinite(series, "series");
+  const Eigen::Index t_len = series.cols();
+  for (Eigen::Index k = 0; k < series.rows(); ++k) {
+    double sum = 0;
+    for (Eigen::Index t = 0; t < t_len; ++t) sum += series(k, t);
+    const double mean = sum / static_cast<double>(t_len);
+    double squares = 0;
+    for (Eigen::Index t = 0; t < t_len; ++t) squares += (series(k, t) - mean) * (series(k, t) - mean);
+    const double sd = std::sqrt(squares / static_cast<double>(t_len));
+    if (sd > 0) model.W_in.col(k) /= sd;
+    model.b -= model.W_in.col(k) * mean;
+  }
+}
+
 void PrepareKernels(EsnModel& model) {
   const bool float_dense =
       HasAvx2Fma() && model.W.size() > 0 && IsFloatExact(model.W.data(), model.W.size());

@@ -99,6 +99,24 @@ struct EsnState {
 /// stream W at half the memory traffic with the same results.
 EsnModel MakeReservoir(const EsnParams& params);
 
+/// The parameters direx's entry points for users' own series start from
+/// (`direx-esn esn --input`, the Python `direx.ESN`), measured on series
+/// that none of them was tuned on (docs/results/learner.md, "Defaults for
+/// your own series"). The EsnParams defaults stay the thesis' choice for the
+/// library and its experiments; the robot trainer has its own
+/// (services/trainer).
+EsnParams UserEsnParams();
+
+/// Scales the input weights of `model` to a series (K x T, K = input_size):
+/// column k of W_in is divided by the standard deviation of row k, and the
+/// bias is shifted by -W_in mean, so that W_in u + b sees the series as if
+/// it were standardised (zero mean, unit variance) while the readout still
+/// predicts it in its own units. The result is an ordinary model (W_in and b
+/// hold the scaling), so it saves, loads and runs as any other. A constant
+/// row keeps its weights. Means and deviations are plain sums in time order,
+/// so the same samples give the same bits from any view of them.
+void ScaleInputsToSeries(EsnModel& model, const Eigen::Ref<const Eigen::MatrixXd>& series);
+
 /// Builds the derived, faster layouts of the model's recurrent weights
 /// (W_float, W_windowed, W_padded; see EsnModel). Call after changing W or
 /// W_sparse.

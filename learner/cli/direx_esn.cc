@@ -267,8 +267,10 @@ int main(int argc, char** argv) {
   dc::EsnFileOptions e_files;
   esn->add_option("--input", e_files.input,
                   "your series: CSV (one column per dimension, optional header) or .npy (T, D); "
-                  "replaces --pattern, uses --first-seed only and the EsnParams defaults "
-                  "(leak 0.8, rho 0.96, ridge 1e-4, washout 100) unless overridden");
+                  "replaces --pattern, uses --first-seed only and the defaults for users' "
+                  "series (UserEsnParams in learner/esn.h: USERHELP, washout 100, "
+                  "readout on [1;u;x], input weights scaled to the series) unless overridden; "
+                  "--input-scaling turns the scaling to the series off");
   esn->add_option("--target", e_files.target,
                   "with --input: target series of the same length (input -> target mapping, "
                   "teacher forced); without it the ESN predicts --input and generates");
@@ -386,10 +388,11 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (esn->parsed() && !e_files.input.empty()) {
-      dl::EsnParams p;
+      dl::EsnParams p = dl::UserEsnParams();
       if (esn->count("--size")) p.reservoir_size = size;
       p.seed = c.first_seed;
       ov.Apply(p);
+      e_files.scale_inputs = ov.input_scaling < 0;
       if (esn->count("--train")) e_files.train = train;
       return dc::EsnOnFiles(p, e_files, std::cout);
     }

@@ -56,7 +56,9 @@ int EsnOnFiles(EsnParams p, const EsnFileOptions& o, std::ostream& out) {
     // state: the true last training sample is fed once (as RunEsn does).
     p.output_size = p.input_size;
     EsnState state;
-    model = TrainPredictor(MakeReservoir(p), input.values.leftCols(t_end), &state);
+    model = MakeReservoir(p);
+    if (o.scale_inputs) ScaleInputsToSeries(model, input.values.leftCols(t_end));
+    FitPredictor(model, input.values.leftCols(t_end), &state);
     state.y = input.values.col(t_end - 1);
     outputs.resize(p.output_size, test);
     Generate(model, state, outputs);
@@ -70,8 +72,9 @@ int EsnOnFiles(EsnParams p, const EsnFileOptions& o, std::ostream& out) {
                                 std::to_string(length));
     p.output_size = static_cast<int>(target.values.rows());
     EsnState state;
-    model = Train(MakeReservoir(p), input.values.leftCols(t_end), target.values.leftCols(t_end),
-                  &state);
+    model = MakeReservoir(p);
+    if (o.scale_inputs) ScaleInputsToSeries(model, input.values.leftCols(t_end));
+    FitReadout(model, input.values.leftCols(t_end), target.values.leftCols(t_end), &state);
     // Teacher forced on the test inputs, continuing from the training state.
     outputs.resize(p.output_size, test);
     for (int t = 0; t < test; ++t) {
@@ -84,7 +87,8 @@ int EsnOnFiles(EsnParams p, const EsnFileOptions& o, std::ostream& out) {
   out << "esn " << o.input << (o.target.empty() ? " (generative)" : " -> " + o.target) << ": dims "
       << p.input_size << " -> " << p.output_size << ", N=" << p.reservoir_size
       << " leak=" << p.leak_rate << " rho=" << p.spectral_radius << " ridge=" << p.ridge
-      << " seed=" << p.seed << ", washout " << p.washout << " + train " << train << ", test "
+      << " seed=" << p.seed << (o.scale_inputs ? ", inputs scaled to the series" : "")
+      << ", washout " << p.washout << " + train " << train << ", test "
       << test << "\n";
   out << "nrmse " << Exact(Nrmse(truth, outputs)) << "\n";
   if (!o.output.empty()) {

@@ -27,6 +27,9 @@ struct EsnFileOptions {
   std::string save;           ///< Trained model file (direx.Model), if set.
   int train = -1;             ///< Training samples after washout; < 0: all but the test part.
   int test = -1;              ///< Test steps; < 0: a fifth of the series.
+  /// Scale the input weights to the training part of the input series
+  /// (ScaleInputsToSeries); direx-esn sets it unless --input-scaling is given.
+  bool scale_inputs = false;
 };
 int EsnOnFiles(EsnParams params, const EsnFileOptions& options, std::ostream& out);
 

@@ -22,6 +22,7 @@
 #include "learner/metrics.h"
 #include "learner/model_io.h"
 #include "learner/series_io.h"
+#include "learner/signals.h"
 
 namespace py = pybind11;
 namespace dl = direx::learner;
@@ -50,32 +51,74 @@ struct Output {
         view(array.mutable_data(), dims, steps) {}
 };
 
-// An ESN with its state: fit sets both, generate and run continue the state.
+// An ESN with its state. build() makes the reservoir once; fit() trains the
+// readout on it in place (FitReadout), as often as wanted; generate and run
+// continue the state that the last call left.
 struct Esn {
   dl::EsnModel model;
   dl::EsnState state;
+  bool built = false;
   bool ready = false;
 
+  void RequireBuilt() const {
+    if (!built) throw py::value_error("ESN: no reservoir (call build, fit or load)");
+  }
   void RequireTrained() const {
     if (!model.is_trained()) throw py::value_error("ESN: not trained (call fit or load)");
   }
+  void RequireDims(Eigen::Index rows, int size, const char* what) const {
+    if (rows != size)
+      throw py::value_error(std::string(what) + ": " + std::to_string(rows) +
+                            " dimensions, the ESN's reservoir was built for " +
+                            std::to_string(size));
+  }
 
-  // One-step predictor of `series`; afterwards generate() continues it.
-  void FitPredictor(dl::EsnParams params, const Array& series) {
+  // A new reservoir (MakeReservoir), its input weights scaled to `scale_to`
+  // if given (ScaleInputsToSeries); any old readout and state are dropped.
+  void Build(const dl::EsnParams& params, const std::optional<Array>& scale_to) {
+    dl::EsnModel m = dl::MakeReservoir(params);
+    if (scale_to) {
+      const SeriesMap s = AsSeries(*scale_to, "build scale_to");
+      RequireDims(s.rows(), params.input_size, "build scale_to");
+      dl::ScaleInputsToSeries(m, s);
+    }
+    model = std::move(m);
+    state = dl::MakeState(model);
+    built = true;
+    ready = false;
+  }
+
+  // The readout's own parameters may change between fits; the reservoir's
+  // may not (they are baked into W, W_in and b).
+  void SetReadout(double ridge, int washout) {
+    if (!(ridge >= 0)) throw py::value_error("ridge must be >= 0");
+    if (washout < 0) throw py::value_error("washout must be >= 0");
+    model.params.ridge = ridge;
+    model.params.washout = washout;
+  }
+
+  // One-step predictor of `series` on the built reservoir; afterwards
+  // generate() continues it.
+  void FitPredictor(const Array& series, double ridge, int washout) {
+    RequireBuilt();
     const SeriesMap s = AsSeries(series, "fit");
-    params.input_size = params.output_size = static_cast<int>(s.rows());
+    RequireDims(s.rows(), model.params.input_size, "fit");
+    RequireDims(s.rows(), model.params.output_size, "fit (as its own target)");
+    SetReadout(ridge, washout);
     py::gil_scoped_release release;
-    model = dl::TrainPredictor(dl::MakeReservoir(params), s, &state);
+    dl::FitPredictor(model, s, &state);
     state.y = s.col(s.cols() - 1);
     ready = true;
   }
 
-  void Fit(dl::EsnParams params, const Array& inputs, const Array& targets) {
+  void Fit(const Array& inputs, const Array& targets, double ridge, int washout) {
+    RequireBuilt();
     const SeriesMap u = AsSeries(inputs, "fit X"), y = AsSeries(targets, "fit Y");
-    params.input_size = static_cast<int>(u.rows());
-    params.output_size = static_cast<int>(y.rows());
+    RequireDims(u.rows(), model.params.input_size, "fit X");
+    RequireDims(y.rows(), model.params.output_size, "fit Y");
+    SetReadout(ridge, washout);
     py::gil_scoped_release release;
-    model = dl::Train(dl::MakeReservoir(params), u, y, &state);
+    dl::FitReadout(model, u, y, &state);
     ready = true;
   }
 
@@ -226,6 +269,7 @@ py::object LoadFile(const std::string& path) {
   Esn e;
   e.model = dl::EsnFromProto(proto.esn());
   e.state = dl::MakeState(e.model);
+  e.built = true;
   return py::cast(std::move(e));
 }
 
@@ -258,6 +302,9 @@ PYBIND11_MODULE(_direx, m) {
       .def_readwrite("input_distribution", &dl::EsnParams::input_distribution)
       .def_readwrite("bias_distribution", &dl::EsnParams::bias_distribution);
 
+  m.def("user_params", &dl::UserEsnParams,
+        "the EsnParams direx.ESN and direx-esn esn --input start from (learner/esn.h)");
+
   py::class_<dl::LoadingParams>(m, "LoadingParams", "conceptor loading (learner/conceptor.h)")
       .def(py::init<>())
       .def_readwrite("washout", &dl::LoadingParams::washout)
@@ -274,8 +321,14 @@ PYBIND11_MODULE(_direx, m) {
 
   py::class_<Esn>(m, "EsnCore", "an ESN and its state (use direx.ESN)")
       .def(py::init<>())
-      .def("fit_predictor", &Esn::FitPredictor, py::arg("params"), py::arg("series"))
-      .def("fit", &Esn::Fit, py::arg("params"), py::arg("inputs"), py::arg("targets"))
+      .def("build", &Esn::Build, py::arg("params"), py::arg("scale_to") = py::none(),
+           "a new reservoir for params (input_size, output_size set); scale_to: a (T, K) "
+           "series to scale the input weights to")
+      .def("fit_predictor", &Esn::FitPredictor, py::arg("series"), py::arg("ridge"),
+           py::arg("washout"))
+      .def("fit", &Esn::Fit, py::arg("inputs"), py::arg("targets"), py::arg("ridge"),
+           py::arg("washout"))
+      .def_property_readonly("built", [](const Esn& e) { return e.built; })
       .def("generate", &Esn::Generate, py::arg("steps"))
       .def("run", &Esn::Run, py::arg("inputs"))
       .def("warmup", &Esn::Warmup, py::arg("series"))
@@ -389,6 +442,17 @@ PYBIND11_MODULE(_direx, m) {
       },
       py::arg("target"), py::arg("output"),
       "standard NRMSE (RMSE / std of the target, per dimension, averaged)");
+  m.def(
+      "mackey_glass",
+      [](int length, std::uint64_t seed) {
+        if (length < 1) throw py::value_error("mackey_glass: length must be >= 1");
+        const Eigen::RowVectorXd s = dl::MackeyGlass(length, seed);
+        Output out(1, length);
+        out.view = s;
+        return out.array;
+      },
+      py::arg("length"), py::arg("seed") = 1,
+      "direx's Mackey-Glass series (tau 17, learner/signals.h) as a (length, 1) array");
   m.def(
       "read_series",
       [](const std::string& path) {

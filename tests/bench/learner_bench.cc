@@ -1,6 +1,9 @@
 // Speed of the ESN hot paths, single core (run with taskset -c 0).
 //   generate: 2,000 closed-loop steps from a trained model;
-//   train:    teacher-forced run over 2,000 samples (100 washout) + ridge solve.
+//   train:    teacher-forced run over 2,000 samples (100 washout) + ridge solve,
+//             on a copy of the reservoir (TrainPredictor);
+//   fit:      the same, in place on one reservoir (FitPredictor, what the
+//             Python ESN's fit does; tests/bench/learner_python_bench.py).
 // Reservoir construction (random W and its spectral radius) is not timed.
 #include <benchmark/benchmark.h>
 
@@ -58,6 +61,19 @@ void BM_Train(benchmark::State& st) {
   }
 }
 
+void BM_Fit(benchmark::State& st) {
+  const int n = static_cast<int>(st.range(0));
+  const double density = static_cast<double>(st.range(1)) / 100.0;
+  const Eigen::RowVectorXd mg = dl::MackeyGlass(2101, 1);
+  dl::EsnModel m = dl::MakeReservoir(Params(n, density));
+  st.SetLabel(dl::RecurrentKernel(m));
+  dl::EsnState s;
+  for (auto _ : st) {
+    dl::FitPredictor(m, mg, &s);
+    benchmark::DoNotOptimize(m.W_out.data());
+  }
+}
+
 // 2,000 sparse products W x alone (N = 1000, 10 %), as in generate:
 // arg 0 = Eigen's compressed rows (SparseMatVec(W_sparse)), 1 = the padded
 // layout with 16-bit columns (AVX2), 2 = the windowed layout (AVX-512; what
@@ -108,6 +124,11 @@ BENCHMARK(BM_Generate)
     ->Args({1000, 10})
     ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Train)
+    ->Args({100, 100})
+    ->Args({1000, 100})
+    ->Args({1000, 10})
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Fit)
     ->Args({100, 100})
     ->Args({1000, 100})
     ->Args({1000, 10})

@@ -56,6 +56,75 @@ class EsnTest(unittest.TestCase):
         self.assertTrue(np.array_equal(Y, np.load(out)))
         self.assertLess(direx.nrmse(X[700:1200], Y), 0.01)
 
+    def test_one_reservoir_many_fits(self):
+        # The reservoir is built at the first fit and kept: a fit on other
+        # data first, then on the CLI's training part, gives the CLI's bits.
+        X = sines(1300)[:, :2]
+        path = os.path.join(self.dir, "x.csv")
+        np.savetxt(path, X, delimiter=",", fmt="%.17g")
+        out = os.path.join(self.dir, "gen.npy")
+        direx_esn("--first-seed", 5, "esn", "--input", path, "--train", 600, "--test", 500,
+                  "--leak", 1, "--rho", 0.8, "--input-scaling", 0.2, "--bias-scaling", 0.2,
+                  "--ridge", 1e-10, "--readout-input", 1, "--output", out)
+        esn = direx.ESN(seed=5, **FAST_SINE)
+        self.assertFalse(esn.built)
+        esn.fit(X[300:1000])
+        W_in = esn.core.W_in
+        first = esn.core.W_out
+        esn.fit(X[:700])
+        self.assertTrue(np.array_equal(esn.core.W_in, W_in))
+        self.assertFalse(np.array_equal(esn.core.W_out, first))
+        self.assertTrue(np.array_equal(esn.generate(500), np.load(out)))
+        # The readout's parameters may change between fits, the reservoir's not.
+        esn.params.ridge = 1e-4
+        esn.fit(X[:700])
+        self.assertFalse(np.array_equal(esn.generate(500), np.load(out)))
+        esn.params.spectral_radius = 0.5
+        with self.assertRaisesRegex(ValueError, "spectral_radius changed after the reservoir"):
+            esn.fit(X[:700])
+        with self.assertRaisesRegex(ValueError, "3 dimensions, the ESN's reservoir was built for 2"):
+            direx.ESN(seed=5, **FAST_SINE).fit(X[:700]).fit(sines(700))
+        # reset() builds anew at the next fit, with the given keywords.
+        esn.reset(ridge=1e-10)
+        self.assertFalse(esn.built)
+        esn.fit(X[:700])
+        self.assertTrue(np.array_equal(esn.generate(500), np.load(out)))
+        # initialize() builds without fitting; the fit after it is the same.
+        again = direx.ESN(seed=5, **FAST_SINE).initialize(X[:700])
+        self.assertTrue(again.built)
+        self.assertTrue(np.array_equal(again.fit(X[:700]).generate(500), np.load(out)))
+
+    def test_defaults_bit_identical_to_the_cli_and_scaled_to_the_series(self):
+        # No options anywhere: UserEsnParams, input weights scaled to the
+        # training part. A series in its own units (offset 40, std ~7).
+        t = np.arange(1500)
+        X = (40 + 8 * np.sin(2 * np.pi * t / 11.9) + 3 * np.sin(2 * np.pi * t / 28.3 + 1))[:, None]
+        path = os.path.join(self.dir, "units.csv")
+        np.savetxt(path, X, delimiter=",", fmt="%.17g")
+        out = os.path.join(self.dir, "gen.npy")
+        printed = direx_esn("--first-seed", 4, "esn", "--input", path, "--output", out)
+        self.assertIn("inputs scaled to the series", printed)
+        esn = direx.ESN(seed=4).fit(X[:1200])              # the CLI's split: test a fifth
+        Y = esn.generate(300)
+        self.assertTrue(np.array_equal(Y, np.load(out)))
+        self.assertEqual(float(printed.split("nrmse ")[1].split()[0]), direx.nrmse(X[1200:], Y))
+        self.assertLess(direx.nrmse(X[1200:], Y), 0.05)
+        p, d = esn.params, direx.user_params()
+        self.assertEqual((p.leak_rate, p.spectral_radius, p.ridge), (d.leak_rate, d.spectral_radius,
+                                                                    d.ridge))
+        # The input weights are those of the unscaled reservoir over the std.
+        raw = direx.ESN(seed=4, input_scaling=d.input_scaling).fit(X[:1200])
+        self.assertTrue(np.allclose(esn.core.W_in * X[:1200].std(), raw.core.W_in, rtol=1e-12))
+        # A saved defaults model regenerates in the CLI as in Python.
+        model = os.path.join(self.dir, "m.pb")
+        esn.save(model)
+        warm = os.path.join(self.dir, "warm.csv")
+        np.savetxt(warm, X[:1200], fmt="%.17g")
+        regen = os.path.join(self.dir, "regen.npy")
+        direx_esn("regenerate", "--model", model, "--warmup", warm, "--steps", 300,
+                  "--output", regen)
+        self.assertTrue(np.array_equal(np.load(regen), Y))
+
     def test_outputs_are_new_float64_arrays_and_inputs_any_layout(self):
         X = sines(900)
         a = direx.ESN(seed=1, **FAST_SINE).fit(X[:600]).generate(50)
