@@ -92,12 +92,11 @@ EsnModel MakeReservoir(const EsnParams& params) {
 
 EsnParams UserEsnParams() {
   EsnParams p;
-  p.leak_rate = 0.7;
-  p.spectral_radius = 1.1;
-  p.input_scaling = 0.5;
+  p.leak_rate = 0.3;
+  p.spectral_radius = 0.9;
+  p.input_scaling = 0.2;
   p.bias_scaling = 0.2;
-  p.ridge = 1e-7;
-  p.readout_uses_input = true;
+  p.ridge = 1e-5;
   return p;
 }
 

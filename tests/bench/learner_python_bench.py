@@ -39,8 +39,8 @@ def cpp_round(bench, min_time, repetitions):
          "--benchmark_format=json"], check=True, capture_output=True, text=True).stdout
     times = {}
     for b in json.loads(out)["benchmarks"]:
-        if b.get("aggregate_name") != "median":
-            continue
+        if b.get("aggregate_name", "median") != "median":
+            continue  # one repetition has no aggregates: take the run itself
         name, n, _ = b["run_name"].split("/")
         case = {v: k for k, v in CPP_NAME.items()}[name]
         scale = {"ms": 1e-3, "us": 1e-6, "ns": 1e-9, "s": 1.0}[b["time_unit"]]

@@ -137,6 +137,24 @@ class EsnTest(unittest.TestCase):
         with self.assertRaises(ValueError):
             direx.ESN().fit(np.zeros((10, 2, 2)))
 
+    def test_c_contiguous_float64_inputs_are_not_copied(self):
+        # NumPy reports its buffers to tracemalloc: running a long input
+        # allocates the output alone when the input is read in place, and a
+        # converted copy of the input besides when its layout needs one.
+        import tracemalloc
+        esn = direx.ESN(seed=1, **FAST_SINE).fit(sines(600))
+        U = np.ascontiguousarray(np.tile(sines(1000), (100, 1)))       # (100000, 3)
+        def peak(X):
+            tracemalloc.start()
+            esn.run(X)
+            p = tracemalloc.get_traced_memory()[1]
+            tracemalloc.stop()
+            return p
+        out_bytes = U.shape[0] * 3 * 8
+        self.assertLess(peak(U), 1.2 * out_bytes)
+        self.assertGreater(peak(U.astype(np.float32)), 1.8 * out_bytes)
+        self.assertGreater(peak(np.asfortranarray(U)), 1.8 * out_bytes)
+
     def test_save_load_warmup_continues_identically(self):
         X = sines(900)[:, :1]
         esn = direx.ESN(seed=3, **FAST_SINE).fit(X[:600])
