@@ -65,19 +65,26 @@ def cpu_per_call(f, min_time):
             return elapsed / calls
 
 
+_NETWORKS = {}
+
+
 def python_round(direx, min_time, repetitions):
     times = {}
     for n in (100, 1000):
+        # One reservoir per N for the whole run (building one at N = 1000, its
+        # spectral radius included, costs seconds; neither side times it).
+        if n not in _NETWORKS:
+            _NETWORKS[n] = direx.ESN(**params(direx, n)).initialize(direx.mackey_glass(2101, 1))
+        esn = _NETWORKS[n]
+        assert n == 100 or esn.core.kernel == "dense-float", esn.core.kernel
         # generate: as BM_Generate, a predictor of mg(2100), then 2,000 steps.
-        gen = direx.ESN(**params(direx, n)).fit(direx.mackey_glass(2100, 1))
+        esn.fit(direx.mackey_glass(2100, 1))
         times[("generate", n)] = statistics.median(
-            cpu_per_call(lambda: gen.generate(2000), min_time) for _ in range(repetitions))
+            cpu_per_call(lambda: esn.generate(2000), min_time) for _ in range(repetitions))
         # fit: as BM_Fit, mg(2101) on the built reservoir.
         mg = direx.mackey_glass(2101, 1)
-        fit = direx.ESN(**params(direx, n)).initialize(mg)
-        assert fit.core.kernel == "dense-float" or n == 100, fit.core.kernel
         times[("fit", n)] = statistics.median(
-            cpu_per_call(lambda: fit.fit(mg), min_time) for _ in range(repetitions))
+            cpu_per_call(lambda: esn.fit(mg), min_time) for _ in range(repetitions))
     return times
 
 
@@ -97,7 +104,10 @@ def main():
     import direx
 
     bench = os.path.join(a.build, "bin", "learner_bench")
-    print(f"# {time.strftime('%Y-%m-%d %H:%M:%S UTC', time.gmtime())}, nproc {os.cpu_count()}, "
+    cpu = next((ln.split(":", 1)[1].strip() for ln in open("/proc/cpuinfo")
+                if ln.startswith("model name")), "?")
+    print(f"# {time.strftime('%Y-%m-%d %H:%M:%S UTC', time.gmtime())}, {cpu}, "
+          f"{os.uname().release}, nproc {os.cpu_count()}, "
           f"affinity {sorted(os.sched_getaffinity(0))}, load {load_average()}, "
           f"python {sys.version.split()[0]}")
     ratios = {c: [] for c in CASES}
