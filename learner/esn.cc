@@ -90,8 +90,9 @@ EsnModel MakeReservoir(const EsnParams& params) {
   return m;
 }
 
-EsnParams UserEsnParams() {
+EsnParams UserEsnParams(bool closed_loop) {
   EsnParams p;
+  p.readout_uses_input = !closed_loop;
   p.leak_rate = 0.3;
   p.spectral_radius = 0.9;
   p.input_scaling = 0.2;

@@ -104,8 +104,12 @@ EsnModel MakeReservoir(const EsnParams& params);
 /// that none of them was tuned on (docs/results/learner.md, "Defaults for
 /// your own series"). The EsnParams defaults stay the thesis' choice for the
 /// library and its experiments; the robot trainer has its own
-/// (services/trainer).
-EsnParams UserEsnParams();
+/// (services/trainer). The readout is on [1; x] for a predictor that will
+/// run in closed loop (`closed_loop`): a readout on u would be a linear path
+/// from each output to the next that no tanh bounds, and it diverged on
+/// sharp waveforms; an input-to-target mapping has no such loop, and its
+/// readout is on [1; u; x].
+EsnParams UserEsnParams(bool closed_loop = true);
 
 /// Scales the input weights of `model` to a series (K x T, K = input_size):
 /// column k of W_in is divided by the standard deviation of row k, and the

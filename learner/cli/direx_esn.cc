@@ -269,7 +269,8 @@ int main(int argc, char** argv) {
                   "your series: CSV (one column per dimension, optional header) or .npy (T, D); "
                   "replaces --pattern, uses --first-seed only and the defaults for users' "
                   "series (UserEsnParams in learner/esn.h: leak 0.3, rho 0.9, input scaling 0.2 per std, bias 0.2, ridge 1e-5, washout 100, "
-                  "readout on [1;x], input weights scaled to the series) unless overridden; "
+                  "readout on [1;x], with --target on [1;u;x], input weights scaled to the series) "
+                  "unless overridden; "
                   "--input-scaling turns the scaling to the series off");
   esn->add_option("--target", e_files.target,
                   "with --input: target series of the same length (input -> target mapping, "
@@ -388,7 +389,7 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (esn->parsed() && !e_files.input.empty()) {
-      dl::EsnParams p = dl::UserEsnParams();
+      dl::EsnParams p = dl::UserEsnParams(e_files.target.empty());
       if (esn->count("--size")) p.reservoir_size = size;
       p.seed = c.first_seed;
       ov.Apply(p);

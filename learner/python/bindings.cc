@@ -302,8 +302,9 @@ PYBIND11_MODULE(_direx, m) {
       .def_readwrite("input_distribution", &dl::EsnParams::input_distribution)
       .def_readwrite("bias_distribution", &dl::EsnParams::bias_distribution);
 
-  m.def("user_params", &dl::UserEsnParams,
-        "the EsnParams direx.ESN and direx-esn esn --input start from (learner/esn.h)");
+  m.def("user_params", &dl::UserEsnParams, py::arg("closed_loop") = true,
+        "the EsnParams direx.ESN and direx-esn esn --input start from (learner/esn.h); "
+        "closed_loop=False: those of an input-to-target mapping (readout on [1; u; x])");
 
   py::class_<dl::LoadingParams>(m, "LoadingParams", "conceptor loading (learner/conceptor.h)")
       .def(py::init<>())

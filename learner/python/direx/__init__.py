@@ -87,7 +87,8 @@ class ESN:
     training (or the last call) left.
 
     Defaults: direx.user_params() (learner/esn.h UserEsnParams), the same as
-    `direx-esn esn --input`. Unless input_scaling is given (or
+    `direx-esn esn --input` (for fit(X, Y): user_params(closed_loop=False),
+    as with --target). Unless input_scaling is given (or
     scale_inputs=False), the input weights are scaled to the series the
     reservoir is built on (learner/esn.h ScaleInputsToSeries), as the CLI
     does without --input-scaling. ridge and washout (esn.params.ridge, ...)
@@ -99,6 +100,7 @@ class ESN:
         self._scale_arg = scale_inputs
         self.params = esn_params(**kwargs)
         given = {_ALIASES.get(k, k) for k in kwargs}
+        self._default_readout = "readout_uses_input" not in given
         self.scale_inputs = ("input_scaling" not in given) if scale_inputs is None else bool(
             scale_inputs)
         self._core = EsnCore()
@@ -108,6 +110,10 @@ class ESN:
         """Build the reservoir for the dimensions of X (and Y: default X's),
         its input weights scaled to X if scale_inputs. fit() calls it once."""
         p = self.params
+        if Y is not None and self._default_readout:
+            # A mapping has no closed loop: its readout also reads u
+            # (direx.user_params(closed_loop=False), as direx-esn esn --target).
+            p.readout_uses_input = user_params(False).readout_uses_input
         p.input_size = _as_2d(X)[1]
         p.output_size = _as_2d(X if Y is None else Y)[1]
         self._core.build(p, X if self.scale_inputs else None)

@@ -177,6 +177,16 @@ class EsnTest(unittest.TestCase):
         P = esn.run(U[600:])
         self.assertEqual(P.shape, (200, 1))
         self.assertLess(direx.nrmse(Y[600:], P), 0.1)
+        # With the defaults, the same bits as direx-esn esn --target (the
+        # readout of a mapping reads u too: user_params(closed_loop=False)).
+        u, y, out = (os.path.join(self.dir, n) for n in ("u.npy", "y.csv", "run.npy"))
+        np.save(u, U)
+        np.savetxt(y, Y, fmt="%.17g")
+        direx_esn("--first-seed", 2, "esn", "--input", u, "--target", y, "--test", 200,
+                  "--output", out)
+        esn = direx.ESN(seed=2).fit(U[:600], Y[:600])
+        self.assertTrue(esn.params.readout_uses_input)
+        self.assertTrue(np.array_equal(esn.run(U[600:]), np.load(out)))
 
     def test_quickstart_example_runs(self):
         script = os.path.join(SOURCE, "learner", "python", "examples", "quickstart.py")
