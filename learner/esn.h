@@ -99,6 +99,28 @@ struct EsnState {
 /// stream W at half the memory traffic with the same results.
 EsnModel MakeReservoir(const EsnParams& params);
 
+/// The parameters direx's entry points for users' own series start from
+/// (`direx-esn esn --input`, the Python `direx.ESN`), measured on series
+/// that none of them was tuned on (docs/results/learner.md, "Defaults for
+/// your own series"). The EsnParams defaults stay the thesis' choice for the
+/// library and its experiments; the robot trainer has its own
+/// (services/trainer). The readout is on [1; x] for a predictor that will
+/// run in closed loop (`closed_loop`): a readout on u would be a linear path
+/// from each output to the next that no tanh bounds, and it diverged on
+/// sharp waveforms; an input-to-target mapping has no such loop, and its
+/// readout is on [1; u; x].
+EsnParams UserEsnParams(bool closed_loop = true);
+
+/// Scales the input weights of `model` to a series (K x T, K = input_size):
+/// column k of W_in is divided by the standard deviation of row k, and the
+/// bias is shifted by -W_in mean, so that W_in u + b sees the series as if
+/// it were standardised (zero mean, unit variance) while the readout still
+/// predicts it in its own units. The result is an ordinary model (W_in and b
+/// hold the scaling), so it saves, loads and runs as any other. A constant
+/// row keeps its weights. Means and deviations are plain sums in time order,
+/// so the same samples give the same bits from any view of them.
+void ScaleInputsToSeries(EsnModel& model, const Eigen::Ref<const Eigen::MatrixXd>& series);
+
 /// Builds the derived, faster layouts of the model's recurrent weights
 /// (W_float, W_windowed, W_padded; see EsnModel). Call after changing W or
 /// W_sparse.
@@ -147,9 +169,25 @@ Eigen::MatrixXd RidgeSolve(const Eigen::Ref<const Eigen::MatrixXd>& features,
                            const Eigen::Ref<const Eigen::MatrixXd>& targets, double ridge,
                            bool unregularised_first);
 
+/// Teacher-forced training of the readout of `model` in place, on its own
+/// reservoir: drives a zero state with `inputs` (K x T), discards the first
+/// params.washout steps and sets W_out by ridge regression on `targets`
+/// (L x T). W, W_in and b are not touched, so one reservoir (MakeReservoir)
+/// can be fitted many times; each fit gives the bits Train would give from
+/// the same reservoir. `final_state`, if given, receives the state after the
+/// last input (ready for generation).
+void FitReadout(EsnModel& model, const Eigen::Ref<const Eigen::MatrixXd>& inputs,
+                const Eigen::Ref<const Eigen::MatrixXd>& targets, EsnState* final_state = nullptr);
+
+/// FitReadout as a one-step-ahead predictor of a series (D x T), as
+/// TrainPredictor.
+void FitPredictor(EsnModel& model, const Eigen::Ref<const Eigen::MatrixXd>& series,
+                  EsnState* final_state = nullptr);
+
 /// Teacher-forced training: drives a zero state with `inputs` (K x T),
 /// discards the first params.washout steps and fits W_out to `targets`
-/// (L x T). Returns the trained model; `final_state`, if given, receives the
+/// (L x T). Returns a trained copy of `untrained` (FitReadout without
+/// touching the argument); `final_state`, if given, receives the
 /// state after the last input (ready for generation).
 EsnModel Train(const EsnModel& untrained, const Eigen::Ref<const Eigen::MatrixXd>& inputs,
                const Eigen::Ref<const Eigen::MatrixXd>& targets, EsnState* final_state = nullptr);
