@@ -111,7 +111,8 @@ void ScaleInputsToSeries(EsnModel& model, const Eigen::Ref<const Eigen::MatrixXd
     for (Eigen::Index t = 0; t < t_len; ++t) sum += series(k, t);
     const double mean = sum / static_cast<double>(t_len);
     double squares = 0;
-    for (Eigen::Index t = 0; t < t_len; ++t) squares += (series(k, t) - mean) * (series(k, t) - mean);
+    for (Eigen::Index t = 0; t < t_len; ++t)
+      squares += (series(k, t) - mean) * (series(k, t) - mean);
     const double sd = std::sqrt(squares / static_cast<double>(t_len));
     if (sd > 0) model.W_in.col(k) /= sd;
     model.b -= model.W_in.col(k) * mean;

@@ -415,7 +415,7 @@ struct SimRunner::Impl {
       const double wall = std::chrono::duration<double>(now - t0).count();
       const double achieved = wall > 0 ? static_cast<double>(iterations - ticks0) * dt / wall : 0.0;
       double lag = 0;
-      if (options.mode == FREE_RUNNING && rtf > 0) {
+      if (rtf > 0) {  // lock-step too: a step needs its answers and its time
         const double scheduled = static_cast<double>(pace_ticks) * dt / rtf;
         lag = std::max(0.0, std::chrono::duration<double>(now - pace_origin).count() - scheduled);
       }
@@ -426,7 +426,7 @@ struct SimRunner::Impl {
         collectLatest();
       }
       stepAll();
-      if (options.mode == FREE_RUNNING && rtf > 0) {
+      if (rtf > 0) {  // lock-step too: a step needs its answers and its time
         const Clock::time_point due =
             pace_origin + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(
                               static_cast<double>(pace_ticks) * dt / rtf));

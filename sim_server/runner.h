@@ -23,6 +23,8 @@
 // * Free-running: use the latest command of each robot whatever its tick (count
 //   `stale_ticks` when none arrived), pace to real_time_factor (0 = as fast as
 //   possible) and report the achieved factor and the lag in every sample.
+// * real_time_factor > 0 paces lock-step as well: a step waits for its commands and
+//   for its time (a run watched live, docs/liveview.md).
 // A diverged robot ends its episode (END, DIVERGED) and restarts from a derived
 // seed. Commands are repaired by World (clip, NaN, length) and counted:
 // bad_command_length, bad_command_nonfinite, bad_command_clipped.
@@ -54,7 +56,7 @@ const ComponentKind& SimKind();
 struct RunnerOptions {
   TimeMode mode = LOCK_STEP;
   double lockstep_timeout_s = 1.0;
-  double real_time_factor = 0;   // free-running; 0 = as fast as possible
+  double real_time_factor = 0;   // pace, lock-step too; 0 = as fast as possible
   uint32_t pose_decimation = 4;  // 25 Hz at 100 Hz control; 0 = no poses
   uint64_t max_ticks = 0;        // iterations before run() returns; 0 = until stopped
   double start_timeout_s =

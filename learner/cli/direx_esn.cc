@@ -268,7 +268,8 @@ int main(int argc, char** argv) {
   esn->add_option("--input", e_files.input,
                   "your series: CSV (one column per dimension, optional header) or .npy (T, D); "
                   "replaces --pattern, uses --first-seed only and the defaults for users' "
-                  "series (UserEsnParams in learner/esn.h: leak 0.3, rho 0.9, input scaling 0.2 per std, bias 0.2, ridge 1e-5, washout 100, "
+                  "series (UserEsnParams in learner/esn.h: leak 0.3, rho 0.9, input scaling 0.2 "
+                  "per std, bias 0.2, ridge 1e-5, washout 100, "
                   "readout on [1;x], with --target on [1;u;x], input weights scaled to the series) "
                   "unless overridden; "
                   "--input-scaling turns the scaling to the series off");

@@ -88,8 +88,7 @@ int EsnOnFiles(EsnParams p, const EsnFileOptions& o, std::ostream& out) {
       << p.input_size << " -> " << p.output_size << ", N=" << p.reservoir_size
       << " leak=" << p.leak_rate << " rho=" << p.spectral_radius << " ridge=" << p.ridge
       << " seed=" << p.seed << (o.scale_inputs ? ", inputs scaled to the series" : "")
-      << ", washout " << p.washout << " + train " << train << ", test "
-      << test << "\n";
+      << ", washout " << p.washout << " + train " << train << ", test " << test << "\n";
   out << "nrmse " << Exact(Nrmse(truth, outputs)) << "\n";
   if (!o.output.empty()) {
     WriteSeries(o.output, outputs);

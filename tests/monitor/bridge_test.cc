@@ -562,24 +562,17 @@ TEST(Bridge, LivePageShowsTheTrainersNrmseSwitchesThePlayerAndShowsTheEpisodes) 
                     screenshot.string(), std::to_string(kCompared + 10)});
   ASSERT_TRUE(page->wait_for_stdout("{\"event\":\"subscribed\"}", 200s)) << page->describe();
   // Short: 20 s of exploration in lock-step (the trainer pairs every tick's
-  // sensors and motors), 3 primitives at most, no tour (the page chooses);
-  // the test stops the run when the page is done.
+  // sensors and motors), 3 primitives at most, no tour (the page chooses), at 4x
+  // real time; the test stops the run when the page is done.
   const std::string runs = Scratch("bridge_primitives_runs");
   fs::remove_all(runs);
   std::vector<std::string> run_args{
-      "run",
-      std::string(DIREX_SOURCE_DIR) + "/deploy/experiments/sphere_primitives.pbtxt",
-      "--runs-dir",
-      runs,
-      "--quiet",
-      "--set",
-      "duration_s=3000",
-      "--set",
-      "trainer.train_at_s=20",
-      "--set",
-      "trainer.max_primitives=3",
-      "--set",
-      "player.tour=false"};
+      "run", std::string(DIREX_SOURCE_DIR) + "/deploy/experiments/sphere_primitives.pbtxt",
+      "--runs-dir", runs, "--quiet", "--set", "duration_s=3000", "--set", "trainer.train_at_s=20",
+      "--set", "trainer.max_primitives=3", "--set", "player.tour=false",
+      // Paced (lock-step waits for its time too): 20 s of exploration in about 5 s,
+      // not a 170 MB recording at full speed while the page catches up.
+      "--set", "sim.real_time_factor=4"};
   run_args.insert(run_args.end(), where.begin(), where.end());
   Process run(binary("direx"), run_args);
   const auto page_code = page->wait_exit(400s);

@@ -296,6 +296,26 @@ TEST(SimRunnerTest, FreeRunningPacesToTheRealTimeFactor) {
   EXPECT_EQ(counters["stale_ticks"].load(), 50u);  // no controller: the last command held
 }
 
+// real_time_factor paces lock-step too: every step still waits for its command, and
+// none comes earlier than its time (a lock-step run watched live).
+TEST(SimRunnerTest, LockStepPacesToTheRealTimeFactorToo) {
+  auto bus = make_memory_bus();
+  Recorder rec(*bus);
+  FakeController ctrl(*bus, 1);
+  direx::Counters counters;
+  RunnerOptions o = quick();
+  o.real_time_factor = 5;
+  o.max_ticks = 50;  // 0.5 s simulated = 0.1 s at 5x
+  SimRunner runner(*bus, spec({RobotKind::kSphere}), {}, o, counters);
+  const auto t0 = std::chrono::steady_clock::now();
+  runner.run(never);
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  EXPECT_GE(wall, 0.49 / 5);
+  EXPECT_LT(rec.last.achieved_rtf(), 5.5);
+  EXPECT_EQ(runner.world(1).tick(), 50u);
+  EXPECT_EQ(counters["lockstep_miss"].load(), 0u);  // every step had its command
+}
+
 TEST(SimRunnerTest, BadCommandsAreCountedNotFatal) {
   auto bus = make_memory_bus();
   FakeController ctrl(*bus, 1);
