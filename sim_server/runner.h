@@ -21,8 +21,13 @@
 // Every sample names the writer whose command the step before it applied
 // (SensorSample.command_source; empty when the last command was held).
 // * Free-running: use the latest command of each robot whatever its tick (count
-//   `stale_ticks` when none arrived), pace to real_time_factor (0 = as fast as
-//   possible) and report the achieved factor and the lag in every sample.
+//   `stale_ticks` when none arrived, `lagging_commands` when it answered an older
+//   sample), pace to real_time_factor (0 = as fast as possible) and report the
+//   achieved factor and the lag in every sample. Paced, with a writer of `motors`
+//   matched, the sim waits for the answers to x_t until the step is due, at least
+//   one control period or command_grace_s (and up to start_timeout_s for the
+//   first sample): a driver that keeps up drives every step with its answer to
+//   the sample just published.
 // A diverged robot ends its episode (END, DIVERGED) and restarts from a derived
 // seed. Commands are repaired by World (clip, NaN, length) and counted:
 // bad_command_length, bad_command_nonfinite, bad_command_clipped.
@@ -62,6 +67,12 @@ struct RunnerOptions {
   // Start paused (no sample published) until a SimControl RESUME: the
   // launcher's start barrier sends it once every reader has matched.
   bool start_paused = false;
+  // Free-running and paced: how long the sim waits at least, after publishing
+  // x_t, for the driver's answer to it (or one control period if longer),
+  // while a writer of `motors` is matched. On a busy machine a process can
+  // wait tens of ms for a core; within this grace the step is still driven by
+  // the answer to x_t, and the schedule catches up over the next steps.
+  double command_grace_s = 0.05;
 };
 
 // From the spec: time_mode, sim.lockstep_timeout_s, sim.real_time_factor,
