@@ -1,12 +1,14 @@
 #include "sim_server/runner.h"
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <deque>
 #include <map>
 #include <stdexcept>
 #include <string>
+#include <thread>
 #include <utility>
 
 #include "direx/idl/episode.pb.h"
@@ -14,6 +16,7 @@
 #include "direx/idl/pose.pb.h"
 #include "direx/idl/sensor.pb.h"
 #include "direx/idl/sim_control.pb.h"
+#include "services/runtime/fleet.h"
 #include "services/runtime/seed.h"
 #include "services/runtime/topic.h"
 
@@ -135,8 +138,12 @@ struct SimRunner::Impl {
     dt = robots.front()->world->params().control_dt;
     rtf = options.real_time_factor;
 
-    sensors = std::make_unique<Publisher<SensorSample>>(bus, topicNamed(topics, "sensors"));
-    poses = std::make_unique<Publisher<PoseFrame>>(bus, topicNamed(topics, "poses"));
+    // A fleet's per-step streams go out asynchronously (services/runtime/fleet.h).
+    const bool async = fleet_async(robots.size());
+    sensors = std::make_unique<Publisher<SensorSample>>(bus, topicNamed(topics, "sensors"),
+                                                        WriterOptions{0, async});
+    poses = std::make_unique<Publisher<PoseFrame>>(bus, topicNamed(topics, "poses"),
+                                                   WriterOptions{0, async});
     episodes = std::make_unique<Publisher<Episode>>(bus, topicNamed(topics, "episodes"));
     motors = std::make_unique<Subscriber<MotorCommand>>(
         bus, topicNamed(topics, "motors"),
@@ -145,6 +152,17 @@ struct SimRunner::Impl {
         bus, topicNamed(topics, "sim_control"),
         [this](const SimControl& msg, const SampleInfo&) { onControl(msg); }, &counters);
     for (auto& r : robots) startEpisode(*r, r->seed, 0);
+    if (sim_physics_threads(robots.size()) > 1) helper = std::thread([this] { helpStep(); });
+  }
+
+  ~Impl() {
+    if (!helper.joinable()) return;
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      quit = true;
+    }
+    cv.notify_all();
+    helper.join();
   }
 
   // ---- bus callbacks (bus threads)
@@ -322,29 +340,18 @@ struct SimRunner::Impl {
                            std::chrono::duration<double>(options.lockstep_timeout_s));
     const std::size_t writers = motor_writers;
     bool writer_lost = false;
+    std::unique_lock<std::mutex> lock(mutex);
     pending.clear();
     for (auto& rp : robots) pending.push_back(rp.get());
-    std::unique_lock<std::mutex> lock(mutex);
+    // With a helper thread each side takes one robot at a time, so that both step.
+    const std::size_t batch = helper.joinable() ? 1 : robots.size();
+    active = true;
+    cv.notify_all();
     while (!pending.empty()) {
       // Take every pending robot whose command for its tick is in.
       auto take = [&] {
-        ready.clear();
-        for (std::size_t i = 0; i < pending.size();) {
-          Robot& r = *pending[i];
-          if (r.fresh && r.command_tick == r.world->tick()) {
-            r.command.assign(r.incoming.begin(), r.incoming.end());
-            r.reset_after = r.incoming_reset;
-            r.reset_seed = r.incoming_reset_seed;
-            r.source.assign(r.incoming_source);
-            r.fresh = false;
-            ready.push_back(&r);
-            pending[i] = pending.back();
-            pending.pop_back();
-          } else {
-            ++i;
-          }
-        }
-        return !ready.empty() || stop();
+        takeReady(ready, batch);
+        return !ready.empty() || pending.empty() || stop();
       };
       bool got = take();
       while (!got && !writer_lost && Clock::now() < deadline) {
@@ -368,9 +375,54 @@ struct SimRunner::Impl {
       for (Robot* r : ready) stepRobot(*r);
       lock.lock();
     }
+    active = false;
+    cv.wait(lock, [&] { return in_flight == 0; });  // the helper's last step
     lock.unlock();
     motor_writers = motors->reader().matched_writers();
     finishIteration();
+  }
+
+  // Moves up to `max` pending robots whose command for their tick is in to
+  // `out`, with that command (mutex held).
+  void takeReady(std::vector<Robot*>& out, std::size_t max) {
+    out.clear();
+    for (std::size_t i = 0; i < pending.size() && out.size() < max;) {
+      Robot& r = *pending[i];
+      if (r.fresh && r.command_tick == r.world->tick()) {
+        r.command.assign(r.incoming.begin(), r.incoming.end());
+        r.reset_after = r.incoming_reset;
+        r.reset_seed = r.incoming_reset_seed;
+        r.source.assign(r.incoming_source);
+        r.fresh = false;
+        out.push_back(&r);
+        pending[i] = pending.back();
+        pending.pop_back();
+      } else {
+        ++i;
+      }
+    }
+  }
+
+  // The helper thread (sim_physics_threads): during a lock-step iteration it
+  // steps robots whose command is in, beside the run thread.
+  void helpStep() {
+    std::vector<Robot*> mine;
+    std::unique_lock<std::mutex> lock(mutex);
+    while (true) {
+      cv.wait(lock, [&] {
+        if (quit) return true;
+        if (!active) return false;
+        takeReady(mine, 1);
+        return !mine.empty();
+      });
+      if (quit) return;
+      ++in_flight;
+      lock.unlock();
+      for (Robot* r : mine) stepRobot(*r);
+      lock.lock();
+      --in_flight;
+      cv.notify_all();
+    }
   }
 
   // Free-running, paced: give the driver until this step is due (less the
@@ -436,7 +488,8 @@ struct SimRunner::Impl {
   void stepRobot(Robot& r) {
     const Clock::time_point t0 = Clock::now();
     r.world->step(r.command.data(), r.command.size());
-    physics += Clock::now() - t0;
+    physics_ns += static_cast<uint64_t>(
+        std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now() - t0).count());
     const direx::sim::WorldStats& c = r.world->stats();
     bad_length += c.bad_length - r.seen.bad_length;
     non_finite += c.non_finite - r.seen.non_finite;
@@ -458,11 +511,10 @@ struct SimRunner::Impl {
   }
 
   void finishIteration() {
-    if (bad_length > 0) counters_bad_length += std::exchange(bad_length, 0);
-    if (non_finite > 0) counters_non_finite += std::exchange(non_finite, 0);
-    if (clipped > 0) counters_clipped += std::exchange(clipped, 0);
-    counters_physics_us = static_cast<uint64_t>(
-        std::chrono::duration_cast<std::chrono::microseconds>(physics).count());
+    counters_bad_length += bad_length.exchange(0);
+    counters_non_finite += non_finite.exchange(0);
+    counters_clipped += clipped.exchange(0);
+    counters_physics_us = physics_ns.load() / 1000;
     ++counters_steps;
     ++iterations;
     ++pace_ticks;
@@ -543,9 +595,17 @@ struct SimRunner::Impl {
   std::vector<Pose> pose_buffer;
   std::vector<Robot*> pending, ready;  // lock-step: robots without / with their command
   // Wall time in World::step, summed over robots (counter physics_us): the
-  // physics alone, the limit of the loop (docs/BENCHMARKS.md "Fleet speed").
-  Clock::duration physics{0};
-  uint64_t bad_length = 0, non_finite = 0, clipped = 0;  // since the last iteration
+  // physics alone, on one thread, the limit of the loop (docs/BENCHMARKS.md
+  // "Fleet speed").
+  std::atomic<uint64_t> physics_ns{0};
+  // Since the last iteration (the run thread and the helper add to them).
+  std::atomic<uint64_t> bad_length{0}, non_finite{0}, clipped{0};
+  // The helper thread that steps robots beside the run thread (lock-step), and
+  // its state (guarded by `mutex`).
+  std::thread helper;
+  bool active = false;  // a lock-step iteration is taking commands
+  bool quit = false;
+  int in_flight = 0;             // robots the helper is stepping
   Clock::duration last_step{0};  // free-running: wall time of the last stepAll
   std::atomic<uint64_t>& counters_steps = counters["steps"];
   std::atomic<uint64_t>& counters_lagging = counters["lagging_commands"];

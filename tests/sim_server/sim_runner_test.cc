@@ -382,6 +382,34 @@ TEST(SimRunnerTest, LockStepOutOfOrderLateCommandsGiveTheSameStream) {
   EXPECT_GT(counters["physics_us"].load(), 0u);  // the physics alone, for the fleet benchmark
 }
 
+// A fleet (services/runtime/fleet.h: 8 robots or more) steps on two threads:
+// the stream is the one of one thread, with late and out-of-order commands too.
+TEST(SimRunnerTest, AFleetSteppedOnTwoThreadsGivesTheOneThreadStream) {
+  std::vector<RobotKind> kinds(9, RobotKind::kSphere);
+  kinds[4] = RobotKind::kHexapod;
+  const ExperimentSpec s = spec(kinds);
+  ASSERT_EQ(setenv("DIREX_SIM_THREADS", "1", 1), 0);
+  const uint64_t one = lockStepHash(s, 40);
+  ASSERT_EQ(setenv("DIREX_SIM_THREADS", "2", 1), 0);
+  const uint64_t two = lockStepHash(s, 40);
+  auto bus = make_memory_bus();
+  Recorder rec(*bus);
+  direx::Counters counters;
+  DelayedController ctrl(*bus, std::chrono::microseconds(200));
+  RunnerOptions o = quick();
+  o.max_ticks = 40;
+  {
+    SimRunner runner(*bus, s, {}, o, counters);
+    runner.run(never);
+    EXPECT_EQ(runner.world(5).tick(), 40u);
+  }
+  unsetenv("DIREX_SIM_THREADS");
+  EXPECT_EQ(two, one);
+  EXPECT_EQ(rec.hash, one);
+  EXPECT_EQ(rec.samples, 9u * 40u);
+  EXPECT_EQ(counters["lockstep_miss"].load(), 0u);
+}
+
 // Paced free-running waits for the answers to x_t (here 1 ms late, from another
 // thread): a driver that keeps up drives every step with its answer to the
 // sample just published, so the stream is the lock-step one (the sim used to
