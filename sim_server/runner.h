@@ -16,8 +16,11 @@
 //   command and count `lockstep_miss`. A writer of `motors` lost during the wait
 //   (its participant's lease expired) ends the wait at once (`lockstep_writer_lost`):
 //   the next strongest writer answers the next tick, so ownership passes within the
-//   lease. With the same spec, seeds and commands the sensor stream is bit-identical
-//   across runs.
+//   lease. Each robot steps as soon as its command is in (on two threads for a
+//   fleet of 8 robots or more, services/runtime/fleet.h), so its physics overlaps
+//   the driver's work on the others; `physics_us` counts the wall time in
+//   World::step, summed over robots. With the same spec, seeds and commands the
+//   sensor stream is bit-identical across runs.
 // Every sample names the writer whose command the step before it applied
 // (SensorSample.command_source; empty when the last command was held).
 // * Free-running: use the latest command of each robot whatever its tick (count

@@ -9,14 +9,15 @@
 # driven by the answer to an older sample), and the recorder's drops and
 # sequence gaps per topic. Exit 0 when memory is flat (|slope| <= 8 MiB/h per
 # service), 0 drops, 0 gaps and every step driven by a fresh command; else 1.
-# Usage: tests/bench/soak.sh [-b BIN_DIR] [-n ROBOTS] [-d SECONDS] [-s SAMPLE_S] [-w WARMUP_S] [-o OUT_DIR]
+# -D picks the DDS domain (default: a random one in 120..219).
+# Usage: tests/bench/soak.sh [-b BIN_DIR] [-n ROBOTS] [-d SECONDS] [-s SAMPLE_S] [-w WARMUP_S] [-o OUT_DIR] [-D DOMAIN]
 set -euo pipefail
-bin=build/bin robots=16 duration=3600 every=10 warmup=600 out=""
-while getopts "b:n:d:s:w:o:" o; do
+bin=build/bin robots=16 duration=3600 every=10 warmup=600 out="" domain=$(( (RANDOM % 100) + 120 ))
+while getopts "b:n:d:s:w:o:D:" o; do
   case "$o" in
     b) bin="$OPTARG" ;; n) robots="$OPTARG" ;; d) duration="$OPTARG" ;;
-    s) every="$OPTARG" ;; w) warmup="$OPTARG" ;; o) out="$OPTARG" ;;
-    *) echo "usage: $0 [-b BIN_DIR] [-n ROBOTS] [-d SECONDS] [-s SAMPLE_S] [-w WARMUP_S] [-o OUT_DIR]" >&2
+    s) every="$OPTARG" ;; w) warmup="$OPTARG" ;; o) out="$OPTARG" ;; D) domain="$OPTARG" ;;
+    *) echo "usage: $0 [-b BIN_DIR] [-n ROBOTS] [-d SECONDS] [-s SAMPLE_S] [-w WARMUP_S] [-o OUT_DIR] [-D DOMAIN]" >&2
        exit 2 ;;
   esac
 done
@@ -29,7 +30,6 @@ bin="$(cd "$bin" && pwd)"
   echo 'controller { form: MOTOR_SPACE drive_motors: true ownership_strength: 10 }'
   for i in $(seq 0 $((robots - 1))); do echo "robots { id: $i }"; done
 } > "$out/spec.pbtxt"
-domain=$(( (RANDOM % 100) + 120 ))
 "$bin/direx" run "$out/spec.pbtxt" --quiet --runs-dir "$out/runs" --set "domain_id=$domain" \
   >"$out/direx.out" 2>"$out/direx.log" &
 launcher=$!
