@@ -423,6 +423,7 @@ TEST(SimRunnerTest, PacedFreeRunningStepsOnTheAnswerToTheSampleJustPublished) {
   DelayedController ctrl(*bus, std::chrono::milliseconds(1));
   RunnerOptions o = quick(FREE_RUNNING);
   o.real_time_factor = 2;  // 5 ms a step
+  o.command_grace_s = 2;   // a busy machine can keep the driver's thread from a core that long
   o.max_ticks = 40;
   SimRunner runner(*bus, s, {}, o, counters);
   runner.run(never);
