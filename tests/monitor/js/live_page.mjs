@@ -7,47 +7,14 @@
 // Prints one JSON line: what the page plotted and drew while paused, and the
 // ticks seen across pause, step and resume; exits 1 (with the reason on
 // stderr) when a condition is not met in time.
-import { chromium } from "playwright-core";
+import { openPage } from "./browser.mjs";
 
 const [url, screenshot] = process.argv.slice(2);
-const executablePath = process.env.DIREX_CHROMIUM ?? "/usr/bin/chromium";
 const STEPS = 10;
 
-const browser = await chromium.launch({
-  executablePath,
-  headless: true,
-  // WebGL in software (SwiftShader): a test machine has no GPU.
-  args: ["--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"],
-});
-const result = {};
-const fail = async (why) => {
-  process.stderr.write(`live_page: ${why}\n`);
-  try {
-    const s = await page.evaluate(() => JSON.stringify({ ...window.liveview, server: undefined }));
-    process.stderr.write(`page state: ${s.slice(0, 4000)}\n`);
-    await page.screenshot({ path: screenshot });
-  } catch (e) {
-    process.stderr.write(`no page state: ${e.message}\n`);
-  }
-  await browser.close();
-  process.exit(1);
-};
-const page = await browser.newPage({ viewport: { width: 1280, height: 900 } });
-page.on("console", (m) => process.stderr.write(`console ${m.type()}: ${m.text()}\n`));
-page.on("pageerror", (e) => process.stderr.write(`page error: ${e.message}\n`));
-
 // Waits for a condition on the page's state; returns its value.
-const t0 = Date.now();
-result.timing_ms = {};
-async function until(what, fn, arg, timeout = 60000) {
-  try {
-    const handle = await page.waitForFunction(fn, arg, { timeout, polling: 20 });
-    result.timing_ms[what] = Date.now() - t0;
-    return await handle.jsonValue();
-  } catch (e) {
-    await fail(`timed out waiting until ${what}`);
-  }
-}
+const { browser, page, result, fail, until } = await openPage({
+  name: "live_page", screenshot, height: 900, timeout: 60000 });
 const sim = () => page.evaluate(() => window.liveview.health["direx-sim"] ?? null);
 const tick = () => page.evaluate(() => window.liveview.sensors.tick);
 

@@ -15,45 +15,12 @@
 //    episodes.
 // Prints one JSON line with what the page showed; exits 1 (with the reason on
 // stderr) when a condition is not met in time.
-import { chromium } from "playwright-core";
+import { openPage } from "./browser.mjs";
 
 const [url, screenshot, ticksAfterText] = process.argv.slice(2);
 const ticksAfter = Number(ticksAfterText);
-const executablePath = process.env.DIREX_CHROMIUM ?? "/usr/bin/chromium";
-
-const browser = await chromium.launch({
-  executablePath,
-  headless: true,
-  // WebGL in software (SwiftShader): a test machine has no GPU.
-  args: ["--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"],
-});
-const result = { timing_ms: {} };
-const page = await browser.newPage({ viewport: { width: 1280, height: 1400 } });
-const fail = async (why) => {
-  process.stderr.write(`live_primitives: ${why}\n`);
-  try {
-    const s = await page.evaluate(() => JSON.stringify({ ...window.liveview, server: undefined }));
-    process.stderr.write(`page state: ${s.slice(0, 4000)}\n`);
-    await page.screenshot({ path: screenshot });
-  } catch (e) {
-    process.stderr.write(`no page state: ${e.message}\n`);
-  }
-  await browser.close();
-  process.exit(1);
-};
-page.on("console", (m) => process.stderr.write(`console ${m.type()}: ${m.text()}\n`));
-page.on("pageerror", (e) => process.stderr.write(`page error: ${e.message}\n`));
-
-const t0 = Date.now();
-async function until(what, fn, arg, timeout = 120000) {
-  try {
-    const handle = await page.waitForFunction(fn, arg, { timeout, polling: 20 });
-    result.timing_ms[what] = Date.now() - t0;
-    return await handle.jsonValue();
-  } catch (e) {
-    await fail(`timed out waiting until ${what}`);
-  }
-}
+const { browser, page, result, fail, until } = await openPage({
+  name: "live_primitives", screenshot, height: 1400, timeout: 120000 });
 
 // A busy machine takes long to load the page and its modules. Once it has
 // subscribed to the core topics, the test starts the run.
