@@ -73,6 +73,16 @@ struct Harness {
     ComponentContext context{*bus, spec, {}, counters, *log};
     component = std::make_unique<TrainerComponent>(context);
   }
+  // The whole stream, every sample followed by its command, and x_(train tick).
+  void FeedStream() {
+    SensorSample s;
+    MotorCommand m;
+    for (uint64_t t = 0; t <= kTrainTick; ++t) {
+      Stream(t, &s, &m);
+      sensors->publish(s);
+      if (t < kTrainTick) motors->publish(m);
+    }
+  }
   ExperimentSpec spec;
   std::unique_ptr<Bus> bus = make_memory_bus();
   std::shared_ptr<spdlog::logger> log;
@@ -231,13 +241,7 @@ TEST(TrainerComponent, SettledSegmentationStoresEachHeldRoll) {
     spec.mutable_trainer()->set_settle_s(2);
   });
   TrainerKind().check(h.spec);
-  SensorSample s;
-  MotorCommand m;
-  for (uint64_t t = 0; t <= kTrainTick; ++t) {
-    Stream(t, &s, &m);
-    h.sensors->publish(s);
-    if (t < kTrainTick) h.motors->publish(m);
-  }
+  h.FeedStream();
   ASSERT_EQ(h.got.size(), 1u);
   ASSERT_EQ(h.got[0].primitives_size(), 2);
   const nlohmann::json report = h.component->report(0);
@@ -269,13 +273,7 @@ TEST(TrainerComponent, SettledSegmentationWithNothingSettledPublishesAnEmptyMode
     spec.mutable_trainer()->set_segmentation(TrainerConfig::SETTLED);
     spec.mutable_trainer()->set_settle_s(2);
   });
-  SensorSample s;
-  MotorCommand m;
-  for (uint64_t t = 0; t <= kTrainTick; ++t) {
-    Stream(t, &s, &m);
-    h.sensors->publish(s);
-    if (t < kTrainTick) h.motors->publish(m);
-  }
+  h.FeedStream();
   ASSERT_EQ(h.got.size(), 1u);
   EXPECT_EQ(h.got[0].primitives_size(), 0);
   EXPECT_EQ(h.got[0].version(), 1u);
