@@ -159,11 +159,20 @@ void MetricsCollector::Add(const ReceivedMessage& m) {
   }
   if (m.writer_sequence != 0) {
     auto [last, first] = topic.last_sequence.try_emplace(m.writer_id, m.writer_sequence);
+    std::uint64_t& missing = topic.missing[m.writer_id];
     // Writers number their samples from 1: a later first one means we missed the start.
-    if (first) topic.sequence_gaps += m.writer_sequence - 1;
-    if (!first && m.writer_sequence > last->second) {
+    if (first) {
+      topic.sequence_gaps += m.writer_sequence - 1;
+      missing = m.writer_sequence - 1;
+    } else if (m.writer_sequence > last->second) {
       topic.sequence_gaps += m.writer_sequence - last->second - 1;
+      missing += m.writer_sequence - last->second - 1;
       last->second = m.writer_sequence;
+    } else if (m.writer_sequence < last->second && missing > 0) {
+      // Out of order: it fills a gap (a repeated one would be counted off too;
+      // DDS delivers a reliable writer's sample once).
+      --topic.sequence_gaps;
+      --missing;
     }
   }
   if (!m.valid) {

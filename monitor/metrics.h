@@ -60,9 +60,12 @@ struct TopicStats {
   // too (for the per-step types SensorSample, MotorCommand, ControllerState).
   std::uint64_t dropped = 0;
   // Samples lost between a writer and us: gaps in its sequence numbers,
-  // counting from 1, so a writer first heard late counts too (any type).
+  // counting from 1, so a writer first heard late counts too (any type). A
+  // sample that comes after a later one of its writer fills its gap: a keyed
+  // reader hands over a burst instance by instance, not in writing order.
   std::uint64_t sequence_gaps = 0;
-  std::map<std::uint64_t, std::uint64_t> last_sequence;  // per writer
+  std::map<std::uint64_t, std::uint64_t> last_sequence;  // per writer: the highest
+  std::map<std::uint64_t, std::uint64_t> missing;        // per writer: gaps not filled yet
   std::uint64_t duplicate_or_old = 0;                    // tick not after the robot's last one
   std::uint64_t restarts = 0;  // tick went back by more than one (episode reset)
   std::uint64_t first_log_time_ns = 0;

@@ -1,18 +1,22 @@
 #include "sim_server/runner.h"
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <deque>
 #include <map>
 #include <stdexcept>
 #include <string>
+#include <thread>
+#include <utility>
 
 #include "direx/idl/episode.pb.h"
 #include "direx/idl/motor.pb.h"
 #include "direx/idl/pose.pb.h"
 #include "direx/idl/sensor.pb.h"
 #include "direx/idl/sim_control.pb.h"
+#include "services/runtime/fleet.h"
 #include "services/runtime/seed.h"
 #include "services/runtime/topic.h"
 
@@ -134,8 +138,12 @@ struct SimRunner::Impl {
     dt = robots.front()->world->params().control_dt;
     rtf = options.real_time_factor;
 
-    sensors = std::make_unique<Publisher<SensorSample>>(bus, topicNamed(topics, "sensors"));
-    poses = std::make_unique<Publisher<PoseFrame>>(bus, topicNamed(topics, "poses"));
+    // A fleet's per-step streams go out asynchronously (services/runtime/fleet.h).
+    const bool async = fleet_async(robots.size());
+    sensors = std::make_unique<Publisher<SensorSample>>(bus, topicNamed(topics, "sensors"),
+                                                        WriterOptions{0, async});
+    poses = std::make_unique<Publisher<PoseFrame>>(bus, topicNamed(topics, "poses"),
+                                                   WriterOptions{0, async});
     episodes = std::make_unique<Publisher<Episode>>(bus, topicNamed(topics, "episodes"));
     motors = std::make_unique<Subscriber<MotorCommand>>(
         bus, topicNamed(topics, "motors"),
@@ -144,6 +152,17 @@ struct SimRunner::Impl {
         bus, topicNamed(topics, "sim_control"),
         [this](const SimControl& msg, const SampleInfo&) { onControl(msg); }, &counters);
     for (auto& r : robots) startEpisode(*r, r->seed, 0);
+    if (sim_physics_threads(robots.size()) > 1) helper = std::thread([this] { helpStep(); });
+  }
+
+  ~Impl() {
+    if (!helper.joinable()) return;
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      quit = true;
+    }
+    cv.notify_all();
+    helper.join();
   }
 
   // ---- bus callbacks (bus threads)
@@ -301,6 +320,11 @@ struct SimRunner::Impl {
   }
 
   // Lock-step: every robot's command for its current tick, or the held one.
+  // Each robot is stepped as soon as its command is in (stepRobot), outside
+  // the lock, so that its physics overlaps the driver's work on the robots
+  // after it (the sim and the controller on both cores). Robots are
+  // independent worlds: the order they step in changes nothing in any robot's
+  // timeline.
   //
   // A writer of `motors` that is lost while the sim waits (its participant's lease
   // expired: kill -9 of the player) ends the wait at once: the commands the next
@@ -309,7 +333,7 @@ struct SimRunner::Impl {
   // back within the lease, not after sim.lockstep_timeout_s (300 s in the primitives
   // experiment). "Lost" is against the writers matched at the end of the last
   // iteration; the wait polls the count every kWriterPoll only when slow.
-  void collectLockStep(const std::function<bool()>& stop) {
+  void lockStepIteration(const std::function<bool()>& stop) {
     constexpr auto kWriterPoll = std::chrono::milliseconds(20);
     const Clock::time_point deadline =
         Clock::now() + std::chrono::duration_cast<Clock::duration>(
@@ -317,32 +341,127 @@ struct SimRunner::Impl {
     const std::size_t writers = motor_writers;
     bool writer_lost = false;
     std::unique_lock<std::mutex> lock(mutex);
-    for (auto& rp : robots) {
-      Robot& r = *rp;
-      const uint64_t tick = r.world->tick();
-      auto ready = [&] { return (r.fresh && r.command_tick == tick) || stop(); };
-      bool got = ready();
+    pending.clear();
+    for (auto& rp : robots) pending.push_back(rp.get());
+    // With a helper thread each side takes one robot at a time, so that both step.
+    const std::size_t batch = helper.joinable() ? 1 : robots.size();
+    active = true;
+    cv.notify_all();
+    while (!pending.empty()) {
+      // Take every pending robot whose command for its tick is in.
+      auto take = [&] {
+        takeReady(ready, batch);
+        return !ready.empty() || pending.empty() || stop();
+      };
+      bool got = take();
       while (!got && !writer_lost && Clock::now() < deadline) {
-        got = cv.wait_until(lock, std::min(deadline, Clock::now() + kWriterPoll), ready);
+        got = cv.wait_until(lock, std::min(deadline, Clock::now() + kWriterPoll), take);
         if (!got && motors->reader().matched_writers() < writers) {
           writer_lost = true;
           ++counters["lockstep_writer_lost"];
         }
       }
-      if (got && r.fresh && r.command_tick == tick) {
+      if (ready.empty()) {
+        // Timed out, stopped or a writer lost: hold the last command of the rest.
+        for (Robot* r : pending) {
+          ++counters["lockstep_miss"];
+          r->command = r->world->command();
+          r->source.clear();
+          ready.push_back(r);
+        }
+        pending.clear();
+      }
+      lock.unlock();
+      for (Robot* r : ready) stepRobot(*r);
+      lock.lock();
+    }
+    active = false;
+    cv.wait(lock, [&] { return in_flight == 0; });  // the helper's last step
+    lock.unlock();
+    motor_writers = motors->reader().matched_writers();
+    finishIteration();
+  }
+
+  // Moves up to `max` pending robots whose command for their tick is in to
+  // `out`, with that command (mutex held).
+  void takeReady(std::vector<Robot*>& out, std::size_t max) {
+    out.clear();
+    for (std::size_t i = 0; i < pending.size() && out.size() < max;) {
+      Robot& r = *pending[i];
+      if (r.fresh && r.command_tick == r.world->tick()) {
         r.command.assign(r.incoming.begin(), r.incoming.end());
         r.reset_after = r.incoming_reset;
         r.reset_seed = r.incoming_reset_seed;
         r.source.assign(r.incoming_source);
         r.fresh = false;
+        out.push_back(&r);
+        pending[i] = pending.back();
+        pending.pop_back();
       } else {
-        ++counters["lockstep_miss"];
-        r.command = r.world->command();  // hold the last
-        r.source.clear();
+        ++i;
       }
     }
-    lock.unlock();
-    motor_writers = motors->reader().matched_writers();
+  }
+
+  // The helper thread (sim_physics_threads): during a lock-step iteration it
+  // steps robots whose command is in, beside the run thread.
+  void helpStep() {
+    std::vector<Robot*> mine;
+    std::unique_lock<std::mutex> lock(mutex);
+    while (true) {
+      cv.wait(lock, [&] {
+        if (quit) return true;
+        if (!active) return false;
+        takeReady(mine, 1);
+        return !mine.empty();
+      });
+      if (quit) return;
+      ++in_flight;
+      lock.unlock();
+      for (Robot* r : mine) stepRobot(*r);
+      lock.lock();
+      --in_flight;
+      cv.notify_all();
+    }
+  }
+
+  // Free-running, paced: give the driver until this step is due (less the
+  // time the last step took), and, when a writer of `motors` is matched, at
+  // least one control period or command_grace_s of wall time, to answer x_t. A driver that keeps up
+  // drives every step with its answer to the sample just published; one that was late (a busy
+  // machine) still does, and the sim catches up on the schedule, which is absolute, over the next
+  // steps (`lag_s` in the samples). An answer later than that drives the next
+  // step instead (`lagging_commands`); no answer at all holds the last command
+  // (`stale_ticks`).
+  void awaitCommands(const std::function<bool()>& stop) {
+    const Clock::duration period =
+        std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(dt / rtf));
+    const Clock::time_point due =
+        pace_origin + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(
+                          static_cast<double>(pace_ticks + 1) * dt / rtf));
+    Clock::time_point deadline = due - last_step;
+    const bool driven = motors->reader().matched_writers() > 0;
+    if (driven) {
+      const Clock::duration grace = std::chrono::duration_cast<Clock::duration>(
+          std::chrono::duration<double>(options.command_grace_s));
+      deadline = std::max(deadline, Clock::now() + std::max(period, grace));
+    }
+    // The first sample of a run: the driver builds its loops on it; start the
+    // schedule once it answered (as lock-step waits for its peers), up to
+    // start_timeout_s.
+    const bool first = iterations == 0 && driven;
+    if (first)
+      deadline = std::max(
+          deadline, Clock::now() + std::chrono::duration_cast<Clock::duration>(
+                                       std::chrono::duration<double>(options.start_timeout_s)));
+    std::unique_lock<std::mutex> lock(mutex);
+    cv.wait_until(lock, deadline, [&] {
+      if (stop() || !controls.empty()) return true;
+      for (const auto& r : robots)
+        if (!r->fresh || r->command_tick != r->world->tick()) return false;
+      return true;
+    });
+    if (first) restartPacing();
   }
 
   // Free-running: the latest command of each robot.
@@ -351,6 +470,7 @@ struct SimRunner::Impl {
     for (auto& rp : robots) {
       Robot& r = *rp;
       if (r.fresh) {
+        if (r.command_tick != r.world->tick()) ++counters_lagging;
         r.command.assign(r.incoming.begin(), r.incoming.end());
         r.reset_after = r.incoming_reset;
         r.reset_seed = r.incoming_reset_seed;
@@ -364,25 +484,38 @@ struct SimRunner::Impl {
     }
   }
 
-  void stepAll() {
-    for (auto& rp : robots) {
-      Robot& r = *rp;
-      r.world->step(r.command.data(), r.command.size());
-      const direx::sim::WorldStats& c = r.world->stats();
-      counters["bad_command_length"] += c.bad_length - r.seen.bad_length;
-      counters["bad_command_nonfinite"] += c.non_finite - r.seen.non_finite;
-      counters["bad_command_clipped"] += c.clipped - r.seen.clipped;
-      r.seen = c;
-      if (r.world->diverged()) {
-        ++counters["divergences"];
-        endAndRestart(r, Episode::DIVERGED, nextSeed(r), 0);
-      } else if (r.reset_after) {
-        ++counters["command_resets"];
-        endAndRestart(r, Episode::RESET, r.reset_seed != 0 ? r.reset_seed : nextSeed(r), 0);
-      }
-      r.reset_after = false;
+  // One robot one control period (run thread).
+  void stepRobot(Robot& r) {
+    const Clock::time_point t0 = Clock::now();
+    r.world->step(r.command.data(), r.command.size());
+    physics_ns += static_cast<uint64_t>(
+        std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now() - t0).count());
+    const direx::sim::WorldStats& c = r.world->stats();
+    bad_length += c.bad_length - r.seen.bad_length;
+    non_finite += c.non_finite - r.seen.non_finite;
+    clipped += c.clipped - r.seen.clipped;
+    r.seen = c;
+    if (r.world->diverged()) {
+      ++counters["divergences"];
+      endAndRestart(r, Episode::DIVERGED, nextSeed(r), 0);
+    } else if (r.reset_after) {
+      ++counters["command_resets"];
+      endAndRestart(r, Episode::RESET, r.reset_seed != 0 ? r.reset_seed : nextSeed(r), 0);
     }
-    ++counters["steps"];
+    r.reset_after = false;
+  }
+
+  void stepAll() {
+    for (auto& rp : robots) stepRobot(*rp);
+    finishIteration();
+  }
+
+  void finishIteration() {
+    counters_bad_length += bad_length.exchange(0);
+    counters_non_finite += non_finite.exchange(0);
+    counters_clipped += clipped.exchange(0);
+    counters_physics_us = physics_ns.load() / 1000;
+    ++counters_steps;
     ++iterations;
     ++pace_ticks;
   }
@@ -421,11 +554,14 @@ struct SimRunner::Impl {
       }
       publishObservations(achieved, lag);
       if (options.mode == LOCK_STEP) {
-        collectLockStep(stop);
+        lockStepIteration(stop);
       } else {
+        if (rtf > 0) awaitCommands(stop);
         collectLatest();
+        const Clock::time_point step0 = Clock::now();
+        stepAll();
+        last_step = Clock::now() - step0;
       }
-      stepAll();
       if (rtf > 0) {  // lock-step too: a step needs its answers and its time
         const Clock::time_point due =
             pace_origin + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(
@@ -457,6 +593,26 @@ struct SimRunner::Impl {
   std::size_t motor_writers = 0;  // writers of `motors` matched after the last iteration
   Clock::time_point pace_origin;
   std::vector<Pose> pose_buffer;
+  std::vector<Robot*> pending, ready;  // lock-step: robots without / with their command
+  // Wall time in World::step, summed over robots (counter physics_us): the
+  // physics alone, on one thread, the limit of the loop (docs/BENCHMARKS.md
+  // "Fleet speed").
+  std::atomic<uint64_t> physics_ns{0};
+  // Since the last iteration (the run thread and the helper add to them).
+  std::atomic<uint64_t> bad_length{0}, non_finite{0}, clipped{0};
+  // The helper thread that steps robots beside the run thread (lock-step), and
+  // its state (guarded by `mutex`).
+  std::thread helper;
+  bool active = false;  // a lock-step iteration is taking commands
+  bool quit = false;
+  int in_flight = 0;             // robots the helper is stepping
+  Clock::duration last_step{0};  // free-running: wall time of the last stepAll
+  std::atomic<uint64_t>& counters_steps = counters["steps"];
+  std::atomic<uint64_t>& counters_lagging = counters["lagging_commands"];
+  std::atomic<uint64_t>& counters_physics_us = counters["physics_us"];
+  std::atomic<uint64_t>& counters_bad_length = counters["bad_command_length"];
+  std::atomic<uint64_t>& counters_non_finite = counters["bad_command_nonfinite"];
+  std::atomic<uint64_t>& counters_clipped = counters["bad_command_clipped"];
 
   std::mutex mutex;  // incoming commands and controls
   std::condition_variable cv;

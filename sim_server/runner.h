@@ -16,13 +16,21 @@
 //   command and count `lockstep_miss`. A writer of `motors` lost during the wait
 //   (its participant's lease expired) ends the wait at once (`lockstep_writer_lost`):
 //   the next strongest writer answers the next tick, so ownership passes within the
-//   lease. With the same spec, seeds and commands the sensor stream is bit-identical
-//   across runs.
+//   lease. Each robot steps as soon as its command is in (on two threads for a
+//   fleet of 8 robots or more, services/runtime/fleet.h), so its physics overlaps
+//   the driver's work on the others; `physics_us` counts the wall time in
+//   World::step, summed over robots. With the same spec, seeds and commands the
+//   sensor stream is bit-identical across runs.
 // Every sample names the writer whose command the step before it applied
 // (SensorSample.command_source; empty when the last command was held).
 // * Free-running: use the latest command of each robot whatever its tick (count
-//   `stale_ticks` when none arrived), pace to real_time_factor (0 = as fast as
-//   possible) and report the achieved factor and the lag in every sample.
+//   `stale_ticks` when none arrived, `lagging_commands` when it answered an older
+//   sample), pace to real_time_factor (0 = as fast as possible) and report the
+//   achieved factor and the lag in every sample. Paced, with a writer of `motors`
+//   matched, the sim waits for the answers to x_t until the step is due, at least
+//   one control period or command_grace_s (and up to start_timeout_s for the
+//   first sample): a driver that keeps up drives every step with its answer to
+//   the sample just published.
 // * real_time_factor > 0 paces lock-step as well: a step waits for its commands and
 //   for its time (a run watched live, docs/liveview.md).
 // A diverged robot ends its episode (END, DIVERGED) and restarts from a derived
@@ -64,6 +72,12 @@ struct RunnerOptions {
   // Start paused (no sample published) until a SimControl RESUME: the
   // launcher's start barrier sends it once every reader has matched.
   bool start_paused = false;
+  // Free-running and paced: how long the sim waits at least, after publishing
+  // x_t, for the driver's answer to it (or one control period if longer),
+  // while a writer of `motors` is matched. On a busy machine a process can
+  // wait tens of ms for a core; within this grace the step is still driven by
+  // the answer to x_t, and the schedule catches up over the next steps.
+  double command_grace_s = 0.05;
 };
 
 // From the spec: time_mode, sim.lockstep_timeout_s, sim.real_time_factor,

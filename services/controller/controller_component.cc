@@ -11,6 +11,7 @@
 #include "services/controller/controller_config.h"
 #include "services/controller/homeokinesis.h"
 #include "services/controller/sensor_noise.h"
+#include "services/runtime/fleet.h"
 #include "services/runtime/seed.h"
 #include "services/runtime/spec_check.h"
 
@@ -125,12 +126,16 @@ ControllerComponent::ControllerComponent(ComponentContext& c)
   if (spec_.sim().control_dt() > 0) control_dt_ = spec_.sim().control_dt();
   const std::vector<TopicDecl> table = TopicsFor(spec_);
   const ControllerConfig& config = spec_.controller();
-  exploration_ = std::make_unique<Publisher<MotorCommand>>(c.bus, topic_in(table, "exploration"));
+  // A fleet's per-step streams go out asynchronously (services/runtime/fleet.h).
+  const bool async = fleet_async(served_.size());
+  exploration_ = std::make_unique<Publisher<MotorCommand>>(c.bus, topic_in(table, "exploration"),
+                                                           WriterOptions{0, async});
   if (config.drive_motors()) {
-    motors_ = std::make_unique<Publisher<MotorCommand>>(c.bus, topic_in(table, "motors"),
-                                                        WriterOptions{config.ownership_strength()});
+    motors_ = std::make_unique<Publisher<MotorCommand>>(
+        c.bus, topic_in(table, "motors"), WriterOptions{config.ownership_strength(), async});
   }
-  state_ = std::make_unique<Publisher<ControllerState>>(c.bus, topic_in(table, "controller_state"));
+  state_ = std::make_unique<Publisher<ControllerState>>(c.bus, topic_in(table, "controller_state"),
+                                                        WriterOptions{0, async});
   replies_ =
       std::make_unique<Publisher<ParameterReply>>(c.bus, topic_in(table, "parameter_replies"));
   parameters_ = std::make_unique<Subscriber<ParameterRequest>>(

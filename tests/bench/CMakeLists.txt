@@ -23,3 +23,10 @@ target_compile_definitions(trainer_live_bench PRIVATE DIREX_DEFAULT_BIN_DIR="${C
                                                       DIREX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 set_target_properties(trainer_live_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)
 add_dependencies(trainer_live_bench direx-sim direx-controller direx-trainer)
+
+# The physics alone of a fleet (issue 15; docs/BENCHMARKS.md "Fleet speed").
+add_executable(fleet_physics_bench fleet_physics_bench.cc)
+target_compile_options(fleet_physics_bench PRIVATE ${DIREX_WARNINGS})
+target_link_libraries(fleet_physics_bench PRIVATE direx_sim direx_runtime CLI11::CLI11)
+target_include_directories(fleet_physics_bench PRIVATE ${PROJECT_SOURCE_DIR})
+set_target_properties(fleet_physics_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)

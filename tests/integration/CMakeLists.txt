@@ -16,6 +16,8 @@ direx_test(failover_test failover_test.cc DEPS direx_test_support LABELS integra
 # (the test then ran in the default suite, 208 s).
 direx_test(scale_long_test scale_long_test.cc DEPS direx_test_support nlohmann_json::nlohmann_json
            LABELS long)
+# tests/bench/soak.sh for 5 minutes (docs/BENCHMARKS.md "Soak").
+direx_test(soak_long_test soak_long_test.cc DEPS direx_test_support LABELS long)
 
 # The deliberately late reader of the start-barrier test.
 add_executable(direx-test-slow-reader slow_reader.cc)

@@ -103,6 +103,19 @@ TEST(Metrics, SequenceGapsPerWriter) {
   EXPECT_EQ(metrics.Summary()["topics"]["health"]["sequence_gaps"], 2);
 }
 
+// A keyed reader hands a burst over instance by instance: samples of one
+// writer out of order are no gap once they are all in.
+TEST(Metrics, SamplesOutOfOrderFillTheirGaps) {
+  MetricsCollector metrics;
+  const std::string bytes;
+  for (auto [writer, sequence] : std::vector<std::pair<std::uint64_t, std::uint64_t>>{
+           {7, 1}, {7, 3}, {7, 2}, {7, 6}, {7, 4}, {9, 2}, {9, 1}, {7, 8}}) {
+    ReceivedMessage m{"sensors", "direx.SensorSample", kT0, 0, bytes, true, writer, sequence};
+    metrics.Add(m);
+  }
+  EXPECT_EQ(metrics.topics().at("sensors").sequence_gaps, 2u);  // writer 7: 5 and 7
+}
+
 // A recorder that misses the first samples of a stream must not report 0 dropped.
 TEST(Metrics, AStreamThatStartsLateCountsItsMissingStart) {
   MetricsCollector metrics;

@@ -6,6 +6,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
 #include <limits>
 #include <memory>
 #include <mutex>
@@ -106,6 +107,71 @@ struct Recorder {
 };
 
 auto never = [] { return false; };
+
+// FakeController's answers, sent from a thread of its own `delay` after each
+// sample and, of each batch of samples waiting, the last robot's first: a
+// driver in another process, whose answers come late and out of robot order.
+struct DelayedController {
+  DelayedController(Bus& bus, std::chrono::microseconds delay)
+      : motors(bus, topic("motors"), WriterOptions{1}),
+        sensors(bus, topic("sensors"),
+                [this](const SensorSample& s, const SampleInfo&) {
+                  MotorCommand m;
+                  m.set_robot_id(s.robot_id());
+                  m.set_tick(s.tick());
+                  for (uint32_t i = 0; i < s.num_motors(); ++i)
+                    m.add_values(0.8 *
+                                 std::sin(0.05 * static_cast<double>(s.tick()) + i + s.values(0)));
+                  {
+                    std::lock_guard<std::mutex> lock(mutex);
+                    queue.push_back(m);
+                  }
+                  cv.notify_one();
+                }),
+        worker([this, delay] {
+          std::unique_lock<std::mutex> lock(mutex);
+          while (!done) {
+            cv.wait(lock, [&] { return done || !queue.empty(); });
+            if (queue.empty()) continue;
+            lock.unlock();
+            std::this_thread::sleep_for(delay);
+            lock.lock();
+            std::vector<MotorCommand> batch;
+            batch.swap(queue);
+            lock.unlock();
+            for (auto it = batch.rbegin(); it != batch.rend(); ++it) motors.publish(*it);
+            lock.lock();
+          }
+        }) {}
+  ~DelayedController() {
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      done = true;
+    }
+    cv.notify_one();
+    worker.join();
+  }
+  std::mutex mutex;
+  std::condition_variable cv;
+  std::vector<MotorCommand> queue;
+  bool done = false;
+  Publisher<MotorCommand> motors;
+  Subscriber<SensorSample> sensors;
+  std::thread worker;
+};
+
+uint64_t lockStepHash(const ExperimentSpec& s, uint64_t ticks) {
+  auto bus = make_memory_bus();
+  Recorder rec(*bus);
+  FakeController ctrl(*bus, 1);
+  direx::Counters counters;
+  RunnerOptions o = quick();
+  o.max_ticks = ticks;
+  SimRunner runner(*bus, s, {}, o, counters);
+  runner.run(never);
+  EXPECT_EQ(counters["lockstep_miss"].load(), 0u);
+  return rec.hash;
+}
 
 TEST(SimRunnerTest, LockStepStreamsAreBitIdenticalAcrossRuns) {
   uint64_t hashes[2];
@@ -314,6 +380,77 @@ TEST(SimRunnerTest, LockStepPacesToTheRealTimeFactorToo) {
   EXPECT_LT(rec.last.achieved_rtf(), 5.5);
   EXPECT_EQ(runner.world(1).tick(), 50u);
   EXPECT_EQ(counters["lockstep_miss"].load(), 0u);  // every step had its command
+}
+
+// Each robot steps as soon as its command is in, in whatever order the
+// commands come: the stream is the one of the in-order driver.
+TEST(SimRunnerTest, LockStepOutOfOrderLateCommandsGiveTheSameStream) {
+  const ExperimentSpec s =
+      spec({RobotKind::kSphere, RobotKind::kSphere, RobotKind::kSphere, RobotKind::kHexapod});
+  const uint64_t in_order = lockStepHash(s, 60);
+  auto bus = make_memory_bus();
+  Recorder rec(*bus);
+  direx::Counters counters;
+  DelayedController ctrl(*bus, std::chrono::microseconds(300));
+  RunnerOptions o = quick();
+  o.max_ticks = 60;
+  SimRunner runner(*bus, s, {}, o, counters);
+  runner.run(never);
+  EXPECT_EQ(counters["lockstep_miss"].load(), 0u);
+  EXPECT_EQ(rec.samples, 240u);
+  EXPECT_EQ(rec.hash, in_order);
+  EXPECT_GT(counters["physics_us"].load(), 0u);  // the physics alone, for the fleet benchmark
+}
+
+// A fleet (services/runtime/fleet.h: 8 robots or more) steps on two threads:
+// the stream is the one of one thread, with late and out-of-order commands too.
+TEST(SimRunnerTest, AFleetSteppedOnTwoThreadsGivesTheOneThreadStream) {
+  std::vector<RobotKind> kinds(9, RobotKind::kSphere);
+  kinds[4] = RobotKind::kHexapod;
+  const ExperimentSpec s = spec(kinds);
+  ASSERT_EQ(setenv("DIREX_SIM_THREADS", "1", 1), 0);
+  const uint64_t one = lockStepHash(s, 40);
+  ASSERT_EQ(setenv("DIREX_SIM_THREADS", "2", 1), 0);
+  const uint64_t two = lockStepHash(s, 40);
+  auto bus = make_memory_bus();
+  Recorder rec(*bus);
+  direx::Counters counters;
+  DelayedController ctrl(*bus, std::chrono::microseconds(200));
+  RunnerOptions o = quick();
+  o.max_ticks = 40;
+  {
+    SimRunner runner(*bus, s, {}, o, counters);
+    runner.run(never);
+    EXPECT_EQ(runner.world(5).tick(), 40u);
+  }
+  unsetenv("DIREX_SIM_THREADS");
+  EXPECT_EQ(two, one);
+  EXPECT_EQ(rec.hash, one);
+  EXPECT_EQ(rec.samples, 9u * 40u);
+  EXPECT_EQ(counters["lockstep_miss"].load(), 0u);
+}
+
+// Paced free-running waits for the answers to x_t (here 1 ms late, from another
+// thread): a driver that keeps up drives every step with its answer to the
+// sample just published, so the stream is the lock-step one (the sim used to
+// step on the answer to x_{t-1}).
+TEST(SimRunnerTest, PacedFreeRunningStepsOnTheAnswerToTheSampleJustPublished) {
+  ExperimentSpec s = spec({RobotKind::kSphere, RobotKind::kSphere}, FREE_RUNNING);
+  const uint64_t lock_step = lockStepHash(s, 40);
+  auto bus = make_memory_bus();
+  Recorder rec(*bus);
+  direx::Counters counters;
+  DelayedController ctrl(*bus, std::chrono::milliseconds(1));
+  RunnerOptions o = quick(FREE_RUNNING);
+  o.real_time_factor = 2;  // 5 ms a step
+  o.command_grace_s = 2;   // a busy machine can keep the driver's thread from a core that long
+  o.max_ticks = 40;
+  SimRunner runner(*bus, s, {}, o, counters);
+  runner.run(never);
+  EXPECT_EQ(counters["stale_ticks"].load(), 0u);
+  EXPECT_EQ(counters["lagging_commands"].load(), 0u);
+  EXPECT_EQ(rec.samples, 80u);
+  EXPECT_EQ(rec.hash, lock_step);
 }
 
 TEST(SimRunnerTest, BadCommandsAreCountedNotFatal) {
