@@ -333,11 +333,19 @@ struct SimRunner::Impl {
   // back within the lease, not after sim.lockstep_timeout_s (300 s in the primitives
   // experiment). "Lost" is against the writers matched at the end of the last
   // iteration; the wait polls the count every kWriterPoll only when slow.
+  // Until a command is taken again, while a writer is left, each wait lasts at most
+  // kRecoveryWait: the lost owner's ownership may outlive its match by a moment
+  // and drop the next writer's first answers too, which would otherwise stall the
+  // robot for the whole lockstep_timeout_s.
   void lockStepIteration(const std::function<bool()>& stop) {
     constexpr auto kWriterPoll = std::chrono::milliseconds(20);
+    constexpr auto kRecoveryWait = std::chrono::milliseconds(200);
+    const Clock::time_point now = Clock::now();
     const Clock::time_point deadline =
-        Clock::now() + std::chrono::duration_cast<Clock::duration>(
-                           std::chrono::duration<double>(options.lockstep_timeout_s));
+        recovering && motor_writers > 0
+            ? now + kRecoveryWait
+            : now + std::chrono::duration_cast<Clock::duration>(
+                        std::chrono::duration<double>(options.lockstep_timeout_s));
     const std::size_t writers = motor_writers;
     bool writer_lost = false;
     std::unique_lock<std::mutex> lock(mutex);
@@ -358,9 +366,11 @@ struct SimRunner::Impl {
         got = cv.wait_until(lock, std::min(deadline, Clock::now() + kWriterPoll), take);
         if (!got && motors->reader().matched_writers() < writers) {
           writer_lost = true;
+          recovering = true;
           ++counters["lockstep_writer_lost"];
         }
       }
+      if (!ready.empty()) recovering = false;
       if (ready.empty()) {
         // Timed out, stopped or a writer lost: hold the last command of the rest.
         for (Robot* r : pending) {
@@ -590,6 +600,10 @@ struct SimRunner::Impl {
   uint64_t budget = 0;  // STEP while paused
   uint64_t iterations = 0;
   uint64_t pace_ticks = 0;
+  // Lock-step after a lost writer: wait at most kRecoveryWait until a command
+  // is taken again (the next writer's first answer may still be dropped by the
+  // lost owner's ownership).
+  bool recovering = false;
   std::size_t motor_writers = 0;  // writers of `motors` matched after the last iteration
   Clock::time_point pace_origin;
   std::vector<Pose> pose_buffer;

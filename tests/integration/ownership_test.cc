@@ -34,9 +34,11 @@ using direx::testing::Process;
 using direx::testing::wait_until;
 
 constexpr double kLeaseS = 1.0;
-// Lease expiry is checked on Fast DDS's timer, then one round trip: 1 s of margin
-// covers a busy machine.
-constexpr double kMarginS = 1.0;
+// Lease expiry is checked on Fast DDS's timer, then one round trip: 1.01 s here with a
+// busy loop on one core, 2.34 s once with the machine's load at 25 (2 cores). The
+// margin covers that; without the sim's writer-lost wait the hand-back would take the
+// 120 s lock-step timeout.
+constexpr double kMarginS = 2.0;
 
 struct Step {
   uint64_t tick = 0;

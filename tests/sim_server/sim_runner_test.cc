@@ -10,6 +10,7 @@
 #include <limits>
 #include <memory>
 #include <mutex>
+#include <set>
 #include <thread>
 #include <vector>
 
@@ -241,16 +242,19 @@ TEST(SimRunnerTest, TheStrongestLiveWriterDrivesAndFailsOver) {
   EXPECT_EQ(counters["lockstep_miss"].load(), 0u);
 }
 
-// A writer that answers the ticks before `stall_at` under its name, then goes quiet.
+// A writer that answers the ticks before `stall_at` under its name, then goes quiet;
+// it leaves the ticks in `skip` unanswered.
 struct NamedWriter {
-  NamedWriter(Bus& bus, int32_t strength, std::string name, uint64_t stall_at)
+  NamedWriter(Bus& bus, int32_t strength, std::string name, uint64_t stall_at,
+              std::set<uint64_t> skip = {})
       : motors(bus, topic("motors"), WriterOptions{strength}),
         sensors(bus, topic("sensors"),
-                [this, name, stall_at](const SensorSample& s, const SampleInfo&) {
+                [this, name, stall_at, skip](const SensorSample& s, const SampleInfo&) {
                   if (s.tick() >= stall_at) {
                     stalled = true;
                     return;
                   }
+                  if (skip.count(s.tick())) return;
                   MotorCommand m;
                   m.set_robot_id(s.robot_id());
                   m.set_tick(s.tick());
@@ -297,6 +301,41 @@ TEST(SimRunnerTest, AWriterLostDuringALockStepWaitHandsOverAtTheNextTick) {
   for (int t = 1; t <= 5; ++t) EXPECT_EQ(sources[t], "strong") << t;
   EXPECT_EQ(sources[6], "") << "step 5 holds the last command";
   for (int t = 7; t < 10; ++t) EXPECT_EQ(sources[t], "weak") << t;
+}
+
+// Fast DDS may drop the next writer's first answers after the owner is lost (its
+// ownership outlives its match by a moment). Those ticks are held after a short
+// wait, not after lockstep_timeout_s, until a command is taken again.
+TEST(SimRunnerTest, AnswersDroppedRightAfterALostWriterDoNotStallTheRobot) {
+  auto bus = make_memory_bus();
+  direx::Counters counters;
+  std::mutex mutex;
+  std::vector<std::string> sources;  // per tick
+  Subscriber<SensorSample> seen(*bus, topic("sensors"),
+                                [&](const SensorSample& s, const SampleInfo&) {
+                                  std::lock_guard<std::mutex> lock(mutex);
+                                  sources.push_back(s.command_source());
+                                });
+  NamedWriter weak(*bus, 1, "weak", 1000, /*skip=*/{6, 7});
+  auto strong = std::make_unique<NamedWriter>(*bus, 9, "strong", 5);
+  RunnerOptions o = quick();
+  o.lockstep_timeout_s = 60;
+  o.max_ticks = 12;
+  SimRunner runner(*bus, spec({RobotKind::kSphere}), {}, o, counters);
+  std::thread loop([&] { runner.run(never); });
+  const bool stalled =
+      direx::testing::wait_until([&] { return strong->stalled.load(); }, std::chrono::seconds(30));
+  const auto lost = std::chrono::steady_clock::now();
+  strong.reset();
+  loop.join();
+  ASSERT_TRUE(stalled);
+  EXPECT_LT(std::chrono::steady_clock::now() - lost, std::chrono::seconds(5));
+  EXPECT_EQ(counters["lockstep_writer_lost"].load(), 1u);
+  EXPECT_EQ(counters["lockstep_miss"].load(), 3u);  // ticks 5, 6 and 7
+  std::lock_guard<std::mutex> lock(mutex);
+  ASSERT_EQ(sources.size(), 12u);
+  for (int t = 6; t <= 8; ++t) EXPECT_EQ(sources[t], "") << t;
+  for (int t = 9; t < 12; ++t) EXPECT_EQ(sources[t], "weak") << t;
 }
 
 TEST(SimRunnerTest, ControlsResetPauseAndStep) {
