@@ -1,9 +1,9 @@
 # The launcher: `direx run SPEC`. It links no physics and no algorithm: it
 # loads, wires, starts, supervises, and leaves the analysis to direx-monitor.
 direx_library(direx_launch
-  SOURCES launcher/wiring.cc launcher/remote.cc
+  SOURCES launcher/wiring.cc launcher/remote.cc launcher/restart.cc
   DEPS direx_idl nlohmann_json::nlohmann_json
-  TESTS wiring_test.cc remote_test.cc
+  TESTS wiring_test.cc remote_test.cc restart_test.cc
   TEST_DEPS direx_runtime)
 # Sweeps: `direx sweep SPEC` (sweep/runner.h), local pool or Slurm job arrays.
 direx_library(direx_sweep

@@ -3,7 +3,7 @@ find_package(ZLIB REQUIRED)  # CRC32 of the MCAP records
 
 # MCAP writer and reader, written from the public MCAP specification.
 direx_library(direx_mcap
-  SOURCES mcap_writer.cc mcap_reader.cc
+  SOURCES mcap_writer.cc mcap_reader.cc segments.cc
   DEPS ZLIB::ZLIB
   TESTS mcap_test.cc)
 
@@ -39,9 +39,9 @@ direx_library(direx_monitor_behaviour
 
 # report.md with gnuplot plots from a run folder, and its behaviour summary.
 direx_library(direx_monitor_report
-  SOURCES report.cc run_summary.cc primitives_report.cc
+  SOURCES report.cc run_summary.cc primitives_report.cc gaps.cc
   DEPS direx_monitor_metrics direx_monitor_behaviour direx_mcap direx_idl direx_runtime
-  TESTS report_test.cc run_summary_test.cc
+  TESTS report_test.cc run_summary_test.cc gaps_test.cc
   TEST_DEPS direx_proto_schema)
 
 # Recorder and replay on the direx Bus (Fast DDS or in-memory).

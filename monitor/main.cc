@@ -40,6 +40,7 @@
 #include "monitor/replay.h"
 #include "monitor/report.h"
 #include "monitor/run_summary.h"
+#include "monitor/segments.h"
 #include "services/runtime/core_topics.h"
 #include "services/runtime/describe.h"
 #include "services/runtime/service.h"
@@ -141,10 +142,12 @@ int Record(int argc, char** argv) {
     if (run_dir.empty()) run_dir = DefaultRunDir(ctx.spec());
     fs::create_directories(run_dir);
     direx::monitor::RecorderOptions o;
-    o.recording_path = out.empty() ? (fs::path(run_dir) / "recording.mcap").string() : out;
-    o.metrics_path = (fs::path(run_dir) / "metrics.csv").string();
-    o.summary_path = (fs::path(run_dir) / "summary.json").string();
-    o.rejected_path = (fs::path(run_dir) / "rejected_samples.jsonl").string();
+    // A restarted recorder goes on in the next segment (monitor/segments.h).
+    const direx::monitor::SegmentFiles files = direx::monitor::next_segment_files(run_dir);
+    o.recording_path = out.empty() ? files.recording : out;
+    o.metrics_path = files.metrics;
+    o.summary_path = files.summary;
+    o.rejected_path = files.rejected;
     o.flush_period_s = flush_period_s > 0
                            ? flush_period_s
                            : (monitor.flush_period_s() > 0 ? monitor.flush_period_s() : 1.0);

@@ -80,7 +80,7 @@ nlohmann::json summarize_primitives(const std::string& run_dir_arg,
       }
     }
     if (!observed) {
-      observe_recording((run_dir / "recording.mcap").string(), observer);
+      observe_recording_set(run_dir.string(), observer);
       observed = true;
     }
     const bool sphere = robot.kind() == SPHERE;

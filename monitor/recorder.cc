@@ -9,6 +9,7 @@
 #include <thread>
 
 #include "direx/idl/schema.pb.h"
+#include "monitor/segments.h"
 #include "services/runtime/core_topics.h"
 
 namespace direx::monitor {
@@ -54,7 +55,7 @@ class RecorderComponent final : public Component {
         recorded_(c.counters["recorded"]),
         rejected_(c.counters["rejected_samples"]),
         recorder_(c.bus, OptionsOf(c.spec)) {
-    c.log.info("recording to {}/recording.mcap", c.spec.run_dir());
+    c.log.info("recording in {} (the next segment: monitor/segments.h)", c.spec.run_dir());
   }
   void run(const std::function<bool()>& stop) override {
     while (!stop() && recorder_.failure().empty()) {
@@ -71,10 +72,12 @@ class RecorderComponent final : public Component {
   static RecorderOptions OptionsOf(const ExperimentSpec& spec) {
     if (spec.run_dir().empty()) throw std::invalid_argument("recorder: run_dir is empty");
     RecorderOptions o;
-    o.recording_path = spec.run_dir() + "/recording.mcap";
-    o.metrics_path = spec.run_dir() + "/metrics.csv";
-    o.summary_path = spec.run_dir() + "/summary.json";
-    o.rejected_path = spec.run_dir() + "/rejected_samples.jsonl";
+    // A restarted recorder goes on in the next segment (monitor/segments.h).
+    const SegmentFiles files = next_segment_files(spec.run_dir());
+    o.recording_path = files.recording;
+    o.metrics_path = files.metrics;
+    o.summary_path = files.summary;
+    o.rejected_path = files.rejected;
     if (spec.monitor().flush_period_s() > 0) o.flush_period_s = spec.monitor().flush_period_s();
     o.topics.assign(spec.monitor().topics().begin(), spec.monitor().topics().end());
     return o;

@@ -12,6 +12,8 @@
 #include <memory>
 #include <sstream>
 #include <stdexcept>
+#include <string_view>
+#include <unordered_set>
 
 #include "direx/idl/controller.pb.h"
 #include "direx/idl/metric.pb.h"
@@ -19,6 +21,7 @@
 #include "direx/idl/sensor.pb.h"
 #include "monitor/mcap_reader.h"
 #include "monitor/plot_text.h"
+#include "monitor/segments.h"
 
 namespace direx::monitor {
 namespace {
@@ -101,15 +104,21 @@ std::string Header(const std::string& png, const std::string& title, const std::
 }
 
 // Scans the recording: feeds the metrics collector and writes the series.
+// One segment of the recording set; `t0` (0 = not yet) is the log time of the
+// set's first message, so that the plots of later segments go on from it.
+// With `seen` (a set of several segments), a message whose topic and bytes
+// an earlier one held is skipped: a restarted recorder receives the writers'
+// recent history again.
 std::uint64_t ScanRecording(const fs::path& path, MetricsCollector* metrics, Series* series,
-                            Collected* found, mcap::ScanResult* scan) {
+                            Collected* found, mcap::ScanResult* scan, std::uint64_t* t0_set,
+                            std::unordered_set<std::size_t>* seen) {
   mcap::Reader reader(path.string());
   SensorSample sensor;
   MotorCommand motor;
   ControllerState state;
   Metric metric;
-  std::uint64_t t0 = 0;
-  bool first = true;
+  std::uint64_t& t0 = *t0_set;
+  bool first = t0 == 0;
   std::uint64_t messages = 0;
   std::map<std::uint32_t, double> control_dt;  // robot -> sim_time / tick of its samples
   // Simulated time of a robot's tick when its control period is known, else
@@ -127,6 +136,11 @@ std::uint64_t ScanRecording(const fs::path& path, MetricsCollector* metrics, Ser
   };
   *scan = reader.Scan([&](const mcap::Channel& channel, const mcap::Schema* schema,
                           const mcap::MessageView& m) {
+    if (seen != nullptr) {
+      const std::size_t h = std::hash<std::string_view>()(m.data) ^
+                            (std::hash<std::string>()(channel.topic) * 0x9e3779b97f4a7c15ULL);
+      if (!seen->insert(h).second) return;
+    }
     if (first) {
       t0 = m.log_time;
       first = false;
@@ -259,15 +273,30 @@ ReportResult WriteReport(const std::string& run_dir_arg, const ReportOptions& op
     std::ofstream csv;
     if (write_csv) csv.open(metrics_csv);
     MetricsCollector metrics(options.metrics, write_csv ? &csv : nullptr);
-    mcap::ScanResult scan;
-    result.messages = ScanRecording(recording, &metrics, &series, &found, &scan);
+    // Every segment of the set (monitor/segments.h), in order.
+    const std::vector<std::string> segments = recording_segments(run_dir.string());
+    std::uint64_t t0 = 0;
+    std::string truncated;
+    std::unordered_set<std::size_t> seen;
+    for (const std::string& segment : segments) {
+      mcap::ScanResult scan;
+      result.messages += ScanRecording(segment, &metrics, &series, &found, &scan, &t0,
+                                       segments.size() > 1 ? &seen : nullptr);
+      if (!scan.complete) {
+        result.recording_truncated = true;
+        truncated += (truncated.empty() ? "" : "; ") + fs::path(segment).filename().string() +
+                     " up to its last complete record: " + scan.stop_reason;
+      }
+    }
     metrics.Finish();
     summary = metrics.Summary();
-    result.recording_truncated = !scan.complete;
-    source_note = "`recording.mcap`, " + std::to_string(result.messages) + " messages over " +
-                  Num(metrics.duration_s()) + " s";
-    if (!scan.complete)
-      source_note += " (read up to the last complete record: " + scan.stop_reason + ")";
+    source_note = segments.size() == 1
+                      ? "`recording.mcap`"
+                      : "`recording.mcap` and " + std::to_string(segments.size() - 1) +
+                            " later segment(s) (the recorder was restarted)";
+    source_note += ", " + std::to_string(result.messages) + " messages over " +
+                   Num(metrics.duration_s()) + " s";
+    if (!truncated.empty()) source_note += " (read " + truncated + ")";
     if (!fs::exists(summary_json)) std::ofstream(summary_json) << summary.dump(2) << '\n';
   } else {
     result.source = "metrics.csv";

@@ -3,7 +3,9 @@
 #include <cmath>
 #include <fstream>
 
+#include "monitor/gaps.h"
 #include "monitor/mcap_reader.h"
+#include "monitor/segments.h"
 #include "services/runtime/spec.h"
 
 namespace direx::monitor {
@@ -172,7 +174,8 @@ uint64_t observe_recording(const std::string& path, RunObserver& observer) {
 }
 
 nlohmann::json summarize_run(const std::string& run_dir, const ExperimentSpec& spec,
-                             const std::map<uint32_t, Trajectory>& trajectories) {
+                             const std::map<uint32_t, Trajectory>& trajectories,
+                             const nlohmann::json& recording) {
   nlohmann::json robots = nlohmann::json::array();
   std::ofstream md(run_dir + "/report.md", std::ios::app);
   md << "\n## Behaviour (direx launcher)\n\n"
@@ -253,23 +256,56 @@ nlohmann::json summarize_run(const std::string& run_dir, const ExperimentSpec& s
   }
   // Nothing here depends on the wall clock or the run folder: the same seed
   // gives the same file, whatever the placement.
-  const nlohmann::json summary = {{"seed", spec.seed()},
-                                  {"duration_s", spec.duration_s()},
-                                  {"motion",
-                                   {{"smoothing_s", kSmoothingS},
-                                    {"onset_threshold_L_per_s", kThresholdLPerS},
-                                    {"travel_window_s", kTravelWindowS}}},
-                                  {"robots", robots}};
+  nlohmann::json summary = {{"seed", spec.seed()},
+                            {"duration_s", spec.duration_s()},
+                            {"motion",
+                             {{"smoothing_s", kSmoothingS},
+                              {"onset_threshold_L_per_s", kThresholdLPerS},
+                              {"travel_window_s", kTravelWindowS}}},
+                            {"robots", robots}};
+  if (!recording.is_null()) {
+    summary["recording"] = recording;
+    md << "\n## Gaps (recording set)\n\n"
+       << recording.value("segments", 0)
+       << " segment(s). Samples the sim published that no segment holds, and runs of at least "
+       << recording.value("held_min_run", 0)
+       << " steps the sim took with the last command held (its driver was down), by the "
+          "sim's step (monitor/gaps.h).\n\n";
+    if (recording["gaps"].empty() && recording["held"].empty()) {
+      md << "None.\n";
+    } else {
+      md << "| kind | topic | robot | from step | to step | samples | from t (s) | to t (s) |\n"
+            "|---|---|---|---|---|---|---|---|\n";
+      for (const char* kind : {"gaps", "held"}) {
+        for (const auto& g : recording[kind]) {
+          md << "| " << (std::string(kind) == "gaps" ? "missing" : "held") << " | "
+             << g.value("topic", "") << " | " << g.value("robot", 0) << " | "
+             << g.value("from_step", 0) << " | " << g.value("to_step", 0) << " | "
+             << g.value("samples", 0) << " | " << g.value("from_t", 0.0) << " | "
+             << g.value("to_t", 0.0) << " |\n";
+        }
+      }
+    }
+  }
   std::ofstream(run_dir + "/run_summary.json") << summary.dump(2) << std::endl;
   return summary;
+}
+
+uint64_t observe_recording_set(const std::string& run_dir, RunObserver& observer) {
+  const std::vector<std::string> segments = recording_segments(run_dir);
+  if (segments.empty()) throw std::runtime_error(run_dir + ": no recording.mcap");
+  uint64_t used = 0;
+  for (const std::string& path : segments) used += observe_recording(path, observer);
+  return used;
 }
 
 nlohmann::json summarize_run_dir(const std::string& run_dir) {
   const ExperimentSpec spec = load_spec(run_dir + "/spec.pbtxt", {});
   const double dt = spec.sim().control_dt() > 0 ? spec.sim().control_dt() : 0.01;
   RunObserver recorded;
-  observe_recording(run_dir + "/recording.mcap", recorded);
-  return summarize_run(run_dir, spec, recorded.trajectories(dt));
+  observe_recording_set(run_dir, recorded);
+  return summarize_run(run_dir, spec, recorded.trajectories(dt),
+                       find_gaps(run_dir, dt, spec.sim().pose_decimation()));
 }
 
 }  // namespace direx::monitor

@@ -64,11 +64,20 @@ uint64_t observe_recording(const std::string& path, RunObserver& observer);
 // appends a "Behaviour" section to RUN_DIR/report.md.
 // The summary of `trajectories` (no wall-clock or path in it: a seed gives the
 // same file in any placement). Returns it.
+// `recording`, if not null, goes in as "recording": the segments and gaps of
+// the recording set (monitor/gaps.h), with a "Gaps" section in report.md.
 nlohmann::json summarize_run(const std::string& run_dir, const ExperimentSpec& spec,
-                             const std::map<uint32_t, Trajectory>& trajectories);
+                             const std::map<uint32_t, Trajectory>& trajectories,
+                             const nlohmann::json& recording = nullptr);
 
-// summarize_run of RUN_DIR/recording.mcap with RUN_DIR/spec.pbtxt; throws
-// std::runtime_error / SpecError naming the file that is missing or bad.
+// Feeds every segment of RUN_DIR's recording set (monitor/segments.h) into
+// `observer`; a sample in two segments (a restarted recorder receives the
+// writers' recent history again) counts once per (episode, tick).
+uint64_t observe_recording_set(const std::string& run_dir, RunObserver& observer);
+
+// summarize_run of RUN_DIR's recording set with RUN_DIR/spec.pbtxt and its
+// gaps; throws std::runtime_error / SpecError naming the file that is missing
+// or bad.
 nlohmann::json summarize_run_dir(const std::string& run_dir);
 
 }  // namespace direx::monitor

@@ -278,6 +278,7 @@ struct SimRunner::Impl {
       setVec(ts->mutable_up(), t.up);
       setEnergy(s.mutable_energy(), w.energy());
       s.set_command_source(r.source);
+      s.set_step(iterations);
       s.set_achieved_rtf(achieved);
       s.set_lag_s(lag);
       s.set_publish_time_ns(static_cast<uint64_t>(wall_time_ns()));
@@ -285,6 +286,7 @@ struct SimRunner::Impl {
       if (pose_tick) {
         w.poses(pose_buffer);
         r.frame.set_tick(w.tick());
+        r.frame.set_step(iterations);
         r.frame.set_sim_time(w.time());
         for (int i = 0; i < r.frame.bodies_size(); ++i) {
           const Pose& p = pose_buffer[static_cast<std::size_t>(i)];

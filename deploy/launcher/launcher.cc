@@ -31,6 +31,7 @@
 #include <thread>
 
 #include "deploy/launcher/remote.h"
+#include "deploy/launcher/restart.h"
 #include "deploy/launcher/wiring.h"
 #include "deploy/security/security_cli.h"
 #include "deploy/sweep/command.h"
@@ -74,6 +75,7 @@ struct Planned {
   std::vector<std::string> args;  // without --spec
   std::vector<uint32_t> robots;
   std::string host;  // a name in spec.hosts; empty = this machine
+  RestartPolicy restart;  // the service's own (DEFAULT: the run's)
 };
 
 std::string SelfDir() {
@@ -155,6 +157,7 @@ std::vector<Planned> PlanOf(const ExperimentSpec& spec, const std::string& bin_d
       p.placement.name = instances > 1 ? s.name() + "-" + std::to_string(i) : s.name();
       p.binary = bin_dir + "/" + s.binary();
       p.host = s.host();
+      p.restart = s.restart();
       p.args.assign(s.args().begin(), s.args().end());
       for (size_t k = i; k < all.size(); k += instances) p.robots.push_back(all[k]);
       if (instances == 1) p.robots = all;
@@ -249,6 +252,31 @@ class Run {
     std::string key;
     bool reports_health = true;  // false: the discovery server
     bool lost = false;           // its host was lost: not waited for at the stop
+    // Supervision (restart.h): how it was started, to start it again.
+    std::string program;
+    std::vector<std::string> args;
+    std::optional<RestartBudget> budget;  // none for the time driver
+    bool drives_motors = false;           // publishes `motors`
+    Clock::time_point started;            // its current process
+    size_t log_offset = 0;                // where its current process's log begins
+    bool down = false;                    // failed; restarts at restart_at
+    Clock::time_point restart_at;
+    bool awaiting_ready = false;  // restarted, not READY yet
+    size_t outage = 0;            // its current outage in outages_
+  };
+  // One failure of a service and its restart, for the log and services.json.
+  struct Outage {
+    std::string name;
+    int pid = 0;
+    int status = 0;
+    uint32_t restart = 0;  // 1 for its first restart
+    double died_s = 0;     // wall seconds since the run's loop began
+    uint64_t died_steps = 0;  // the sim's steps then, from its last heartbeat
+    double delay_s = 0;
+    double restarted_s = -1;  // -1: not restarted (the run ended first)
+    int new_pid = 0;
+    double ready_s = -1;
+    uint64_t ready_steps = 0;
   };
 
   int PrepareHosts();
@@ -269,6 +297,12 @@ class Run {
   void WriteServices(double wall_s, const std::string& outcome);
   bool IsReady(Child& c);
   int Failed(const Child& c, const std::string& when);
+  // Supervision: a failed child, its restart when due, its READY again.
+  bool Restartable(Child& c, int status);
+  void Relaunch(Child& c);
+  void ResumeIfWhole();
+  double SinceLoop() const;
+  nlohmann::json OutagesJson() const;
   std::map<std::string, Health> HealthByName();
   uint64_t SimSteps(bool in_process, const std::string& time_driver);
 
@@ -285,8 +319,12 @@ class Run {
   std::vector<Child> children_;
   std::map<std::string, RemoteHost> hosts_;  // the hosts this run uses
   std::set<std::string> lost_hosts_;
-  Clock::time_point loop_end_;
+  Clock::time_point loop_start_, loop_end_;
   std::string outcome_ = "completed";
+  std::vector<Outage> outages_;
+  std::string time_driver_;
+  bool paused_for_restart_ = false;
+  bool in_process_ = false;  // lock-step: the sim holds while a driver is down
 };
 
 bool Run::Connect() {
@@ -365,7 +403,9 @@ bool Run::KeyOf(Child& c) {
   }
   std::string hostname;
   int pid = 0;
-  if (!parse_remote_line(ReadText(c.log), &hostname, &pid)) return false;
+  const std::string log = ReadText(c.log);
+  if (!parse_remote_line(log.substr(std::min(c.log_offset, log.size())), &hostname, &pid))
+    return false;
   c.key = hostname + ":" + std::to_string(pid);
   return true;
 }
@@ -485,7 +525,9 @@ void Run::BringBack() {
 const Run::Child* Run::LostHost(double lease_s, double* silent_s) {
   std::lock_guard<std::mutex> lock(health_mutex_);
   for (const Child& c : children_) {
-    if (c.host.empty() || !c.reports_health || c.lost || c.key.empty()) continue;
+    if (c.host.empty() || !c.reports_health || c.lost || c.key.empty() || c.down ||
+        c.awaiting_ready)
+      continue;
     const auto seen = seen_.find(c.key);
     if (seen == seen_.end()) continue;
     const double silent = std::chrono::duration<double>(Clock::now() - seen->second).count();
@@ -548,6 +590,12 @@ int Run::Start(const std::vector<Planned>& plan, const std::string& spec_file) {
     c.drives_time = p.placement.drives_time;
     c.host = p.host;
     c.log = run_dir_ + "/logs/" + p.placement.name + ".log";
+    c.program = program;
+    c.args = args;
+    if (!p.placement.drives_time) c.budget.emplace(resolved_restart(spec_, p.restart));
+    for (const Endpoint& e : p.placement.endpoints)
+      if (e.publishes && e.topic == "motors") c.drives_motors = true;
+    c.started = Clock::now();
     c.process = Launch(p.host, program, args, c.log);
     children_.push_back(std::move(c));
     Child& child = children_.back();
@@ -620,6 +668,8 @@ uint64_t Run::SimSteps(bool in_process, const std::string& time_driver) {
 }
 
 int Run::Supervise(bool in_process, const std::string& time_driver) {
+  loop_start_ = Clock::now();
+  time_driver_ = time_driver;
   const double dt = spec_.sim().control_dt() > 0 ? spec_.sim().control_dt() : 0.01;
   const bool tty = isatty(STDERR_FILENO) != 0;
   auto last_print = Clock::now() - 10s;
@@ -670,9 +720,23 @@ int Run::Supervise(bool in_process, const std::string& time_driver) {
       code = 1;
       break;
     }
-    const Child* dead = nullptr;
-    for (const Child& c : children_) {
-      if (!c.process->running()) dead = &c;
+    // Restarts that are due, and restarted services that are READY again.
+    for (Child& c : children_) {
+      if (c.down && Clock::now() >= c.restart_at) Relaunch(c);
+      if (c.awaiting_ready && !c.down && c.process->running() && IsReady(c)) {
+        c.awaiting_ready = false;
+        Outage& o = outages_[c.outage];
+        o.ready_s = SinceLoop();
+        o.ready_steps = SimSteps(in_process, time_driver);
+        std::cerr << "\ndirex: restart: " << Where(c) << " is READY again (pid " << o.new_pid
+                  << "), " << std::fixed << std::setprecision(2) << o.ready_s - o.died_s
+                  << " s after it failed" << std::defaultfloat << std::endl;
+      }
+    }
+    ResumeIfWhole();
+    Child* dead = nullptr;
+    for (Child& c : children_) {
+      if (!c.down && !c.process->running()) dead = &c;
     }
     if (dead != nullptr && !dead->host.empty() &&
         dead->process->wait_exit(1s).value_or(-1) == 255) {
@@ -692,12 +756,14 @@ int Run::Supervise(bool in_process, const std::string& time_driver) {
     }
     if (dead != nullptr) {
       // A time driver that ends by itself with success (the sim at its end
-      // time) ends the run; any other exit is a failure.
+      // time) ends the run; a service with restarts left starts again; any
+      // other exit is a failure.
       const int status = dead->process->wait_exit(1s).value_or(-1);
       if (status == 0 && dead->drives_time) {
         why = dead->name + " finished";
         break;
       }
+      if (Restartable(*dead, status)) continue;
       std::cerr << "\ndirex: error: " << Where(*dead) << " exited with status " << status
                 << "; last lines of its log:\n"
                 << dead->process->tail(15);
@@ -705,6 +771,7 @@ int Run::Supervise(bool in_process, const std::string& time_driver) {
       code = 1;
       break;
     }
+    if (paused_for_restart_) last_progress = Clock::now();  // the sim holds on purpose
     if (Clock::now() - last_progress > 30s && !time_driver.empty()) {
       std::cerr << "\ndirex: error: simulated time stuck at " << t << " s for 30 s" << std::endl;
       why = "no progress";
@@ -719,11 +786,143 @@ int Run::Supervise(bool in_process, const std::string& time_driver) {
   return code == 0 && failures > 0 ? 1 : code;
 }
 
+double Run::SinceLoop() const {
+  return std::chrono::duration<double>(Clock::now() - loop_start_).count();
+}
+
+std::string StatusText(int status) {
+  if (status > 128 && status < 128 + 65) {
+    const char* name = sigabbrev_np(status - 128);
+    return "signal " + std::to_string(status - 128) + " (SIG" + (name ? name : "?") + ")";
+  }
+  return "status " + std::to_string(status);
+}
+
+// A failed child with restarts left is marked down and restarts after its
+// back-off (restart.h); in lock-step the sim holds (PAUSE) while a writer of
+// `motors` is down. False: its exit ends the run.
+bool Run::Restartable(Child& c, int status) {
+  if (!c.budget || status == 0 || c.lost) return false;
+  const double ran = std::chrono::duration<double>(Clock::now() - c.started).count();
+  const std::optional<double> delay = c.budget->next_delay(ran);
+  if (!delay) {
+    if (c.budget->rule().on_failure) {
+      std::cerr << "\ndirex: error: " << Where(c) << " failed again after "
+                << c.budget->restarts() << " restart(s) (restart.max_restarts)" << std::endl;
+    }
+    return false;
+  }
+  Outage o;
+  o.name = c.name;
+  o.pid = c.process->pid();
+  o.status = status;
+  o.restart = c.budget->restarts();
+  o.died_s = SinceLoop();
+  o.died_steps = SimSteps(false, time_driver_);
+  o.delay_s = *delay;
+  std::cerr << "\ndirex: restart: " << Where(c) << " (pid " << o.pid << ") ended with "
+            << StatusText(status) << " at " << std::fixed << std::setprecision(2) << o.died_s
+            << " s (sim step about " << o.died_steps << "); restart " << o.restart << " of "
+            << c.budget->rule().max_restarts << " in " << *delay << " s" << std::defaultfloat
+            << "\n"
+            << c.process->tail(3) << std::flush;
+  c.outage = outages_.size();
+  outages_.push_back(o);
+  c.down = true;
+  c.awaiting_ready = true;
+  c.restart_at = Clock::now() + std::chrono::duration_cast<Clock::duration>(
+                                    std::chrono::duration<double>(*delay));
+  if (c.drives_motors && spec_.time_mode() == LOCK_STEP && !paused_for_restart_ &&
+      !time_driver_.empty()) {
+    // The sim holds at the step it is on: it takes no step without its driver.
+    SimControl pause;
+    pause.set_command(SimControl::PAUSE);
+    control_->publish(pause);
+    paused_for_restart_ = true;
+    std::cerr << "direx: restart: the sim holds (lock-step) until " << c.name << " is back"
+              << std::endl;
+  }
+  return true;
+}
+
+void Run::Relaunch(Child& c) {
+  {
+    // The log goes on in the same file, after a line that says why.
+    std::ofstream log(c.log, std::ios::app);
+    log << "--- direx: restart " << c.budget->restarts() << " of " << c.name << " ---\n";
+  }
+  std::error_code ec;
+  c.log_offset = static_cast<size_t>(fs::file_size(c.log, ec));
+  c.key.clear();
+  c.started = Clock::now();
+  try {
+    c.process = Launch(c.host, c.program, c.args, c.log);
+  } catch (const std::exception& e) {
+    std::cerr << "direx: error: cannot restart " << Where(c) << ": " << e.what() << std::endl;
+    c.restart_at = Clock::now() + 1s;
+    return;
+  }
+  c.down = false;
+  Outage& o = outages_[c.outage];
+  o.restarted_s = SinceLoop();
+  o.new_pid = c.process->pid();
+  std::cerr << "direx: restart: started " << Where(c) << " again (pid " << o.new_pid << ")"
+            << std::endl;
+}
+
+// Lock-step: once every writer of `motors` is back and the sim has matched
+// exactly the live ones (a dead writer's participant still owns the topic
+// until its lease ends), the sim goes on.
+void Run::ResumeIfWhole() {
+  if (!paused_for_restart_) return;
+  size_t drivers = 0;
+  for (const Child& c : children_) {
+    if (!c.drives_motors) continue;
+    if (c.down || c.awaiting_ready) return;
+    ++drivers;
+  }
+  const std::map<std::string, Health> health = HealthByName();
+  const auto sim = health.find(time_driver_);
+  if (sim == health.end()) return;
+  for (const EndpointMatch& e : sim->second.endpoints()) {
+    if (e.topic() == "motors" && !e.writer() && e.matched() != drivers) return;
+  }
+  SimControl resume;
+  resume.set_command(SimControl::RESUME);
+  control_->publish(resume);
+  paused_for_restart_ = false;
+  std::cerr << "direx: restart: the sim goes on (every driver is back)" << std::endl;
+}
+
+nlohmann::json Run::OutagesJson() const {
+  nlohmann::json list = nlohmann::json::array();
+  for (const Outage& o : outages_) {
+    list.push_back({{"service", o.name},
+                    {"pid", o.pid},
+                    {"exit", StatusText(o.status)},
+                    {"restart", o.restart},
+                    {"died_s", o.died_s},
+                    {"died_sim_steps", o.died_steps},
+                    {"backoff_s", o.delay_s},
+                    {"restarted_s", o.restarted_s},
+                    {"new_pid", o.new_pid},
+                    {"ready_s", o.ready_s},
+                    {"ready_sim_steps", o.ready_steps}});
+  }
+  return list;
+}
+
 // SIGTERM in reverse start order (the time driver first, the recorder last).
 int Run::StopAll(const std::string& why) {
   std::cerr << "\ndirex: stopping (" << why << ")" << std::endl;
   int failures = 0;
   for (auto it = children_.rbegin(); it != children_.rend(); ++it) {
+    if (it->down) {
+      // Failed and waiting for its restart: its exit is in the log already.
+      std::cerr << "direx: " << Where(*it) << " was down (restart " << it->budget->restarts()
+                << " pending) at the stop" << std::endl;
+      continue;
+    }
     if (it->lost) {
       // Unreachable: its host stops it when the connection times out (remote.h).
       it->process->signal(SIGKILL);
@@ -760,7 +959,12 @@ void Run::WriteServices(double wall_s, const std::string& outcome) {
     services[name] = std::map<std::string, uint64_t>(h.counters().begin(), h.counters().end());
   }
   std::ofstream(run_dir_ + "/services.json")
-      << nlohmann::json{{"wall_s", wall_s}, {"outcome", outcome}, {"services", services}}.dump(2)
+      << nlohmann::json{{"wall_s", wall_s},
+                        {"outcome", outcome},
+                        {"services", services},
+                        {"sim_steps", SimSteps(in_process_, time_driver_)},
+                        {"restarts", OutagesJson()}}
+             .dump(2)
       << std::endl;
 }
 
@@ -779,9 +983,21 @@ void Run::Summarise(double wall_s, const std::string& bin_dir) {
     }
   }
   std::ofstream(run_dir_ + "/services.json")
-      << nlohmann::json{{"wall_s", wall_s}, {"outcome", outcome_}, {"services", services}}.dump(2)
+      << nlohmann::json{{"wall_s", wall_s},
+                        {"outcome", outcome_},
+                        {"services", services},
+                        {"sim_steps", SimSteps(in_process_, time_driver_)},
+                        {"restarts", OutagesJson()}}
+             .dump(2)
       << std::endl;
   const std::string monitor = bin_dir + "/direx-monitor";
+  if (!outages_.empty()) {
+    std::map<std::string, int> per;
+    for (const Outage& o : outages_) ++per[o.name];
+    std::cerr << "direx: " << outages_.size() << " restart(s):";
+    for (const auto& [name, n] : per) std::cerr << " " << name << " x" << n;
+    std::cerr << std::endl;
+  }
   if (!fs::exists(run_dir_ + "/recording.mcap") || !fs::exists(monitor)) return;
   Process report(monitor, {"report", run_dir_}, run_dir_ + "/logs/report.log");
   const auto rc = report.wait_exit(5min);
@@ -797,8 +1013,19 @@ void Run::Summarise(double wall_s, const std::string& bin_dir) {
   }
   try {
     std::ifstream in(run_dir_ + "/run_summary.json");
-    for (const auto& r : nlohmann::json::parse(in)["robots"])
-      std::cerr << "direx: " << r.dump() << std::endl;
+    const nlohmann::json summary = nlohmann::json::parse(in);
+    for (const auto& r : summary["robots"]) std::cerr << "direx: " << r.dump() << std::endl;
+    // What a restarted service cost: each gap of the recording set (monitor/gaps.h).
+    if (summary.contains("recording")) {
+      const auto& rec = summary["recording"];
+      const auto segments = rec.find("segments");
+      const auto gaps = rec.find("gaps");
+      if (segments != rec.end() && gaps != rec.end()) {
+        std::cerr << "direx: recording: " << segments->dump() << " segment(s), " << gaps->size()
+                  << " gap(s)" << std::endl;
+        for (const auto& g : *gaps) std::cerr << "direx: gap: " << g.dump() << std::endl;
+      }
+    }
   } catch (const std::exception& e) {
     std::cerr << "direx: could not read run_summary.json: " << e.what() << std::endl;
   }
@@ -813,6 +1040,8 @@ int Run::Execute(const std::vector<Planned>& plan, bool in_process, const std::s
   for (const Planned& p : plan) {
     if (p.placement.drives_time) time_driver = p.placement.name;
   }
+  time_driver_ = time_driver;
+  in_process_ = in_process;
   std::vector<Planned> processes = plan;
   if (in_process) {
     std::string error;
@@ -837,6 +1066,13 @@ int Run::Execute(const std::vector<Planned>& plan, bool in_process, const std::s
             << std::endl;
   const auto loop_started = Clock::now();
   code = Supervise(in_process, time_driver);
+  if (!outages_.empty()) {
+    // Each killed service left its shared-memory files behind (issue 15).
+    const ShmCleanResult shm = clean_stale_shared_memory();
+    if (shm.removed > 0)
+      std::cerr << "direx: removed " << shm.removed
+                << " shared-memory files of the services that were killed" << std::endl;
+  }
   // The loop alone (start-up and shutdown aside): what benchmarks compare.
   const double dt = spec_.sim().control_dt() > 0 ? spec_.sim().control_dt() : 0.01;
   std::cerr << "direx: " << static_cast<double>(SimSteps(in_process, time_driver)) * dt
@@ -951,6 +1187,25 @@ int RunCommand(const Options& o) {
     for (const std::string& w : wiring) std::cerr << "direx: error: " << w << std::endl;
     if (!error.empty()) std::cerr << "direx: error: " << error << std::endl;
     return 2;
+  }
+  // Restart policies: the time driver is never restarted (restart.h).
+  std::vector<std::string> restart_errors = check_restart(spec);
+  bool restarts = spec.restart().mode() == RestartPolicy::ON_FAILURE;
+  for (const Planned& p : plan) {
+    restarts = restarts || p.restart.mode() == RestartPolicy::ON_FAILURE;
+    if (p.placement.drives_time && p.restart.mode() == RestartPolicy::ON_FAILURE) {
+      restart_errors.push_back("service '" + p.placement.name +
+                               "': restart.mode = ON_FAILURE: the time driver is never restarted "
+                               "(its state is the run's time)");
+    }
+  }
+  if (!restart_errors.empty()) {
+    for (const std::string& e : restart_errors) std::cerr << "direx: error: " << e << std::endl;
+    return 2;
+  }
+  if (restarts && o.in_process) {
+    std::cerr << "direx: note: --in-process: the restart policies do not apply (one process)"
+              << std::endl;
   }
   if (o.check) return 0;
 

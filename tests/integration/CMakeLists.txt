@@ -53,3 +53,16 @@ add_dependencies(security_test direx direx-sim direx-controller direx-monitor di
 direx_test(hosts_test hosts_test.cc DEPS direx_test_support LABELS integration)
 target_link_libraries(hosts_test PRIVATE direx_mcap direx_idl)
 add_dependencies(hosts_test direx direx-node direx-sim direx-controller direx-monitor)
+
+# Supervision (docs/runtime.md): restarts, a sim that holds, the recorder's
+# segments; chaos: random SIGKILLs of a free-running run (the 10-minute one is `long`).
+direx_test(supervision_test supervision_test.cc DEPS direx_test_support nlohmann_json::nlohmann_json
+           LABELS integration)
+direx_test(chaos_test chaos_test.cc DEPS direx_test_support nlohmann_json::nlohmann_json
+           LABELS integration)
+direx_test(chaos_long_test chaos_test.cc DEPS direx_test_support nlohmann_json::nlohmann_json
+           LABELS long)
+target_compile_definitions(chaos_long_test PRIVATE DIREX_CHAOS_LONG)
+foreach(t supervision_test chaos_test chaos_long_test)
+  add_dependencies(${t} direx direx-sim direx-controller direx-monitor)
+endforeach()

@@ -7,7 +7,12 @@ built from the schema records' FileDescriptorSets, and prints one JSON object
 with per-topic counts. Works on truncated files: stops at the first
 incomplete record.
 
-    /usr/bin/python3 read_mcap.py FILE
+    /usr/bin/python3 read_mcap.py FILE [FILE ...] [--steps]
+
+With several files (the segments of a run's recording set) the counts are
+summed. With --steps, "steps" holds per topic and robot the sim steps
+(SensorSample.step, PoseFrame.step) of the decoded messages, merged over the
+files, as sorted inclusive ranges [[first, last], ...].
 """
 import json
 import struct
@@ -34,6 +39,7 @@ class Reader:
         self.channels = {}
         self.topics = {}
         self.total = 0
+        self.steps = None  # {topic: {robot: set(step)}} with --steps
 
     def string(self, b, pos):
         (n,) = struct.unpack_from("<I", b, pos)
@@ -73,10 +79,16 @@ class Reader:
             t["decoded"] += 1
             if "tick" in msg.DESCRIPTOR.fields_by_name:
                 t["tick_sum"] = str(int(t["tick_sum"]) + msg.tick)
+            fields = msg.DESCRIPTOR.fields_by_name
+            if self.steps is not None and "step" in fields and "robot_id" in fields:
+                robots = self.steps.setdefault(topic, {})
+                robots.setdefault(msg.robot_id, set()).add(msg.step)
         except Exception:  # a payload that is not the channel's type
             t["decode_errors"] += 1
 
     def read(self, b):
+        # Each file of a set has its own ids.
+        self.schemas, self.channels = {}, {}
         if b[:8] != MAGIC:
             raise ValueError("not an MCAP file")
         pos = 8
@@ -120,17 +132,39 @@ class Reader:
         return False
 
 
+def ranges(steps):
+    out = []
+    for s in sorted(steps):
+        if out and s == out[-1][1] + 1:
+            out[-1][1] = s
+        else:
+            out.append([s, s])
+    return out
+
+
 def main():
-    with open(sys.argv[1], "rb") as f:
-        data = f.read()
+    files = [a for a in sys.argv[1:] if a != "--steps"]
     r = Reader()
-    out = {"mode": "python", "complete": False, "error": None}
-    try:
-        out["complete"] = r.read(data)
-    except Exception as e:  # report, do not crash: the C++ test reads this
-        out["error"] = repr(e)
+    if "--steps" in sys.argv[1:]:
+        r.steps = {}
+    out = {"mode": "python", "complete": False, "error": None, "files": []}
+    for name in files:
+        with open(name, "rb") as f:
+            data = f.read()
+        entry = {"file": name, "complete": False, "error": None}
+        try:
+            entry["complete"] = r.read(data)
+        except Exception as e:  # report, do not crash: the C++ test reads this
+            entry["error"] = repr(e)
+        out["files"].append(entry)
+    out["complete"] = all(e["complete"] for e in out["files"])
+    errors = [e["error"] for e in out["files"] if e["error"]]
+    out["error"] = "; ".join(errors) if errors else None
     out["total"] = r.total
     out["topics"] = r.topics
+    if r.steps is not None:
+        out["steps"] = {topic: {str(robot): ranges(s) for robot, s in robots.items()}
+                        for topic, robots in r.steps.items()}
     print(json.dumps(out))
 
 
