@@ -265,24 +265,33 @@ nlohmann::json summarize_run(const std::string& run_dir, const ExperimentSpec& s
                             {"robots", robots}};
   if (!recording.is_null()) {
     summary["recording"] = recording;
+    // A field as text ("" if absent); dump(), not get<>(): GCC 12 sees a null
+    // pointer in nlohmann's inlined arithmetic conversions.
+    auto text = [](const nlohmann::json& j, const char* key) -> std::string {
+      const auto it = j.find(key);
+      if (it == j.end()) return "";
+      return it->is_string() ? it->get_ref<const std::string&>() : it->dump();
+    };
     md << "\n## Gaps (recording set)\n\n"
-       << recording.value("segments", 0)
+       << text(recording, "segments")
        << " segment(s). Samples the sim published that no segment holds, and runs of at least "
-       << recording.value("held_min_run", 0)
+       << text(recording, "held_min_run")
        << " steps the sim took with the last command held (its driver was down), by the "
           "sim's step (monitor/gaps.h).\n\n";
-    if (recording["gaps"].empty() && recording["held"].empty()) {
+    const auto gaps = recording.find("gaps");
+    const auto held = recording.find("held");
+    if ((gaps == recording.end() || gaps->empty()) && (held == recording.end() || held->empty())) {
       md << "None.\n";
     } else {
       md << "| kind | topic | robot | from step | to step | samples | from t (s) | to t (s) |\n"
             "|---|---|---|---|---|---|---|---|\n";
-      for (const char* kind : {"gaps", "held"}) {
-        for (const auto& g : recording[kind]) {
-          md << "| " << (std::string(kind) == "gaps" ? "missing" : "held") << " | "
-             << g.value("topic", "") << " | " << g.value("robot", 0) << " | "
-             << g.value("from_step", 0) << " | " << g.value("to_step", 0) << " | "
-             << g.value("samples", 0) << " | " << g.value("from_t", 0.0) << " | "
-             << g.value("to_t", 0.0) << " |\n";
+      for (const auto& [kind, list] : {std::pair{"missing", gaps}, std::pair{"held", held}}) {
+        if (list == recording.end()) continue;
+        for (const auto& g : *list) {
+          md << "| " << kind << " | " << text(g, "topic") << " | " << text(g, "robot") << " | "
+             << text(g, "from_step") << " | " << text(g, "to_step") << " | "
+             << text(g, "samples") << " | " << text(g, "from_t") << " | " << text(g, "to_t")
+             << " |\n";
         }
       }
     }

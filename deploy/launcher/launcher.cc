@@ -323,8 +323,8 @@ class Run {
   std::string outcome_ = "completed";
   std::vector<Outage> outages_;
   std::string time_driver_;
-  bool paused_for_restart_ = false;
-  bool in_process_ = false;  // lock-step: the sim holds while a driver is down
+  bool paused_for_restart_ = false;  // lock-step: the sim holds while a driver is down
+  bool in_process_ = false;
 };
 
 bool Run::Connect() {
