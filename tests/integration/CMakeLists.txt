@@ -65,4 +65,6 @@ direx_test(chaos_long_test chaos_test.cc DEPS direx_test_support nlohmann_json::
 target_compile_definitions(chaos_long_test PRIVATE DIREX_CHAOS_LONG)
 foreach(t supervision_test chaos_test chaos_long_test)
   add_dependencies(${t} direx direx-sim direx-controller direx-monitor)
+  # GCC 12 sees possible null pointers in nlohmann's inlined conversions.
+  target_compile_options(${t} PRIVATE -Wno-null-dereference)
 endforeach()
