@@ -263,6 +263,7 @@ class Run {
     Clock::time_point restart_at;
     bool awaiting_ready = false;  // restarted, not READY yet
     size_t outage = 0;            // its current outage in outages_
+    bool shm_off = false;         // restarted without shared memory (Relaunch)
   };
   // One failure of a service and its restart, for the log and services.json.
   struct Outage {
@@ -850,6 +851,14 @@ void Run::Relaunch(Child& c) {
     // The log goes on in the same file, after a line that says why.
     std::ofstream log(c.log, std::ios::app);
     log << "--- direx: restart " << c.budget->restarts() << " of " << c.name << " ---\n";
+  }
+  if (c.host.empty() && !spec_.network().disable_shm() && !c.shm_off) {
+    // Fast DDS 2.9 (eProsima/Fast-DDS#4728): a new participant that takes
+    // the killed one's shared-memory port removes it as a zombie and makes a
+    // new one, while its peers go on writing into the removed segment: it
+    // would never hear from them. Over UDP (loopback) it starts clean.
+    c.args.insert(c.args.end(), {"--set", "network.disable_shm=true"});
+    c.shm_off = true;
   }
   std::error_code ec;
   c.log_offset = static_cast<size_t>(fs::file_size(c.log, ec));
