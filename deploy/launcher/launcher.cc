@@ -326,6 +326,7 @@ class Run {
   std::string time_driver_;
   bool paused_for_restart_ = false;  // lock-step: the sim holds while a driver is down
   bool in_process_ = false;
+  std::vector<Expectation> expected_;  // the start barrier's, for a restart in lock-step
 };
 
 bool Run::Connect() {
@@ -631,6 +632,7 @@ int Run::Barrier(const std::vector<Planned>& plan) {
     drivers += p.placement.drives_time ? 1 : 0;
   }
   const std::vector<Expectation> expected = ExpectedMatches(placements);
+  expected_ = expected;
   const auto deadline = Clock::now() + 30s;
   std::vector<std::string> pending;
   while (true) {
@@ -890,7 +892,11 @@ void Run::ResumeIfWhole() {
     if (c.down || c.awaiting_ready) return;
     ++drivers;
   }
-  const std::map<std::string, Health> health = HealthByName();
+  std::map<std::string, Health> health = HealthByName();
+  // The restarted driver has matched the sim (and every other peer) again...
+  add_endpoints(bus_->local_endpoints(), health["launcher"]);
+  if (!Unmatched(expected_, health).empty()) return;
+  // ... and the dead one is gone.
   const auto sim = health.find(time_driver_);
   if (sim == health.end()) return;
   for (const EndpointMatch& e : sim->second.endpoints()) {

@@ -160,15 +160,16 @@ TEST(Supervision, NeverPolicyEndsTheRunAndASpentBudgetToo) {
 TEST(Supervision, TheTimeDriverIsNeverRestarted) {
   const fs::path dir = Dir("supervise_sim");
   std::ofstream(dir / "spec.pbtxt")
-      << "services { name: \"controller\" binary: \"direx-controller\" }\n"
+      << "controller { drive_motors: true }\n"
+         "services { name: \"controller\" binary: \"direx-controller\" }\n"
          "services { name: \"sim\" binary: \"direx-sim\" restart { mode: ON_FAILURE } }\n";
   Process direx(binary("direx"), {"run", (dir / "spec.pbtxt").string(), "--runs-dir",
                                   (dir / "runs").string(), "--set", Domain()});
   EXPECT_EQ(direx.wait_exit(60s).value_or(-1), 2) << direx.describe();
   EXPECT_THAT(direx.stderr_text(), HasSubstr("service 'sim': restart.mode = ON_FAILURE"));
   EXPECT_FALSE(fs::exists(dir / "runs"));
-  Process bad(binary("direx"), {"run", "--check", "--set", "restart.backoff_s=3", "--set",
-                                "restart.backoff_max_s=1"});
+  Process bad(binary("direx"), {"run", "--check", "--set", "controller.drive_motors=true", "--set",
+                                "restart.backoff_s=3", "--set", "restart.backoff_max_s=1"});
   EXPECT_EQ(bad.wait_exit(60s).value_or(-1), 2) << bad.describe();
   EXPECT_THAT(bad.stderr_text(), HasSubstr("restart.backoff_max_s = 1: must be >= restart"));
 }
