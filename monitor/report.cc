@@ -284,8 +284,9 @@ ReportResult WriteReport(const std::string& run_dir_arg, const ReportOptions& op
                                        segments.size() > 1 ? &seen : nullptr);
       if (!scan.complete) {
         result.recording_truncated = true;
-        truncated += (truncated.empty() ? "" : "; ") + fs::path(segment).filename().string() +
-                     " up to its last complete record: " + scan.stop_reason;
+        truncated += (truncated.empty() ? "" : "; ") +
+                     (segments.size() > 1 ? fs::path(segment).filename().string() + ": " : "") +
+                     scan.stop_reason;
       }
     }
     metrics.Finish();
@@ -296,7 +297,8 @@ ReportResult WriteReport(const std::string& run_dir_arg, const ReportOptions& op
                             " later segment(s) (the recorder was restarted)";
     source_note += ", " + std::to_string(result.messages) + " messages over " +
                    Num(metrics.duration_s()) + " s";
-    if (!truncated.empty()) source_note += " (read " + truncated + ")";
+    if (!truncated.empty())
+      source_note += " (read up to the last complete record: " + truncated + ")";
     if (!fs::exists(summary_json)) std::ofstream(summary_json) << summary.dump(2) << '\n';
   } else {
     result.source = "metrics.csv";

@@ -327,6 +327,7 @@ class Run {
   bool paused_for_restart_ = false;  // lock-step: the sim holds while a driver is down
   bool in_process_ = false;
   std::vector<Expectation> expected_;  // the start barrier's, for a restart in lock-step
+  double driver_died_s_ = 0;            // the last failure of a driver that paused the sim
 };
 
 bool Run::Connect() {
@@ -835,6 +836,7 @@ bool Run::Restartable(Child& c, int status) {
   c.awaiting_ready = true;
   c.restart_at = Clock::now() + std::chrono::duration_cast<Clock::duration>(
                                     std::chrono::duration<double>(*delay));
+  if (c.drives_motors) driver_died_s_ = o.died_s;
   if (c.drives_motors && spec_.time_mode() == LOCK_STEP && !paused_for_restart_ &&
       !time_driver_.empty()) {
     // The sim holds at the step it is on: it takes no step without its driver.
@@ -886,6 +888,11 @@ void Run::Relaunch(Child& c) {
 // until its lease ends), the sim goes on.
 void Run::ResumeIfWhole() {
   if (!paused_for_restart_) return;
+  // Until the dead writer's participant lease has ended, the sim's reader may
+  // still count it (and give it the topic): a command the new one sent for
+  // the step the sim waits on would be dropped, and it answers each step once.
+  const double lease_s = resolved_network(spec_.network()).participant_lease_s();
+  if (SinceLoop() < driver_died_s_ + 1.5 * lease_s + 0.5) return;
   size_t drivers = 0;
   for (const Child& c : children_) {
     if (!c.drives_motors) continue;

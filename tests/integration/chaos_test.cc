@@ -41,9 +41,11 @@ namespace fs = std::filesystem;
 #ifdef DIREX_CHAOS_LONG
 constexpr double kDurationS = 600;
 constexpr double kMinIntervalS = 5, kMaxIntervalS = 20;
+constexpr const char* kDir = "chaos_long";
 #else
 constexpr double kDurationS = 45;
 constexpr double kMinIntervalS = 3, kMaxIntervalS = 8;
+constexpr const char* kDir = "chaos_short";
 #endif
 
 std::string ReadFile(const fs::path& path) {
@@ -117,7 +119,7 @@ TEST(Chaos, FreeRunningRunSurvivesRandomKills) {
                             ? std::strtoull(std::getenv("DIREX_CHAOS_SEED"), nullptr, 10)
                             : 15;
   std::cerr << "chaos seed " << seed << " (repeat with DIREX_CHAOS_SEED=" << seed << ")\n";
-  const fs::path dir = fs::path(::testing::TempDir()) / "chaos";
+  const fs::path dir = fs::path(::testing::TempDir()) / kDir;
   fs::remove_all(dir);
   fs::create_directories(dir);
   // Two robots, a controller for each, the recorder and the sim, at real time.
