@@ -54,7 +54,10 @@ fs::path WriteSpec(const fs::path& dir, double duration_s, const std::string& re
       << duration_s
       << "\n"
          "robots { id: 0 kind: SPHERE }\n"
-         "sim { lockstep_timeout_s: 60 }\n"
+         // A restarted driver that matches while the sim waits on the dead one's step
+         // is not seen as a writer lost (docs/runtime.md, Supervision): the wait
+         // ends at this timeout then.
+         "sim { lockstep_timeout_s: 2 }\n"
          "controller { form: MOTOR_SPACE drive_motors: true }\n"
          "network { participant_lease_s: 2 }\n"
          "services { name: \"monitor\" binary: \"direx-monitor\" args: \"record\" }\n"
@@ -128,9 +131,10 @@ TEST(Supervision, LockStepSimHoldsWhileItsKilledControllerRestarts) {
   json& recording = summary["recording"];
   EXPECT_EQ(recording["segments"], 1);
   EXPECT_TRUE(recording["gaps"].empty()) << recording.dump(2);
-  // The sim held at most the step its wait ended on (the writer's loss), not the outage.
-  EXPECT_LE(recording["held_steps"]["0"].get<int>(), 1) << recording.dump(2);
-  EXPECT_LE(services["services"]["sim"].value("lockstep_miss", 0), 1);
+  // The sim held the steps its waits ended on (the writer's loss, the ownership's
+  // hand-over), not the outage.
+  EXPECT_LE(recording["held_steps"]["0"].get<int>(), 3) << recording.dump(2);
+  EXPECT_LE(services["services"]["sim"].value("lockstep_miss", 0), 3);
   EXPECT_THAT(ReadFile(run / "logs" / "controller.log"),
               HasSubstr("--- direx: restart 1 of controller ---"));
 }
