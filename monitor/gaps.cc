@@ -89,12 +89,8 @@ nlohmann::json GapFinder::Report(uint64_t sim_steps, int segments) const {
   nlohmann::json held_steps = nlohmann::json::object();
   for (const auto& [robot, steps] : sensors_)
     held_steps[std::to_string(robot)] = Sorted(steps.held).size();
-  return {{"segments", segments},
-          {"sim_steps", sim_steps},
-          {"gaps", gaps},
-          {"held", held},
-          {"held_steps", held_steps},
-          {"held_min_run", kMinHeldRun}};
+  return {{"segments", segments}, {"sim_steps", sim_steps},   {"gaps", gaps},
+          {"held", held},         {"held_steps", held_steps}, {"held_min_run", kMinHeldRun}};
 }
 
 nlohmann::json find_gaps(const std::string& run_dir, double control_dt, uint32_t pose_decimation) {
@@ -104,15 +100,15 @@ nlohmann::json find_gaps(const std::string& run_dir, double control_dt, uint32_t
   PoseFrame poses;
   for (const std::string& path : segments) {
     mcap::Reader reader(path);
-    reader.Scan([&](const mcap::Channel& channel, const mcap::Schema*,
-                    const mcap::MessageView& message) {
-      const auto size = static_cast<int>(message.data.size());
-      if (channel.topic == "sensors" && sensors.ParseFromArray(message.data.data(), size)) {
-        finder.on_sensors(sensors);
-      } else if (channel.topic == "poses" && poses.ParseFromArray(message.data.data(), size)) {
-        finder.on_poses(poses);
-      }
-    });
+    reader.Scan(
+        [&](const mcap::Channel& channel, const mcap::Schema*, const mcap::MessageView& message) {
+          const auto size = static_cast<int>(message.data.size());
+          if (channel.topic == "sensors" && sensors.ParseFromArray(message.data.data(), size)) {
+            finder.on_sensors(sensors);
+          } else if (channel.topic == "poses" && poses.ParseFromArray(message.data.data(), size)) {
+            finder.on_poses(poses);
+          }
+        });
   }
   // The launcher's count of the sim's steps, when the run had one.
   uint64_t sim_steps = 0;

@@ -289,9 +289,8 @@ nlohmann::json summarize_run(const std::string& run_dir, const ExperimentSpec& s
         if (list == recording.end()) continue;
         for (const auto& g : *list) {
           md << "| " << kind << " | " << text(g, "topic") << " | " << text(g, "robot") << " | "
-             << text(g, "from_step") << " | " << text(g, "to_step") << " | "
-             << text(g, "samples") << " | " << text(g, "from_t") << " | " << text(g, "to_t")
-             << " |\n";
+             << text(g, "from_step") << " | " << text(g, "to_step") << " | " << text(g, "samples")
+             << " | " << text(g, "from_t") << " | " << text(g, "to_t") << " |\n";
         }
       }
     }

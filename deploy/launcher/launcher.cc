@@ -74,7 +74,7 @@ struct Planned {
   std::string binary;             // path
   std::vector<std::string> args;  // without --spec
   std::vector<uint32_t> robots;
-  std::string host;  // a name in spec.hosts; empty = this machine
+  std::string host;       // a name in spec.hosts; empty = this machine
   RestartPolicy restart;  // the service's own (DEFAULT: the run's)
 };
 
@@ -270,8 +270,8 @@ class Run {
     std::string name;
     int pid = 0;
     int status = 0;
-    uint32_t restart = 0;  // 1 for its first restart
-    double died_s = 0;     // wall seconds since the run's loop began
+    uint32_t restart = 0;     // 1 for its first restart
+    double died_s = 0;        // wall seconds since the run's loop began
     uint64_t died_steps = 0;  // the sim's steps then, from its last heartbeat
     double delay_s = 0;
     double restarted_s = -1;  // -1: not restarted (the run ended first)
@@ -327,7 +327,7 @@ class Run {
   bool paused_for_restart_ = false;  // lock-step: the sim holds while a driver is down
   bool in_process_ = false;
   std::vector<Expectation> expected_;  // the start barrier's, for a restart in lock-step
-  double driver_died_s_ = 0;            // the last failure of a driver that paused the sim
+  double driver_died_s_ = 0;           // the last failure of a driver that paused the sim
 };
 
 bool Run::Connect() {
@@ -811,8 +811,8 @@ bool Run::Restartable(Child& c, int status) {
   const std::optional<double> delay = c.budget->next_delay(ran);
   if (!delay) {
     if (c.budget->rule().on_failure) {
-      std::cerr << "\ndirex: error: " << Where(c) << " failed again after "
-                << c.budget->restarts() << " restart(s) (restart.max_restarts)" << std::endl;
+      std::cerr << "\ndirex: error: " << Where(c) << " failed again after " << c.budget->restarts()
+                << " restart(s) (restart.max_restarts)" << std::endl;
     }
     return false;
   }
@@ -834,8 +834,8 @@ bool Run::Restartable(Child& c, int status) {
   outages_.push_back(o);
   c.down = true;
   c.awaiting_ready = true;
-  c.restart_at = Clock::now() + std::chrono::duration_cast<Clock::duration>(
-                                    std::chrono::duration<double>(*delay));
+  c.restart_at = Clock::now() +
+                 std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(*delay));
   if (c.drives_motors) driver_died_s_ = o.died_s;
   if (c.drives_motors && spec_.time_mode() == LOCK_STEP && !paused_for_restart_ &&
       !time_driver_.empty()) {

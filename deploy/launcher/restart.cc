@@ -36,9 +36,9 @@ std::vector<std::string> check_restart(const ExperimentSpec& spec) {
 std::optional<double> RestartBudget::next_delay(double ran_s) {
   if (!rule_.on_failure || restarts_ >= rule_.max_restarts) return std::nullopt;
   if (ran_s >= rule_.stable_s) quick_failures_ = 0;
-  const double delay =
-      std::min(rule_.backoff_max_s,
-               rule_.backoff_s * std::pow(2.0, static_cast<double>(std::min(quick_failures_, 60u))));
+  const double delay = std::min(
+      rule_.backoff_max_s,
+      rule_.backoff_s * std::pow(2.0, static_cast<double>(std::min(quick_failures_, 60u))));
   ++quick_failures_;
   ++restarts_;
   return delay;

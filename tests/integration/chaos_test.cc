@@ -139,10 +139,10 @@ TEST(Chaos, FreeRunningRunSurvivesRandomKills) {
          "services { name: \"monitor\" binary: \"direx-monitor\" args: \"record\" }\n"
          "services { name: \"controller\" binary: \"direx-controller\" instances: 2 }\n"
          "services { name: \"sim\" binary: \"direx-sim\" }\n";
-  Process direx(binary("direx"),
-                {"run", (dir / "spec.pbtxt").string(), "--runs-dir", (dir / "runs").string(),
-                 "--set", "domain_id=" + std::to_string(direx::testing::unique_domain_id()),
-                 "--quiet"});
+  Process direx(
+      binary("direx"),
+      {"run", (dir / "spec.pbtxt").string(), "--runs-dir", (dir / "runs").string(), "--set",
+       "domain_id=" + std::to_string(direx::testing::unique_domain_id()), "--quiet"});
   ASSERT_TRUE(direx.wait_for_stderr("services ready", 120s)) << direx.describe();
   const auto started = std::chrono::steady_clock::now();
   auto since = [&] {
@@ -183,8 +183,8 @@ TEST(Chaos, FreeRunningRunSurvivesRandomKills) {
     EXPECT_THAT(log, ::testing::HasSubstr("(pid " + std::to_string(k.pid) +
                                           ") ended with signal 9 (SIGKILL)"))
         << k.command;
-    for (const char* name : {"direx-monitor", "direx-controller --robots 0",
-                             "direx-controller --robots 1"})
+    for (const char* name :
+         {"direx-monitor", "direx-controller --robots 0", "direx-controller --robots 1"})
       if (k.command.find(name) != std::string::npos) ++per_component[name];
   }
   const std::regex restart_line("direx: restart: .* ended with ([^\\n]*) at");
@@ -209,7 +209,8 @@ TEST(Chaos, FreeRunningRunSurvivesRandomKills) {
   std::string files;
   int segments = 0;
   for (int i = 0;; ++i) {
-    const fs::path f = run / (i == 0 ? "recording.mcap" : "recording-" + std::to_string(i) + ".mcap");
+    const fs::path f =
+        run / (i == 0 ? "recording.mcap" : "recording-" + std::to_string(i) + ".mcap");
     if (!fs::exists(f)) break;
     files += " '" + f.string() + "'";
     ++segments;
@@ -226,12 +227,12 @@ TEST(Chaos, FreeRunningRunSurvivesRandomKills) {
   ASSERT_EQ(::pclose(pipe), 0) << printed;
   json python = json::parse(printed);
   EXPECT_TRUE(python["error"].is_null()) << python["error"];
-  for (const auto& [topic, t] : python["topics"].items())
-    EXPECT_EQ(t["decode_errors"], 0) << topic;
+  for (const auto& [topic, t] : python["topics"].items()) EXPECT_EQ(t["decode_errors"], 0) << topic;
 
   // Every sample the sim published: recorded, or inside a reported gap, never both.
   uint64_t gap_samples = 0, recorded_samples = 0;
-  for (const auto& [topic, stride] : {std::pair<std::string, uint64_t>{"sensors", 1}, {"poses", 4}}) {
+  for (const auto& [topic, stride] :
+       {std::pair<std::string, uint64_t>{"sensors", 1}, {"poses", 4}}) {
     for (const std::string robot : {"0", "1"}) {
       Ranges recorded, gaps;
       for (const auto& r : python["steps"][topic][robot])
@@ -248,8 +249,8 @@ TEST(Chaos, FreeRunningRunSurvivesRandomKills) {
         for (const auto& [a, b] : *part) {
           for (uint64_t s = a; s <= b; ++s) {
             if (s % stride != 0) continue;
-            EXPECT_TRUE(seen.insert(s).second) << topic << " robot " << robot << " step " << s
-                                               << " is recorded and in a gap";
+            EXPECT_TRUE(seen.insert(s).second)
+                << topic << " robot " << robot << " step " << s << " is recorded and in a gap";
             ++covered;
           }
         }
@@ -265,10 +266,10 @@ TEST(Chaos, FreeRunningRunSurvivesRandomKills) {
   std::cerr << "chaos: " << kills.size() << " kills in " << since() << " s (monitor "
             << per_component["direx-monitor"] << ", controller-0 "
             << per_component["direx-controller --robots 0"] << ", controller-1 "
-            << per_component["direx-controller --robots 1"] << "), " << segments
-            << " segments, " << recorded_samples << " sensor samples recorded of "
-            << 2 * sim_steps << ", " << recording["gaps"].size() << " gaps (" << gap_samples
-            << " samples), " << recording["held"].size() << " held runs, held steps "
+            << per_component["direx-controller --robots 1"] << "), " << segments << " segments, "
+            << recorded_samples << " sensor samples recorded of " << 2 * sim_steps << ", "
+            << recording["gaps"].size() << " gaps (" << gap_samples << " samples), "
+            << recording["held"].size() << " held runs, held steps "
             << recording["held_steps"].dump() << "\n";
 }
 

@@ -141,9 +141,10 @@ TEST(Supervision, LockStepSimHoldsWhileItsKilledControllerRestarts) {
 
 TEST(Supervision, NeverPolicyEndsTheRunAndASpentBudgetToo) {
   const fs::path dir = Dir("supervise_budget");
-  Process direx(binary("direx"),
-                {"run", WriteSpec(dir, 600, "mode: ON_FAILURE max_restarts: 1 backoff_s: 0.1").string(),
-                 "--runs-dir", (dir / "runs").string(), "--set", Domain(), "--quiet"});
+  Process direx(
+      binary("direx"),
+      {"run", WriteSpec(dir, 600, "mode: ON_FAILURE max_restarts: 1 backoff_s: 0.1").string(),
+       "--runs-dir", (dir / "runs").string(), "--set", Domain(), "--quiet"});
   ASSERT_TRUE(direx.wait_for_stderr("services ready", 120s)) << direx.describe();
   const int first = ChildPid(direx.pid(), "direx-controller");
   ASSERT_GT(first, 0);
