@@ -333,8 +333,9 @@ struct SimRunner::Impl {
   // strongest writer sent for this tick were dropped by exclusive ownership while the
   // lost one owned the topic, and it answers only the next tick. So the robot is handed
   // back within the lease, not after sim.lockstep_timeout_s (300 s in the primitives
-  // experiment). "Lost" is against the writers matched at the end of the last
-  // iteration; the wait polls the count every kWriterPoll only when slow.
+  // experiment). "Lost" counts unmatched writers (Reader::lost_writers), so a loss
+  // shows even when a restarted writer matched first (a supervised restart); the
+  // wait polls it every kWriterPoll only when slow.
   // Until a command is taken again, while a writer is left, each wait lasts at most
   // kRecoveryWait: the lost owner's ownership may outlive its match by a moment
   // and drop the next writer's first answers too, which would otherwise stall the
@@ -344,11 +345,10 @@ struct SimRunner::Impl {
     constexpr auto kRecoveryWait = std::chrono::milliseconds(200);
     const Clock::time_point now = Clock::now();
     const Clock::time_point deadline =
-        recovering && motor_writers > 0
+        recovering && motors->reader().matched_writers() > 0
             ? now + kRecoveryWait
             : now + std::chrono::duration_cast<Clock::duration>(
                         std::chrono::duration<double>(options.lockstep_timeout_s));
-    const std::size_t writers = motor_writers;
     bool writer_lost = false;
     std::unique_lock<std::mutex> lock(mutex);
     pending.clear();
@@ -366,13 +366,13 @@ struct SimRunner::Impl {
       bool got = take();
       while (!got && !writer_lost && Clock::now() < deadline) {
         got = cv.wait_until(lock, std::min(deadline, Clock::now() + kWriterPoll), take);
-        if (!got && motors->reader().matched_writers() < writers) {
+        if (!got && motors->reader().lost_writers() > motor_writers_lost) {
+          motor_writers_lost = motors->reader().lost_writers();
           writer_lost = true;
           recovering = true;
           ++counters["lockstep_writer_lost"];
         }
       }
-      if (!ready.empty()) recovering = false;
       if (ready.empty()) {
         // Timed out, stopped or a writer lost: hold the last command of the rest.
         for (Robot* r : pending) {
@@ -390,7 +390,6 @@ struct SimRunner::Impl {
     active = false;
     cv.wait(lock, [&] { return in_flight == 0; });  // the helper's last step
     lock.unlock();
-    motor_writers = motors->reader().matched_writers();
     finishIteration();
   }
 
@@ -406,6 +405,7 @@ struct SimRunner::Impl {
         r.reset_seed = r.incoming_reset_seed;
         r.source.assign(r.incoming_source);
         r.fresh = false;
+        recovering = false;
         out.push_back(&r);
         pending[i] = pending.back();
         pending.pop_back();
@@ -542,7 +542,7 @@ struct SimRunner::Impl {
           !motors->reader().wait_for_writers(1, timeout))
         ++counters["start_without_peers"];
     }
-    motor_writers = motors->reader().matched_writers();
+    motor_writers_lost = motors->reader().lost_writers();
     restartPacing();
     const Clock::time_point t0 = Clock::now();
     uint64_t ticks0 = 0;
@@ -606,7 +606,7 @@ struct SimRunner::Impl {
   // is taken again (the next writer's first answer may still be dropped by the
   // lost owner's ownership).
   bool recovering = false;
-  std::size_t motor_writers = 0;  // writers of `motors` matched after the last iteration
+  uint64_t motor_writers_lost = 0;  // lost writers of `motors` the lock-step wait has seen
   Clock::time_point pace_origin;
   std::vector<Pose> pose_buffer;
   std::vector<Robot*> pending, ready;  // lock-step: robots without / with their command

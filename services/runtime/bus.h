@@ -122,6 +122,10 @@ class Reader {
  public:
   virtual ~Reader() = default;
   virtual size_t matched_writers() const = 0;
+  // Writers unmatched so far (a participant whose lease ended, a deleted writer);
+  // never decreases. A loss shows here even when another writer matched meanwhile
+  // and matched_writers() is back where it was.
+  virtual uint64_t lost_writers() const = 0;
   virtual bool wait_for_writers(size_t count, std::chrono::milliseconds timeout) = 0;
   virtual const TopicSpec& topic() const = 0;
 };

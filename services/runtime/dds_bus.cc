@@ -7,6 +7,7 @@
 #include <fastrtps/utils/md5.h>
 
 #include <algorithm>
+#include <atomic>
 #include <condition_variable>
 #include <cstdlib>
 #include <cstring>
@@ -345,6 +346,7 @@ class DdsReader final : public Reader, public dds::DataReaderListener {
   }
 
   size_t matched_writers() const override { return matched_.get(); }
+  uint64_t lost_writers() const override { return lost_.load(); }
 
   bool wait_for_writers(size_t count, std::chrono::milliseconds timeout) override {
     return matched_.wait(count, timeout);
@@ -372,6 +374,8 @@ class DdsReader final : public Reader, public dds::DataReaderListener {
 
   void on_subscription_matched(dds::DataReader*,
                                const dds::SubscriptionMatchedStatus& status) override {
+    if (status.current_count_change < 0)
+      lost_ += static_cast<uint64_t>(-status.current_count_change);
     matched_.set(status.current_count);
   }
 
@@ -384,6 +388,7 @@ class DdsReader final : public Reader, public dds::DataReaderListener {
   std::mutex take_mutex_;
   SampleData sample_;
   MatchCount matched_;
+  std::atomic<uint64_t> lost_{0};
 };
 
 template <class Info>

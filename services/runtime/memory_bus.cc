@@ -34,6 +34,7 @@ struct TopicState {
   // publish takes a reference instead of copying the list (no allocation per sample).
   std::shared_ptr<const std::vector<std::shared_ptr<ReaderState>>> delivery;
   std::vector<std::shared_ptr<WriterState>> writers;
+  uint64_t writers_lost = 0;  // writers removed so far
   // Latched history: last payload per (writer, key).
   std::map<std::pair<const WriterState*, uint32_t>, std::pair<std::string, SampleInfo>> latched;
 };
@@ -67,6 +68,7 @@ class MemoryReader final : public Reader {
       : bus_(bus), state_(std::move(state)) {}
   ~MemoryReader() override;
   size_t matched_writers() const override;
+  uint64_t lost_writers() const override;
   bool wait_for_writers(size_t count, std::chrono::milliseconds) override {
     return matched_writers() >= count;
   }
@@ -167,6 +169,12 @@ class MemoryBus final : public Bus {
     return true;
   }
 
+  uint64_t writers_lost(const TopicSpec& topic) const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    auto it = topics_.find(topic.name);
+    return it == topics_.end() ? 0 : it->second.writers_lost;
+  }
+
   size_t count(const TopicSpec& topic, bool writers) const {
     std::lock_guard<std::mutex> lock(mutex_);
     auto it = topics_.find(topic.name);
@@ -180,6 +188,7 @@ class MemoryBus final : public Bus {
     t.writers.erase(std::remove_if(t.writers.begin(), t.writers.end(),
                                    [&](const auto& w) { return w.get() == writer; }),
                     t.writers.end());
+    ++t.writers_lost;
     for (auto it = t.latched.begin(); it != t.latched.end();) {
       it = it->first.first == writer ? t.latched.erase(it) : std::next(it);
     }
@@ -268,6 +277,7 @@ size_t MemoryWriter::matched_readers() const { return bus_->count(state_->topic,
 MemoryReader::~MemoryReader() { bus_->remove(state_.get()); }
 
 size_t MemoryReader::matched_writers() const { return bus_->count(state_->topic, true); }
+uint64_t MemoryReader::lost_writers() const { return bus_->writers_lost(state_->topic); }
 
 }  // namespace
 

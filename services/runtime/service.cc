@@ -219,6 +219,9 @@ void ServiceContext::heartbeat_loop() {
   h.set_state(Health::STOPPING);
   h.set_sequence(++sequence);
   health.publish(h);
+  // The last heartbeat holds the final counters (the sim's `steps` become
+  // services.json's sim_steps): let the launcher have it before the participant goes.
+  health.writer().wait_for_acknowledgments(std::chrono::milliseconds(500));
 }
 
 void add_endpoints(const std::vector<LocalEndpoint>& endpoints, Health& health) {

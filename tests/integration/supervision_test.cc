@@ -54,10 +54,10 @@ fs::path WriteSpec(const fs::path& dir, double duration_s, const std::string& re
       << duration_s
       << "\n"
          "robots { id: 0 kind: SPHERE }\n"
-         // A restarted driver that matches while the sim waits on the dead one's step
-         // is not seen as a writer lost (docs/runtime.md, Supervision): the wait
-         // ends at this timeout then.
-         "sim { lockstep_timeout_s: 2 }\n"
+         // The primitives experiment's timeout: the dead writer's loss must end the
+         // sim's wait, also when the restarted one matched first (docs/runtime.md,
+         // Supervision); a wait that ran to it would outlast the test.
+         "sim { lockstep_timeout_s: 300 }\n"
          "controller { form: MOTOR_SPACE drive_motors: true }\n"
          "network { participant_lease_s: 2 }\n"
          "services { name: \"monitor\" binary: \"direx-monitor\" args: \"record\" }\n"

@@ -303,6 +303,41 @@ TEST(SimRunnerTest, AWriterLostDuringALockStepWaitHandsOverAtTheNextTick) {
   for (int t = 7; t < 10; ++t) EXPECT_EQ(sources[t], "weak") << t;
 }
 
+// A supervised restart: the new writer matches before the dead one is noticed, so
+// the count of writers never drops; the loss still ends the wait.
+TEST(SimRunnerTest, AWriterLostAfterItsReplacementMatchedStillEndsTheWait) {
+  auto bus = make_memory_bus();
+  direx::Counters counters;
+  std::mutex mutex;
+  std::vector<std::string> sources;  // per tick
+  Subscriber<SensorSample> seen(*bus, topic("sensors"),
+                                [&](const SensorSample& s, const SampleInfo&) {
+                                  std::lock_guard<std::mutex> lock(mutex);
+                                  sources.push_back(s.command_source());
+                                });
+  NamedWriter weak(*bus, 1, "weak", 1000);
+  auto strong = std::make_unique<NamedWriter>(*bus, 9, "strong", 5);
+  RunnerOptions o = quick();
+  o.lockstep_timeout_s = 60;
+  o.max_ticks = 10;
+  SimRunner runner(*bus, spec({RobotKind::kSphere}), {}, o, counters);
+  std::thread loop([&] { runner.run(never); });
+  const bool stalled =
+      direx::testing::wait_until([&] { return strong->stalled.load(); }, std::chrono::seconds(30));
+  NamedWriter restarted(*bus, 5, "restarted", 1000);
+  const auto lost = std::chrono::steady_clock::now();
+  strong.reset();
+  loop.join();
+  ASSERT_TRUE(stalled);
+  EXPECT_LT(std::chrono::steady_clock::now() - lost, std::chrono::seconds(5));
+  EXPECT_EQ(counters["lockstep_writer_lost"].load(), 1u);
+  EXPECT_EQ(counters["lockstep_miss"].load(), 1u);
+  std::lock_guard<std::mutex> lock(mutex);
+  ASSERT_EQ(sources.size(), 10u);
+  EXPECT_EQ(sources[6], "") << "step 5 holds the last command";
+  for (int t = 7; t < 10; ++t) EXPECT_EQ(sources[t], "restarted") << t;
+}
+
 // Fast DDS may drop the next writer's first answers after the owner is lost (its
 // ownership outlives its match by a moment). Those ticks are held after a short
 // wait, not after lockstep_timeout_s, until a command is taken again.

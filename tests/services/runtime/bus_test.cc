@@ -185,8 +185,11 @@ void exclusive_ownership_strongest_wins(Bus& bus_a, Bus& bus_b) {
     std::lock_guard<std::mutex> lock(mutex);
     for (size_t i = seen.size() - 10; i < seen.size(); ++i) EXPECT_GE(seen[i], 2000u);
   }
-  // The strong writer leaves: the weak one takes over.
+  EXPECT_EQ(sub.reader().lost_writers(), 0u);
+  // The strong writer leaves: the weak one takes over, and the reader counts the loss.
   strong.reset();
+  ASSERT_TRUE(wait_until([&] { return sub.reader().lost_writers() == 1; }, 5s));
+  EXPECT_EQ(sub.reader().matched_writers(), 1u);
   ASSERT_TRUE(wait_until(
       [&] {
         p.set_seq(3000);
