@@ -306,6 +306,9 @@ class Run {
   nlohmann::json OutagesJson() const;
   std::map<std::string, Health> HealthByName();
   uint64_t SimSteps(bool in_process, const std::string& time_driver);
+  // The time driver's last heartbeat (STOPPING) holds its final step count and may
+  // come after its process ended: waits for it, up to 3 s, if the driver was seen.
+  void AwaitFinalHeartbeat();
 
   ExperimentSpec spec_;
   std::string run_dir_;
@@ -588,6 +591,10 @@ int Run::Start(const std::vector<Planned>& plan, const std::string& spec_file) {
       program = h.bin_dir + "/" + fs::path(p.binary).filename().string();
     }
     if (p.placement.drives_time && p.placement.name != "node") args.push_back("--wait-for-start");
+    // The node starts at once (no barrier), so its short runs can end before the
+    // launcher's health reader matched: it waits for that reader, so that its last
+    // heartbeat (the sim's final step count, services.json sim_steps) arrives.
+    if (p.placement.name == "node") args.push_back("--wait-for-observer");
     Child c;
     c.name = p.placement.name;
     c.drives_time = p.placement.drives_time;
@@ -659,6 +666,18 @@ int Run::Barrier(const std::vector<Planned>& plan) {
     control_->publish(go);
   }
   return 0;
+}
+
+void Run::AwaitFinalHeartbeat() {
+  const std::string owner = in_process_ ? "node" : time_driver_;
+  const auto deadline = Clock::now() + 3s;
+  while (true) {
+    const auto health = HealthByName();
+    const auto h = health.find(owner);
+    if (h == health.end() || h->second.state() == Health::STOPPING || Clock::now() > deadline)
+      return;
+    std::this_thread::sleep_for(20ms);
+  }
 }
 
 uint64_t Run::SimSteps(bool in_process, const std::string& time_driver) {
@@ -976,6 +995,7 @@ int Run::StopAll(const std::string& why) {
 // services.json (counters and wall time), then the monitor's report and
 // behaviour summary of the recording.
 void Run::WriteServices(double wall_s, const std::string& outcome) {
+  AwaitFinalHeartbeat();
   nlohmann::json services = nlohmann::json::object();
   for (const auto& [name, h] : HealthByName()) {
     services[name] = std::map<std::string, uint64_t>(h.counters().begin(), h.counters().end());
@@ -991,6 +1011,7 @@ void Run::WriteServices(double wall_s, const std::string& outcome) {
 }
 
 void Run::Summarise(double wall_s, const std::string& bin_dir) {
+  AwaitFinalHeartbeat();
   nlohmann::json services = nlohmann::json::object();
   for (const auto& [name, h] : HealthByName()) {
     services[name] = std::map<std::string, uint64_t>(h.counters().begin(), h.counters().end());

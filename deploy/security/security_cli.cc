@@ -87,8 +87,9 @@ std::string GovernanceXml() {
   return x.str();
 }
 
-// One grant: publish the identity's topics, subscribe to every topic, in any
-// partition of any direx domain; everything else denied.
+// One grant: publish the identity's topics in its partitions (any when it
+// names none), subscribe to every topic in any partition of any direx domain;
+// everything else denied.
 std::string PermissionsXml(const SecurityIdentity& id, const std::string& not_before,
                            const std::string& not_after) {
   std::ostringstream x;
@@ -107,8 +108,10 @@ std::string PermissionsXml(const SecurityIdentity& id, const std::string& not_be
         )"
     << kDomains << "\n        <publish>\n          <topics>\n";
   for (const std::string& t : id.publishes) x << "            <topic>" << t << "</topic>\n";
-  x << R"(          </topics>
-          <partitions><partition>*</partition></partitions>
+  x << "          </topics>\n          <partitions>";
+  if (id.partitions.empty()) x << "<partition>*</partition>";
+  for (const std::string& p : id.partitions) x << "<partition>" << p << "</partition>";
+  x << R"(</partitions>
         </publish>
         <subscribe>
           <topics><topic>*</topic></topics>
@@ -225,6 +228,7 @@ int SecurityCli::Run() {
   for (const SecurityIdentity& id : security_identities()) {
     std::string topics;
     for (const std::string& t : id.publishes) topics += (topics.empty() ? "" : ", ") + t;
+    if (topics == "*") topics = "every topic";
     std::cout << "  " << id.name << ": publishes " << topics << " (" << id.role << ")\n";
   }
   std::cout << "use it: --set security.enabled=true --set security.dir=" << dir.string()

@@ -1,5 +1,6 @@
 #include "services/runtime/security.h"
 
+#include <fnmatch.h>
 #include <openssl/err.h>
 #include <openssl/pem.h>
 #include <openssl/pkcs7.h>
@@ -117,6 +118,10 @@ const std::vector<SecurityIdentity>& security_identities() {
       {"demo",
        {"ping", "pong", "health", "schema"},
        "direx-demo-ping/pong: the transport benchmark"},
+      {"replay",
+       {"*"},
+       "direx-monitor replay: republishes a recording, only in partitions named replay*",
+       {"replay*"}},
   };
   return identities;
 }
@@ -136,7 +141,8 @@ std::string security_identity_for_service(std::string_view service_name) {
   const std::string_view head = rest.substr(0, space);
   if (head == "monitor") {
     const std::string_view sub = space == std::string_view::npos ? "" : rest.substr(space + 1);
-    return sub == "bridge" ? "bridge" : "monitor";
+    if (sub == "bridge" || sub == "replay") return std::string(sub);
+    return "monitor";
   }
   if (head == "demo-ping" || head == "demo-pong") return "demo";
   return find_security_identity(head) != nullptr ? std::string(head) : std::string();
@@ -208,13 +214,30 @@ SecurityConfig resolved_security(const SecurityConfig& config, std::string_view 
   if (out.identity().empty()) {
     throw std::invalid_argument("security: no identity for '" + std::string(service_name) +
                                 "'; set security.identity (sim, controller, player, trainer, rl, "
-                                "monitor, bridge, launcher, demo)");
+                                "monitor, bridge, launcher, demo, replay)");
   }
   if (find_security_identity(out.identity()) == nullptr) {
     throw std::invalid_argument("security.identity = \"" + out.identity() +
                                 "\": not an identity of `direx security init`");
   }
   return out;
+}
+
+void check_security_partition(const SecurityConfig& resolved, const std::string& partition) {
+  if (!resolved.enabled()) return;
+  const SecurityIdentity* id = find_security_identity(resolved.identity());
+  if (id == nullptr || id->partitions.empty()) return;
+  for (const std::string& pattern : id->partitions) {
+    if (fnmatch(pattern.c_str(), partition.c_str(), 0) == 0) return;
+  }
+  std::string allowed;
+  for (const std::string& pattern : id->partitions)
+    allowed += (allowed.empty() ? "" : ", ") + pattern;
+  throw std::invalid_argument("security.identity = \"" + id->name +
+                              "\" publishes only in partitions " + allowed + ", not in '" +
+                              partition +
+                              "': set e.g. --set partition=replay (and the same partition for "
+                              "whoever reads it)");
 }
 
 }  // namespace direx

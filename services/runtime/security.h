@@ -27,11 +27,14 @@ namespace direx {
 // identity may subscribe to every topic).
 struct SecurityIdentity {
   std::string name;                    // "sim"
-  std::vector<std::string> publishes;  // topic names
+  std::vector<std::string> publishes;  // topic names ("*" = every topic)
   std::string role;                    // for the docs and `security init`'s listing
+  // The partitions it may publish in (fnmatch patterns, as the permissions
+  // say); empty = any ("*").
+  std::vector<std::string> partitions = {};
 };
 
-// sim, controller, player, trainer, rl, monitor, bridge, launcher, demo.
+// sim, controller, player, trainer, rl, monitor, bridge, launcher, demo, replay.
 const std::vector<SecurityIdentity>& security_identities();
 // The identity of that name, or null.
 const SecurityIdentity* find_security_identity(std::string_view name);
@@ -69,5 +72,10 @@ std::vector<std::pair<std::string, std::string>> security_properties(const Secur
 // std::invalid_argument if security is on and the dir or identity is missing
 // or unknown. Returns the spec's config unchanged when security is off.
 SecurityConfig resolved_security(const SecurityConfig& config, std::string_view service_name);
+
+// With security on, throws std::invalid_argument when the resolved identity may
+// not publish in `partition` (the replay identity publishes only in partitions
+// named replay*: a replay never reaches a live run's robots); names the fix.
+void check_security_partition(const SecurityConfig& resolved, const std::string& partition);
 
 }  // namespace direx

@@ -221,7 +221,7 @@ void ServiceContext::heartbeat_loop() {
   health.publish(h);
   // The last heartbeat holds the final counters (the sim's `steps` become
   // services.json's sim_steps): let the launcher have it before the participant goes.
-  health.writer().wait_for_acknowledgments(std::chrono::milliseconds(500));
+  health.writer().wait_for_acknowledgments(std::chrono::seconds(2));
 }
 
 void add_endpoints(const std::vector<LocalEndpoint>& endpoints, Health& health) {
@@ -248,6 +248,11 @@ Service::Service(std::string name, std::string description)
   app_.add_flag("--describe", describe_,
                 "Print this service's topics, types and QoS as JSON and exit");
   app_.add_flag("--print-spec", print_spec_, "Print the resolved spec (protobuf text) and exit");
+  app_.add_flag("--wait-for-observer", wait_for_observer_,
+                "Before running, wait (up to 10 s) until a reader of this service's health has "
+                "matched, so that all its heartbeats, the last one with the final counters too, "
+                "reach it (the launcher passes it to direx-node, whose short runs end before "
+                "discovery would)");
   app_.set_version_flag("--version", DIREX_VERSION);
   for (auto& decl : builtin_topics()) topics_.push_back(std::move(decl));
 }
@@ -316,6 +321,7 @@ int Service::run(int argc, char** argv, const Body& body) {
     options.partition = spec.partition();
     options.network = spec.network();
     options.security = resolved_security(spec.security(), name_);
+    check_security_partition(options.security, spec.partition());
     options.super_client = observe_all_;
     options.participant_name = name_ + "@" + host_name() + ":" + std::to_string(getpid());
     ctx = std::make_unique<ServiceContext>(name_, spec, make_dds_bus(options), log, &topics_);
@@ -329,6 +335,17 @@ int Service::run(int argc, char** argv, const Body& body) {
   signals.start(ctx.get());
   log->info("started on domain {}{}", spec.domain_id(),
             spec.partition().empty() ? "" : ", partition " + spec.partition());
+  if (wait_for_observer_) {
+    auto observed = [&] {
+      for (const LocalEndpoint& e : ctx->bus().local_endpoints())
+        if (e.topic == "health" && e.is_writer && e.matched > 0) return true;
+      return false;
+    };
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+    while (!observed() && std::chrono::steady_clock::now() < deadline)
+      if (ctx->wait_for_stop(std::chrono::milliseconds(5))) break;
+    if (!observed()) log->warn("no reader of health matched within 10 s; running unobserved");
+  }
   int code = 0;
   try {
     code = body(*ctx);

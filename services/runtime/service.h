@@ -192,6 +192,7 @@ class Service {
   std::string component_;
   bool drives_time_ = false;
   bool observe_all_ = false;
+  bool wait_for_observer_ = false;  // --wait-for-observer
   std::string spec_path_;
   std::vector<std::string> overrides_;
   bool describe_ = false;

@@ -9,7 +9,10 @@
 //  - a tampered permissions file stops the sim at start with exit 2 and a
 //    message naming the file, and `direx run` with it starts nothing;
 //  - a secured `direx run` (recorder, controller, sim) runs to the end;
-//  - each component's declared publications are within its permissions.
+//  - each component's declared publications are within its permissions;
+//  - the replay identity republishes a recording only in partitions named
+//    replay*: its grant refuses a writer in the run's partition, and
+//    `direx-monitor replay` says so before it starts.
 // Deadlines are long: on the shared 2-vCPU machine at load 24 the PKI-DH
 // handshake and the first samples took up to 50 s.
 #include "services/runtime/security.h"
@@ -65,10 +68,11 @@ class Security : public ::testing::Test {
   }
 
   // A participant in this process; no identity = no security.
-  static std::unique_ptr<Bus> Participant(const std::string& identity, const std::string& name) {
+  static std::unique_ptr<Bus> Participant(const std::string& identity, const std::string& name,
+                                          const std::string& partition = Partition()) {
     DdsOptions options;
     options.domain_id = Domain();
-    options.partition = Partition();
+    options.partition = partition;
     options.participant_name = name;
     if (!identity.empty()) {
       options.security.set_enabled(true);
@@ -202,6 +206,65 @@ TEST_F(Security, ASecuredRunRunsToTheEnd) {
   EXPECT_EQ(topics.at("sensors").at("count"), 200);
   EXPECT_EQ(topics.at("motors").at("count"), 200);
   EXPECT_EQ(topics.at("sensors").at("dropped"), 0);
+  fs::remove_all(runs);
+}
+
+TEST_F(Security, AReplayPublishesOnlyInReplayPartitions) {
+  const std::string replay_partition = "replay-" + Partition();
+  // The grant itself: Fast DDS refuses the replay identity a writer in the run's
+  // partition, and grants one in a replay partition.
+  {
+    auto live = Participant("replay", "replay-in-live", Partition());
+    EXPECT_THROW(Publisher<MotorCommand>(*live, core_topic("motors")), std::runtime_error);
+    auto replay = Participant("replay", "replay-in-replay", replay_partition);
+    EXPECT_NO_THROW(Publisher<MotorCommand>(*replay, core_topic("motors")));
+  }
+  // A recording to replay: a plain 1-s run on a domain of its own.
+  const std::string runs = *dir_ + "-replay-runs";
+  Process run(binary("direx"),
+              {"run", DIREX_SOURCE_DIR "/deploy/experiments/sphere_homeokinesis.pbtxt",
+               "--runs-dir", runs, "--quiet", "--set", "domain_id=" + std::to_string(Domain()),
+               "--set", "log_level=warn", "--duration", "1"});
+  ASSERT_EQ(run.wait_exit(300s).value_or(-1), 0) << run.describe();
+  const std::string recording =
+      run.stdout_text().substr(0, run.stdout_text().find('\n')) + "/recording.mcap";
+  ASSERT_TRUE(fs::exists(recording)) << run.describe();
+  auto replay_args = [&](const std::string& partition) {
+    return std::vector<std::string>{"replay",
+                                    recording,
+                                    "--fast",
+                                    "--topics",
+                                    "sensors",
+                                    "--wait-readers",
+                                    "1",
+                                    "--reader-timeout",
+                                    "180",
+                                    "--domain",
+                                    std::to_string(Domain()),
+                                    "--log-level",
+                                    "warn",
+                                    "--set",
+                                    "partition=" + partition,
+                                    "--set",
+                                    "security.enabled=true",
+                                    "--set",
+                                    "security.dir=" + *dir_};
+  };
+  // Into the run's partition: refused before it starts, naming the fix.
+  Process refused(binary("direx-monitor"), replay_args(Partition()));
+  EXPECT_EQ(refused.wait_exit(60s).value_or(-1), 2) << refused.describe();
+  EXPECT_NE(refused.stderr_text().find("publishes only in partitions replay*"), std::string::npos)
+      << refused.describe();
+  // Into a replay partition: a secured reader there gets the recorded sensors.
+  auto monitor = Participant("monitor", "monitor-of-replay", replay_partition);
+  std::atomic<uint64_t> samples{0};
+  Subscriber<SensorSample> sensors(*monitor, core_topic("sensors"),
+                                   [&](const SensorSample&, const SampleInfo&) { ++samples; });
+  Process replay(binary("direx-monitor"), replay_args(replay_partition));
+  EXPECT_EQ(replay.wait_exit(300s).value_or(-1), 0) << replay.describe();
+  EXPECT_TRUE(wait_until([&] { return samples.load() >= 100; }, 30s))
+      << samples.load() << " samples\n"
+      << replay.describe();
   fs::remove_all(runs);
 }
 

@@ -30,6 +30,7 @@ TEST(SecurityFiles, IdentityFollowsTheServiceName) {
   EXPECT_EQ(security_identity_for_service("direx-monitor record"), "monitor");
   EXPECT_EQ(security_identity_for_service("direx-monitor topic echo"), "monitor");
   EXPECT_EQ(security_identity_for_service("direx-monitor bridge"), "bridge");
+  EXPECT_EQ(security_identity_for_service("direx-monitor replay"), "replay");
   EXPECT_EQ(security_identity_for_service("direx-launcher"), "launcher");
   EXPECT_EQ(security_identity_for_service("direx-demo-ping"), "demo");
   EXPECT_EQ(security_identity_for_service("direx-node"), "");
@@ -38,6 +39,8 @@ TEST(SecurityFiles, IdentityFollowsTheServiceName) {
 
 TEST(SecurityFiles, OnlyDriversPublishMotorsAndOnlyTheSimTheWorld) {
   for (const SecurityIdentity& id : security_identities()) {
+    if (id.partitions == std::vector<std::string>{"replay*"}) continue;  // below
+    EXPECT_TRUE(id.partitions.empty()) << id.name;
     auto publishes = [&](const std::string& topic) {
       return std::find(id.publishes.begin(), id.publishes.end(), topic) != id.publishes.end();
     };
@@ -55,6 +58,31 @@ TEST(SecurityFiles, OnlyDriversPublishMotorsAndOnlyTheSimTheWorld) {
   ASSERT_NE(bridge, nullptr);
   EXPECT_EQ(bridge->publishes,
             (std::vector<std::string>{"sim_control", "options", "parameters", "health", "schema"}));
+}
+
+// The replay identity republishes every recorded topic, motors too, but only in
+// partitions named replay*: never into a live run.
+TEST(SecurityFiles, ReplayPublishesEverythingOnlyInReplayPartitions) {
+  const SecurityIdentity* replay = find_security_identity("replay");
+  ASSERT_NE(replay, nullptr);
+  EXPECT_EQ(replay->publishes, (std::vector<std::string>{"*"}));
+  EXPECT_EQ(replay->partitions, (std::vector<std::string>{"replay*"}));
+  SecurityConfig config;
+  config.set_enabled(true);
+  config.set_dir("/nowhere");
+  config.set_identity("replay");
+  EXPECT_EQ(ErrorOf([&] { check_security_partition(config, "replay"); }), "");
+  EXPECT_EQ(ErrorOf([&] { check_security_partition(config, "replay-run7"); }), "");
+  const std::string live = ErrorOf([&] { check_security_partition(config, "run7"); });
+  EXPECT_NE(live.find("publishes only in partitions replay*, not in 'run7'"), std::string::npos)
+      << live;
+  EXPECT_NE(ErrorOf([&] { check_security_partition(config, ""); }), "");
+  // Other identities publish in any partition; without security nothing is checked.
+  config.set_identity("sim");
+  EXPECT_EQ(ErrorOf([&] { check_security_partition(config, "run7"); }), "");
+  config.set_identity("replay");
+  config.set_enabled(false);
+  EXPECT_EQ(ErrorOf([&] { check_security_partition(config, "run7"); }), "");
 }
 
 TEST(SecurityFiles, ResolvedSecurityNeedsADirAndAnIdentity) {
