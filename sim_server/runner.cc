@@ -35,7 +35,7 @@ std::vector<TopicDecl> simTopics() {
       subscribes<MotorCommand>("motors", Qos::kCommand, 100, "y_t of the strongest live writer",
                                /*exclusive_ownership=*/true),
       subscribes<SimControl>("sim_control", Qos::kCommand, 0,
-                             "reset, pause, resume, step, real-time factor"),
+                             "reset, pause, resume, step, real-time factor, push"),
   };
 }
 
@@ -105,7 +105,17 @@ struct SimRunner::Impl {
     std::string source;  // of the command applied; empty when the last was held
     SensorSample sample;
     PoseFrame frame;
+    // SimControl PUSH waiting for its tick (run thread only).
+    struct Push {
+      uint64_t episode = 0, tick = 0;
+      Vec3d dv, dw;
+    };
+    std::vector<Push> pushes;
   };
+
+  // The bounds of a SimControl PUSH (idl/sim_control.proto).
+  static constexpr double kMaxPushVelocity = 10.0;         // m/s
+  static constexpr double kMaxPushAngularVelocity = 50.0;  // rad/s
 
   Impl(Bus& b, const ExperimentSpec& s, const std::vector<uint32_t>& ids, const RunnerOptions& o,
        direx::Counters& c)
@@ -262,8 +272,64 @@ struct SimRunner::Impl {
           rtf = std::max(0.0, c.rtf());
           restartPacing();
           break;
+        case SimControl::PUSH:
+          queuePush(c);
+          break;
         default:
           ++counters["controls_unknown"];
+      }
+    }
+  }
+
+  // A PUSH, validated (bad_pushes: an unknown robot, a non-finite component, beyond the
+  // bounds) and queued for its tick; one for an episode that is over is dropped
+  // (pushes_dropped).
+  void queuePush(const SimControl& c) {
+    auto it = index.find(c.robot_id());
+    if (it == index.end()) {
+      ++counters["bad_pushes"];
+      ++counters["controls_unknown_robot"];
+      return;
+    }
+    Robot& r = *robots[it->second];
+    const Vec3d dv{c.push_velocity().x(), c.push_velocity().y(), c.push_velocity().z()};
+    const Vec3d dw{c.push_angular_velocity().x(), c.push_angular_velocity().y(),
+                   c.push_angular_velocity().z()};
+    auto norm = [](const Vec3d& v) { return std::sqrt(v.x * v.x + v.y * v.y + v.z * v.z); };
+    const double nv = norm(dv), nw = norm(dw);
+    if (!std::isfinite(nv) || !std::isfinite(nw) || nv > kMaxPushVelocity ||
+        nw > kMaxPushAngularVelocity) {
+      ++counters["bad_pushes"];
+      return;
+    }
+    const uint64_t episode = c.episode() != 0 ? c.episode() : r.episode;
+    if (episode < r.episode) {
+      ++counters["pushes_dropped"];
+      return;
+    }
+    r.pushes.push_back({episode, c.tick(), dv, dw});
+  }
+
+  // Before x_tick is published: the pushes due at this tick of this episode.
+  void applyPushes() {
+    for (auto& rp : robots) {
+      Robot& r = *rp;
+      if (r.pushes.empty()) continue;
+      for (auto p = r.pushes.begin(); p != r.pushes.end();) {
+        if (p->episode < r.episode) {
+          ++counters["pushes_dropped"];
+          p = r.pushes.erase(p);
+        } else if (p->episode == r.episode && p->tick <= r.world->tick()) {
+          if (p->tick < r.world->tick()) ++counters["pushes_late"];
+          ++counters[r.world->push(p->dv, p->dw) ? "pushes" : "pushes_failed"];
+          p = r.pushes.erase(p);
+        } else {
+          ++p;
+        }
+      }
+      if (r.world->diverged()) {
+        ++counters["divergences"];
+        endAndRestart(r, Episode::DIVERGED, nextSeed(r), 0);
       }
     }
   }
@@ -562,6 +628,7 @@ struct SimRunner::Impl {
         const double scheduled = static_cast<double>(pace_ticks) * dt / rtf;
         lag = std::max(0.0, std::chrono::duration<double>(now - pace_origin).count() - scheduled);
       }
+      applyPushes();
       publishObservations(achieved, lag);
       if (options.mode == LOCK_STEP) {
         lockStepIteration(stop);

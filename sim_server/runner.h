@@ -7,7 +7,8 @@
 //   subscribes  motors       MotorCommand  command  exclusive ownership: the strongest live
 //                                                   writer drives the robot (DDS failover)
 //               sim_control  SimControl    command  RESET (one robot), PAUSE, RESUME,
-//                                                   STEP, SET_RTF (the whole process)
+//                                                   STEP, SET_RTF (the whole process),
+//                                                   PUSH (one robot, at a tick)
 //
 // One iteration: publish x_t of every robot, collect the commands, step every
 // robot one control period.
@@ -36,6 +37,11 @@
 // A diverged robot ends its episode (END, DIVERGED) and restarts from a derived
 // seed. Commands are repaired by World (clip, NaN, length) and counted:
 // bad_command_length, bad_command_nonfinite, bad_command_clipped.
+// A PUSH (a perturbation, idl/sim_control.proto) is validated when it arrives (bad_pushes:
+// unknown robot, non-finite, |dv| > 10 m/s or |dw| > 50 rad/s; ignored) and applied by
+// World::push when the robot's world reaches its tick of its episode, before x_tick is
+// published (pushes; pushes_late if it came after its tick, pushes_dropped if its episode
+// ended first).
 #ifndef DIREX_SIM_SERVER_RUNNER_H_
 #define DIREX_SIM_SERVER_RUNNER_H_
 

@@ -117,6 +117,7 @@ struct World::Impl {
     std::fill(noise.begin(), noise.end(), 0.0);
     noise_rng = detail::SplitMix64(detail::streamSeed(seed, 1));
     audit.setpoint_work = 0;
+    audit.external_work = 0;
     observe();
   }
 
@@ -161,15 +162,16 @@ struct World::Impl {
     }
   }
 
-  // Reads sensors and task signals of the current state; adds the coloured noise.
-  void observe() {
+  // Reads sensors and task signals of the current state; adds the coloured noise
+  // (advanced one step unless `advance_noise` is false: a push re-observes the same tick).
+  void observe(bool advance_noise = true) {
     const State& s = current();
     model.system.realize(s, SimTK::Stage::Velocity);
     model.sensors(s, clean);
     const double sigma = model.params.sensor_noise;
     const double tau = model.params.noise_tau;
     for (std::size_t i = 0; i < clean.size(); ++i) {
-      if (sigma > 0)
+      if (sigma > 0 && advance_noise)
         noise[i] += std::sqrt(tau) * sigma * noise_rng.uniformSymmetric() - tau * noise[i];
       noisy[i] = clean[i] + noise[i];
     }
@@ -299,6 +301,42 @@ struct World::Impl {
     return true;
   }
 
+  // World::push: the base body's velocity changed in place, the bodies on it carried along.
+  bool push(const Vec3d& dv, const Vec3d& dw) {
+    const double all[6] = {dv.x, dv.y, dv.z, dw.x, dw.y, dw.z};
+    for (double c : all)
+      if (!std::isfinite(c)) return false;
+    if (diverged) return false;
+    try {
+      State& s = own_stepper ? state : integ->updAdvancedState();
+      model.system.realize(s, SimTK::Stage::Velocity);
+      const double before = model.matter.calcKineticEnergy(s);
+      const MobilizedBody& mb = model.matter.getMobilizedBody(model.base);
+      // The base's mobilizer frames are the ground and body frames (model.cc), so its
+      // V_FM is the body's spatial velocity in the ground frame.
+      const SimTK::SpatialVec V = mb.getMobilizerVelocity(s);
+      const SimTK::Vec3 w = V[0] + SimTK::Vec3(dw.x, dw.y, dw.z);
+      const SimTK::Vec3 v = V[1] + SimTK::Vec3(dv.x, dv.y, dv.z);
+      mb.setUToFitAngularVelocity(s, w);
+      mb.setUToFitLinearVelocity(s, v);
+      if (!own_stepper) integ->reinitialize(SimTK::Stage::Velocity, false);
+      if (stateIsBad()) {
+        diverged = true;
+        ++stats.divergences;
+        return false;
+      }
+      model.system.realize(current(), SimTK::Stage::Velocity);
+      audit.external_work += model.matter.calcKineticEnergy(current()) - before;
+      observe(/*advance_noise=*/false);
+    } catch (const std::exception& e) {
+      diverged = true;
+      reason = e.what();
+      ++stats.divergences;
+      return false;
+    }
+    return true;
+  }
+
   detail::Model model;
   std::unique_ptr<SimTK::Integrator> integ;
   const bool own_stepper;  // fixed-step semi-explicit Euler: stepFixed()
@@ -339,6 +377,7 @@ World& World::operator=(World&&) noexcept = default;
 
 void World::reset(uint64_t seed) { impl_->reset(seed); }
 bool World::step(const double* motors, std::size_t count) { return impl_->step(motors, count); }
+bool World::push(const Vec3d& dv, const Vec3d& dw) { return impl_->push(dv, dw); }
 const std::vector<double>& World::sensors() const { return impl_->noisy; }
 const std::vector<double>& World::cleanSensors() const { return impl_->clean; }
 const TaskSignals& World::task() const { return impl_->task; }

@@ -199,6 +199,10 @@ struct EnergyAudit {
   double servo_loss = 0;              // int -f_damper u dt over the servos
   double passive_loss = 0;            // contact damping, friction, end-stop, spin and
                                       // orientation-limit damping
+  // Kinetic energy added by pushes (World::push) since reset(): with pushes the balance
+  // is mechanical - mechanical(0) = setpoint_work - servo_loss - passive_loss +
+  // external_work. Not in the SensorSample.
+  double external_work = 0;
   std::vector<double> actuator_work;  // int f_i u_i dt per servo (World::numServos())
   // int tau . omega dt of the orientation limiter (0 without one): minus the change of its
   // spring potential (in `elastic`) minus its damper loss (in `passive_loss`). Not in the
@@ -250,6 +254,15 @@ class World {
   // false if the world is (or just became) diverged; it then stays put until reset().
   bool step(const double* motors, std::size_t count);
   bool step(const std::vector<double>& motors) { return step(motors.data(), motors.size()); }
+
+  // A perturbation (SimControl PUSH): adds dv (m/s) and dw (rad/s), world frame, to the
+  // linear and angular velocity of the base body (sphere: shell, hexapod: trunk); the
+  // bodies on it keep their joint velocities, so they are carried along. The sensors and
+  // task signals of the current tick are read again (the noise is not advanced), and the
+  // kinetic energy it adds is in EnergyAudit::external_work. Returns false and changes
+  // nothing for a non-finite component or a diverged world; a push that makes the state
+  // bad diverges the world (as a step would). Bounds are the caller's (the sim runner's).
+  bool push(const Vec3d& dv, const Vec3d& dw);
 
   // Sensor vector x_t at the current tick, with noise if sensor_noise > 0.
   const std::vector<double>& sensors() const;

@@ -1,11 +1,13 @@
 #include "services/player/player_component.h"
 
 #include <Eigen/Dense>
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <optional>
 #include <thread>
 
+#include "direx/idl/sim_control.pb.h"
 #include "learner/model_io.h"
 #include "learner/primitives.h"
 #include "services/runtime/seed.h"
@@ -21,8 +23,10 @@ TopicDecl Optional(TopicDecl d) {
   return d;
 }
 
-std::vector<TopicDecl> TopicsFor(const ExperimentSpec&) {
-  return {
+bool Pushes(const ExperimentSpec& spec) { return spec.player().attractor().push_at_s() > 0; }
+
+std::vector<TopicDecl> TopicsFor(const ExperimentSpec& spec) {
+  std::vector<TopicDecl> table = {
       subscribes<SensorSample>("sensors", Qos::kStream, 100, "x_t of every robot"),
       Optional(subscribes<Model>("models", Qos::kBulk, 0, "the trainer's network and primitives")),
       Optional(subscribes<OptionChoice>("options", Qos::kCommand, 0, "primitive k or a blend")),
@@ -33,7 +37,13 @@ std::vector<TopicDecl> TopicsFor(const ExperimentSpec&) {
       publishes<Metric>("metrics", Qos::kStream, 0,
                         "playing: the option chosen on `options`, from the first tick played"),
   };
+  if (Pushes(spec))
+    table.push_back(publishes<SimControl>("sim_control", Qos::kCommand, 0,
+                                          "PUSH of the attractor test's pushed tour arms"));
+  return table;
 }
+
+double Norm(const Vec3& v) { return std::sqrt(v.x() * v.x() + v.y() * v.y() + v.z() * v.z()); }
 
 int Strength(const ExperimentSpec& spec) {
   return spec.player().ownership_strength() != 0 ? spec.player().ownership_strength() : 20;
@@ -69,6 +79,22 @@ const ComponentKind& PlayerKind() {
           throw std::invalid_argument(
               "player.tour needs player.relay_exploration (the tour "
               "takes over at a tick)");
+        const TourPerturbation& a = p.attractor();
+        if (a.push_at_s() > 0 || a.tape()) {
+          if (!p.tour())
+            throw std::invalid_argument("player.attractor needs player.tour (its arms are tour episodes)");
+          if (a.push_at_s() >= play)
+            throw std::invalid_argument("player.attractor.push_at_s must be below player.tour_play_s");
+          if (!(Norm(a.push_velocity()) <= 10.0))
+            throw std::invalid_argument("player.attractor.push_velocity must be finite, |v| <= 10 m/s");
+          if (!(Norm(a.push_angular_velocity()) <= 50.0))
+            throw std::invalid_argument(
+                "player.attractor.push_angular_velocity must be finite, |w| <= 50 rad/s");
+          if (a.push_at_s() > 0 && Norm(a.push_velocity()) == 0 && Norm(a.push_angular_velocity()) == 0)
+            throw std::invalid_argument(
+                "player.attractor.push_at_s is set but the push is zero (push_velocity, "
+                "push_angular_velocity)");
+        }
       },
       [](ComponentContext& c) -> std::unique_ptr<Component> {
         return std::make_unique<PlayerComponent>(c);
@@ -93,11 +119,20 @@ struct PlayerComponent::RobotPlayer {
   std::map<std::pair<uint64_t, uint64_t>, std::vector<double>> exploration;  // (episode, tick)
   std::vector<OptionChoice> queued;  // for a later tick of this episode
   int tour_k = -1;                   // primitive the tour plays (−1: not started)
+  int tour_i = -1;                   // tour episode index: arm * K + tour_k
+  bool tour_tape = false;            // this tour episode plays primitive tour_k's tape
+  uint64_t tour_start_tick = 0;      // the tape's first tick
   uint64_t tour_episode = 0;         // the episode it plays in
   bool tour_done = false;
   bool nothing_to_play = false;  // the trainer's model came with no primitive
   Eigen::VectorXd x, y;
   MotorCommand command;
+  // The attractor test's tapes: the motors relayed in the first episode (tick-major),
+  // and each primitive's stretch of them [begin, end) in ticks.
+  std::vector<double> recorded;
+  uint64_t recorded_ticks = 0;
+  std::vector<std::pair<uint64_t, uint64_t>> tapes;
+  std::vector<double> found_at_s;  // of the installed model's primitives (−1: none)
 };
 
 PlayerComponent::PlayerComponent(ComponentContext& c)
@@ -108,7 +143,8 @@ PlayerComponent::PlayerComponent(ComponentContext& c)
       relayed_(c.counters["relayed_steps"]),
       bad_models_(c.counters["bad_models"]),
       bad_options_(c.counters["bad_options"]),
-      bad_samples_(c.counters["bad_sample_size"]) {
+      bad_samples_(c.counters["bad_sample_size"]),
+      bad_tapes_(c.counters["bad_tapes"]) {
   if (served_.empty()) {
     for (const auto& r : spec_.robots()) served_.insert(r.id());
   }
@@ -120,10 +156,23 @@ PlayerComponent::PlayerComponent(ComponentContext& c)
   washout_ticks_ =
       static_cast<uint64_t>(std::llround(spec_.player().tour_washout_s() / control_dt_));
   morph_default_ = static_cast<int>(std::lround(spec_.player().morph_time_s() / control_dt_));
+  const TourPerturbation& att = spec_.player().attractor();
+  arms_.push_back({false, false});
+  if (att.push_at_s() > 0) arms_.push_back({false, true});
+  if (att.tape()) arms_.push_back({true, false});
+  if (att.tape() && att.push_at_s() > 0) arms_.push_back({true, true});
+  push_tick_ = static_cast<uint64_t>(std::llround(att.push_at_s() / control_dt_));
+  if (spec_.controller().hold().hold_s() > 0) {
+    const double settle = spec_.trainer().settle_s() > 0 ? spec_.trainer().settle_s() : 10.0;
+    tape_ticks_ = static_cast<uint64_t>(
+        std::llround(std::max(0.0, spec_.controller().hold().hold_s() - settle) / control_dt_));
+  }
   const std::vector<TopicDecl> table = TopicsFor(spec_);
   motors_ = std::make_unique<Publisher<MotorCommand>>(c.bus, topic_in(table, "motors"),
                                                       WriterOptions{Strength(spec_)});
   metrics_ = std::make_unique<Publisher<Metric>>(c.bus, topic_in(table, "metrics"));
+  if (Pushes(spec_))
+    sim_control_ = std::make_unique<Publisher<SimControl>>(c.bus, topic_in(table, "sim_control"));
   models_ = std::make_unique<Subscriber<Model>>(
       c.bus, topic_in(table, "models"), [this](const Model& m, const SampleInfo&) { OnModel(m); },
       &c.counters);
@@ -182,6 +231,11 @@ bool PlayerComponent::Install(RobotPlayer& r) {
     r.player = std::move(player);
     r.model_version = r.pending_model.version();
     r.player->Select(0, 0);
+    r.found_at_s.clear();
+    for (const Primitive& p : r.pending_model.primitives()) {
+      auto found = p.behaviour().find("found_at_s");
+      r.found_at_s.push_back(found != p.behaviour().end() ? found->second : -1.0);
+    }
     log_.info("robot {}: model version {} with {} primitives", r.id, r.model_version,
               r.player->primitives());
     return true;
@@ -293,7 +347,22 @@ void PlayerComponent::OnSensors(const SensorSample& s) {
       r.tour_episode = s.episode();
       r.player->ResetState();
       r.player->Select(r.tour_k, 0);
-      log_.info("robot {}: tour plays primitive {} in episode {}", r.id, r.tour_k, s.episode());
+      const Arm& arm = arms_[static_cast<std::size_t>(r.tour_i / r.player->primitives())];
+      r.tour_tape = arm.tape;
+      r.tour_start_tick = washout_ticks_;
+      if (arm.pushed) {
+        const TourPerturbation& att = spec_.player().attractor();
+        SimControl push;
+        push.set_robot_id(r.id);
+        push.set_command(SimControl::PUSH);
+        push.set_episode(s.episode());
+        push.set_tick(push_tick_);
+        *push.mutable_push_velocity() = att.push_velocity();
+        *push.mutable_push_angular_velocity() = att.push_angular_velocity();
+        sim_control_->publish(push);
+      }
+      log_.info("robot {}: tour plays primitive {} in episode {}{}", r.id, r.tour_k, s.episode(),
+                arms_.size() > 1 ? std::string(" (arm ") + arm.name() + ")" : std::string());
     }
   }
   r.tick = s.tick();
@@ -335,7 +404,9 @@ void PlayerComponent::TryAnswer(RobotPlayer& r) {
       !r.nothing_to_play) {
     if (!r.player) return;  // the trainer's model is on its way; lock-step waits for us
     r.tour_k = 0;
+    r.tour_i = 0;
     r.tour_episode = 0;
+    CutTapes(r);  // the exploration is over: every tape is recorded
     r.y.setZero();
     Publish(r, tick, true, tour_seed(0));
     return;
@@ -343,18 +414,24 @@ void PlayerComponent::TryAnswer(RobotPlayer& r) {
   const bool touring = r.tour_k >= 0 && !r.tour_done && r.episode == r.tour_episode;
   const bool washout = touring && tick < washout_ticks_;
   if (touring && !washout) {
-    r.player->Step(r.x, r.y);
+    if (r.tour_tape) {
+      PlayTape(r, tick);
+    } else {
+      r.player->Step(r.x, r.y);
+    }
     ++played_;
     if (tick + 1 >= play_ticks_) {
-      const int next = r.tour_k + 1;
-      if (next < r.player->primitives()) {
-        r.tour_k = next;
+      const int K = r.player->primitives();
+      const int next = r.tour_i + 1;
+      if (next < K * static_cast<int>(arms_.size())) {
+        r.tour_i = next;
+        r.tour_k = next % K;
         r.tour_episode = 0;
-        Publish(r, tick, true, tour_seed(next));
+        Publish(r, tick, true, tour_seed(r.tour_k));
       } else {
         r.tour_done = true;
         log_.info("robot {}: tour done, relaying", r.id);
-        Publish(r, tick, true, tour_seed(next));
+        Publish(r, tick, true, tour_seed(K));
       }
       return;
     }
@@ -388,9 +465,54 @@ void PlayerComponent::TryAnswer(RobotPlayer& r) {
   if (e == r.exploration.end()) return;  // the controller's answer is on its way
   for (int i = 0; i < r.m; ++i) r.y[i] = e->second[static_cast<std::size_t>(i)];
   if (washout) r.player->Follow(r.x, r.y);
+  if (!arms_.empty() && arms_.back().tape && r.episode == r.first_episode && r.tour_k < 0)
+    Record(r, tick);
   r.exploration.erase(r.exploration.begin(), std::next(e));
   ++relayed_;
   Publish(r, tick, false, 0);
+}
+
+void PlayerComponent::Record(RobotPlayer& r, uint64_t tick) {
+  const std::size_t m = static_cast<std::size_t>(r.m);
+  if (tick >= r.recorded_ticks) {
+    r.recorded.resize((tick + 1) * m, 0.0);
+    r.recorded_ticks = tick + 1;
+  }
+  for (std::size_t i = 0; i < m; ++i) r.recorded[tick * m + i] = r.y[static_cast<Eigen::Index>(i)];
+}
+
+void PlayerComponent::CutTapes(RobotPlayer& r) {
+  if (arms_.empty() || !arms_.back().tape) return;
+  r.tapes.clear();
+  for (std::size_t k = 0; k < r.found_at_s.size(); ++k) {
+    const double at = r.found_at_s[k];
+    uint64_t begin = 0, end = 0;
+    if (std::isfinite(at) && at >= 0) {
+      begin = std::min(r.recorded_ticks, static_cast<uint64_t>(std::llround(at / control_dt_)));
+      end = tape_ticks_ > 0 ? std::min(r.recorded_ticks, begin + tape_ticks_) : r.recorded_ticks;
+    }
+    if (end <= begin) {
+      ++bad_tapes_;
+      log_.error("robot {}: primitive {} has no tape (found_at_s {}, {} ticks recorded)", r.id,
+                 k, at, r.recorded_ticks);
+    } else {
+      log_.info("robot {}: primitive {} tape: ticks [{}, {}) of the exploration", r.id, k, begin,
+                end);
+    }
+    r.tapes.emplace_back(begin, end);
+  }
+}
+
+void PlayerComponent::PlayTape(RobotPlayer& r, uint64_t tick) {
+  const std::size_t k = static_cast<std::size_t>(r.tour_k);
+  if (k >= r.tapes.size() || r.tapes[k].second <= r.tapes[k].first) {
+    r.y.setZero();  // no tape (counted in bad_tapes when cut): the robot rests
+    return;
+  }
+  const auto [begin, end] = r.tapes[k];
+  const uint64_t at = begin + (tick - r.tour_start_tick) % (end - begin);
+  const std::size_t m = static_cast<std::size_t>(r.m);
+  for (std::size_t i = 0; i < m; ++i) r.y[static_cast<Eigen::Index>(i)] = r.recorded[at * m + i];
 }
 
 }  // namespace direx::player

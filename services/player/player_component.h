@@ -20,7 +20,12 @@
 //          model is there, it answers with a reset (MotorCommand.reset_after, seed
 //          derive_seed(spec.seed, "player_tour", k)) and plays primitive k = 0, 1, ... for
 //          tour_play_s each on a fresh episode (the first tour_washout_s relayed while the
-//          reservoir follows), then relays again.
+//          reservoir follows), then relays again. With player.attractor, each primitive
+//          is played in more arms (closed loop pushed, tape, tape pushed; episode
+//          2 + arm K + k): a pushed arm sends the sim a SimControl PUSH on sim_control
+//          for its episode's tick push_at_s, and a tape arm plays, open loop and looped,
+//          the motors relayed in the exploration episode from the primitive's found_at_s
+//          for hold_s - settle_s (bad_tapes: a primitive without one; it then rests).
 // A model that does not fit the robot, an option naming a primitive that does not exist,
 // or bad blend weights are logged and counted (bad_models, bad_options) and change
 // nothing: the robot keeps its current behaviour.
@@ -32,12 +37,14 @@
 #include <memory>
 #include <mutex>
 #include <set>
+#include <vector>
 
 #include "direx/idl/metric.pb.h"
 #include "direx/idl/model.pb.h"
 #include "direx/idl/motor.pb.h"
 #include "direx/idl/options.pb.h"
 #include "direx/idl/sensor.pb.h"
+#include "direx/idl/sim_control.pb.h"
 #include "services/runtime/component.h"
 #include "services/runtime/topic.h"
 
@@ -62,6 +69,20 @@ class PlayerComponent final : public Component {
   void TryAnswer(RobotPlayer& r);
   bool Install(RobotPlayer& r);
   void Publish(RobotPlayer& r, uint64_t tick, bool reset, uint64_t reset_seed);
+  // The attractor test (player.attractor): the relayed exploration motors, each
+  // primitive's stretch of them, and the tape's command for `tick`.
+  void Record(RobotPlayer& r, uint64_t tick);
+  void CutTapes(RobotPlayer& r);
+  void PlayTape(RobotPlayer& r, uint64_t tick);
+
+  // One arm of the tour (idl/learner_config.proto TourPerturbation): closed loop or tape,
+  // pushed or not.
+  struct Arm {
+    bool tape = false, pushed = false;
+    const char* name() const {
+      return tape ? (pushed ? "tape, pushed" : "tape") : (pushed ? "closed loop, pushed" : "closed loop");
+    }
+  };
 
   const ExperimentSpec& spec_;
   spdlog::logger& log_;
@@ -70,14 +91,19 @@ class PlayerComponent final : public Component {
   uint64_t tour_tick_ = 0;
   uint64_t play_ticks_ = 0, washout_ticks_ = 0;
   int morph_default_ = 0;
+  std::vector<Arm> arms_;   // [0] the plain tour
+  uint64_t push_tick_ = 0;  // of a pushed arm's episode
+  uint64_t tape_ticks_ = 0; // a tape's length (hold_s - settle_s); 0 = to the episode's end
   std::atomic<uint64_t>& played_;
   std::atomic<uint64_t>& relayed_;
   std::atomic<uint64_t>& bad_models_;
   std::atomic<uint64_t>& bad_options_;
   std::atomic<uint64_t>& bad_samples_;
+  std::atomic<uint64_t>& bad_tapes_;
 
   std::unique_ptr<Publisher<MotorCommand>> motors_;
   std::unique_ptr<Publisher<Metric>> metrics_;
+  std::unique_ptr<Publisher<SimControl>> sim_control_;  // pushed arms only
   std::mutex mutex_;
   std::map<uint32_t, std::unique_ptr<RobotPlayer>> robots_;
   // Last: their callbacks may run as soon as they exist.

@@ -10,7 +10,9 @@
 #include <limits>
 #include <memory>
 #include <mutex>
+#include <map>
 #include <set>
+#include <tuple>
 #include <thread>
 #include <vector>
 
@@ -381,6 +383,100 @@ TEST(SimRunnerTest, ControlsResetPauseAndStep) {
   }
   EXPECT_TRUE(ended);
   EXPECT_TRUE(started);
+}
+
+// Velocities of robot `robot` per tick of episode `episode`, as the sim published them.
+struct VelocityLog {
+  explicit VelocityLog(Bus& bus)
+      : sensors(bus, topic("sensors"), [this](const SensorSample& s, const SampleInfo&) {
+          std::lock_guard<std::mutex> lock(mutex);
+          vx[{s.robot_id(), s.episode(), s.tick()}] = s.task().velocity().x();
+        }) {}
+  double at(uint32_t robot, uint64_t episode, uint64_t tick) {
+    std::lock_guard<std::mutex> lock(mutex);
+    auto it = vx.find({robot, episode, tick});
+    return it == vx.end() ? std::nan("") : it->second;
+  }
+  std::mutex mutex;
+  std::map<std::tuple<uint32_t, uint64_t, uint64_t>, double> vx;
+  Subscriber<SensorSample> sensors;
+};
+
+SimControl push(uint32_t robot, uint64_t tick, double vx, uint64_t episode = 0) {
+  SimControl c;
+  c.set_command(SimControl::PUSH);
+  c.set_robot_id(robot);
+  c.set_tick(tick);
+  c.set_episode(episode);
+  c.mutable_push_velocity()->set_x(vx);
+  return c;
+}
+
+// A PUSH lands at its tick of its episode, on its robot only, before that tick's sample;
+// bad ones are counted and ignored, and the run goes on.
+TEST(SimRunnerTest, APushLandsAtItsTickOnItsRobotAndBadOnesAreCounted) {
+  auto run = [](bool pushes, direx::Counters& counters, VelocityLog*& log_out,
+                std::unique_ptr<Bus>& bus_out) {
+    bus_out = make_memory_bus();
+    Bus& bus = *bus_out;
+    log_out = new VelocityLog(bus);
+    FakeController ctrl(bus, 1);
+    Publisher<SimControl> control(bus, topic("sim_control"));
+    RunnerOptions o = quick();
+    SimRunner runner(bus, spec({RobotKind::kSphere, RobotKind::kSphere}), {}, o, counters);
+    runner.run([&] { return runner.iterations() >= 5; });
+    if (pushes) {
+      control.publish(push(1, 20, 1.5));       // episode 1, tick 20
+      control.publish(push(1, 30, 2.0, 9));    // an episode to come: never reached here
+      const double nan = std::numeric_limits<double>::quiet_NaN();
+      control.publish(push(1, 25, nan));       // not finite
+      control.publish(push(2, 25, 11.0));      // beyond 10 m/s
+      SimControl spin = push(2, 25, 0);
+      spin.mutable_push_angular_velocity()->set_z(60.0);  // beyond 50 rad/s
+      control.publish(spin);
+      control.publish(push(7, 25, 1.0));       // no such robot
+    }
+    runner.run([&] { return runner.iterations() >= 40; });
+    EXPECT_EQ(counters["lockstep_miss"].load(), 0u);
+  };
+  direx::Counters plain_counters, pushed_counters;
+  VelocityLog *plain = nullptr, *pushed = nullptr;
+  std::unique_ptr<Bus> plain_bus, pushed_bus;
+  run(false, plain_counters, plain, plain_bus);
+  run(true, pushed_counters, pushed, pushed_bus);
+  std::unique_ptr<VelocityLog> own_plain(plain), own_pushed(pushed);
+
+  EXPECT_EQ(pushed_counters["pushes"].load(), 1u);
+  EXPECT_EQ(pushed_counters["bad_pushes"].load(), 4u);
+  EXPECT_EQ(pushed_counters["pushes_late"].load(), 0u);
+  // Identical up to tick 19; x_20 shows the push; robot 2 never changes.
+  for (uint64_t t = 0; t < 20; ++t) EXPECT_EQ(pushed->at(1, 1, t), plain->at(1, 1, t)) << t;
+  EXPECT_NEAR(pushed->at(1, 1, 20) - plain->at(1, 1, 20), 1.5, 1e-9);
+  for (uint64_t t = 0; t < 40; ++t) EXPECT_EQ(pushed->at(2, 1, t), plain->at(2, 1, t)) << t;
+}
+
+TEST(SimRunnerTest, APushForAnEpisodeThatEndedIsDropped) {
+  auto bus = make_memory_bus();
+  FakeController ctrl(*bus, 1);
+  Publisher<SimControl> control(*bus, topic("sim_control"));
+  direx::Counters counters;
+  SimRunner runner(*bus, spec({RobotKind::kSphere}), {}, quick(), counters);
+  runner.run([&] { return runner.iterations() >= 5; });
+  control.publish(push(1, 100, 1.0, 1));  // episode 1, tick 100: it ends before
+  SimControl reset;
+  reset.set_robot_id(1);
+  reset.set_command(SimControl::RESET);
+  control.publish(reset);
+  runner.run([&] { return runner.iterations() >= 10; });
+  control.publish(push(1, 3, 1.0, 1));  // episode 1 is over when it arrives
+  runner.run([&] { return runner.iterations() >= 15; });
+  EXPECT_EQ(counters["pushes"].load(), 0u);
+  EXPECT_EQ(counters["pushes_dropped"].load(), 2u);
+  // A push for a tick already passed lands at once, counted late.
+  control.publish(push(1, 2, 1.0));
+  runner.run([&] { return runner.iterations() >= 17; });
+  EXPECT_EQ(counters["pushes"].load(), 1u);
+  EXPECT_EQ(counters["pushes_late"].load(), 1u);
 }
 
 TEST(SimRunnerTest, FreeRunningPacesToTheRealTimeFactor) {

@@ -272,6 +272,66 @@ TEST(WorldTest, PosesAndTaskSignalsDescribeTheBase) {
   EXPECT_NE(h.task().heading, h2.task().heading);
 }
 
+// A push (SimControl PUSH) changes the base's velocity by exactly what it asks, carries the
+// bodies on it along, accounts for its energy, and leaves the world alone for bad input.
+TEST(WorldTest, APushChangesTheBaseVelocityAndNothingElse) {
+  for (RobotKind kind : {RobotKind::kSphere, RobotKind::kHexapod}) {
+    WorldParams p = defaultParams(kind);
+    p.sphere.angular_velocity_sensors = true;
+    World w(p, 3);
+    std::vector<double> m(static_cast<std::size_t>(w.numMotors()), 0.2);
+    for (int t = 0; t < 30; ++t) w.step(m);
+    const TaskSignals before = w.task();
+    const uint64_t tick = w.tick();
+    const uint64_t hash = w.stateHash();
+    const EnergyAudit e0 = w.energy();
+
+    // Bad input: nothing changes.
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    const double inf = std::numeric_limits<double>::infinity();
+    EXPECT_FALSE(w.push(Vec3d{nan, 0, 0}, Vec3d{}));
+    EXPECT_FALSE(w.push(Vec3d{}, Vec3d{0, inf, 0}));
+    EXPECT_EQ(w.stateHash(), hash);
+    EXPECT_EQ(w.energy().external_work, 0.0);
+
+    ASSERT_TRUE(w.push(Vec3d{0.5, -0.25, 0}, Vec3d{0, 0, 1.0}));
+    const TaskSignals& after = w.task();
+    EXPECT_EQ(w.tick(), tick);  // in place, no time passes
+    EXPECT_NEAR(after.velocity.x - before.velocity.x, 0.5, 1e-12);
+    EXPECT_NEAR(after.velocity.y - before.velocity.y, -0.25, 1e-12);
+    EXPECT_NEAR(after.velocity.z - before.velocity.z, 0.0, 1e-12);
+    EXPECT_NEAR(after.angular_velocity.x - before.angular_velocity.x, 0.0, 1e-12);
+    EXPECT_NEAR(after.angular_velocity.z - before.angular_velocity.z, 1.0, 1e-12);
+    EXPECT_DOUBLE_EQ(after.position.x, before.position.x);
+    // The kinetic energy it added is the audit's external work.
+    const EnergyAudit& e1 = w.energy();
+    EXPECT_GT(e1.kinetic, e0.kinetic);
+    EXPECT_NEAR(e1.external_work, e1.kinetic - e0.kinetic, 1e-9 * (1 + e1.kinetic));
+    EXPECT_NEAR(e1.mechanical - e0.mechanical, e1.external_work, 1e-9 * (1 + e1.kinetic));
+    if (kind == RobotKind::kSphere) {
+      // The sensors of this tick are read again (omega_body / 5 at 3..5).
+      const std::vector<double>& x = w.sensors();
+      const Vec3d& om = after.angular_velocity;
+      EXPECT_NEAR(std::hypot(x[3], x[4], x[5]) * 5, std::hypot(om.x, om.y, om.z), 1e-9);
+    }
+    // The push moves the robot afterwards: it goes the pushed way.
+    const double x0 = after.position.x;
+    for (int t = 0; t < 20; ++t) w.step(m);
+    EXPECT_GT(w.task().position.x - x0, 0.02);
+    EXPECT_FALSE(w.diverged());
+
+    // Deterministic: the same push at the same tick gives the same state.
+    World twin(p, 3);
+    for (int t = 0; t < 30; ++t) twin.step(m);
+    ASSERT_TRUE(twin.push(Vec3d{0.5, -0.25, 0}, Vec3d{0, 0, 1.0}));
+    for (int t = 0; t < 20; ++t) twin.step(m);
+    EXPECT_EQ(twin.stateHash(), w.stateHash());
+    // reset() clears the external work.
+    w.reset(3);
+    EXPECT_EQ(w.energy().external_work, 0.0);
+  }
+}
+
 TEST(WorldTest, StepAllocatesOnlyInsideSimbodysForwardDynamics) {
   if (!test::kCountsAllocations) GTEST_SKIP() << test::kNoCounter;
   // The default fixed-step path is ours and allocation-free; Simbody 3.7's

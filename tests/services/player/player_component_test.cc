@@ -9,6 +9,7 @@
 
 #include <cmath>
 #include <functional>
+#include <map>
 
 #include "learner/model_io.h"
 #include "learner/primitives.h"
@@ -93,11 +94,11 @@ struct Harness {
     ComponentContext context{*bus, spec, {}, counters, *log};
     component = std::make_unique<PlayerComponent>(context);
   }
-  void Sense(uint64_t t, int b) {
+  void Sense(uint64_t t, int b, uint64_t episode = 1) {
     SensorSample s;
     s.set_robot_id(0);
     s.set_tick(t);
-    s.set_episode(1);
+    s.set_episode(episode);
     s.set_num_motors(kMotors);
     for (double v : X(t, b)) s.add_values(v);
     sensors->publish(s);
@@ -248,6 +249,152 @@ TEST(PlayerComponent, ABlendMorphsTowardsTheMixOfConceptors) {
     EXPECT_EQ(h.out.back().values(1), y[1]) << "tick " << t;
   }
   EXPECT_EQ(h.counters["bad_options"].load(), 0u);
+}
+
+// The attractor test's tour: every primitive in four arms on the same start (closed loop,
+// closed loop pushed, tape, tape pushed; episode 2 + arm K + k). Pushed arms ask the sim
+// for a PUSH at their tick; the closed-loop arms play the primitive from a reset state;
+// a tape arm plays, open loop and looped, the motors relayed in the exploration from the
+// primitive's found_at_s for hold_s - settle_s; a primitive without found_at_s has no
+// tape (counted, the robot rests).
+TEST(PlayerComponent, TheAttractorTourPlaysPushedAndTapeArmsOnTheSameStart) {
+  auto touring = [](ExperimentSpec& spec) {
+    spec.mutable_player()->set_tour(true);
+    spec.mutable_player()->set_tour_play_s(0.5);  // 50 ticks per episode
+    spec.mutable_trainer()->set_train_at_s(1.0);  // the tour from tick 100
+    spec.mutable_trainer()->set_settle_s(0.2);
+    spec.mutable_controller()->mutable_hold()->set_learn_s(0.3);
+    spec.mutable_controller()->mutable_hold()->set_hold_s(0.5);  // tapes of 30 ticks
+    TourPerturbation* a = spec.mutable_player()->mutable_attractor();
+    a->set_push_at_s(0.2);  // tick 20
+    a->mutable_push_velocity()->set_x(0.7);
+    a->mutable_push_angular_velocity()->set_z(-2.0);
+    a->set_tape(true);
+  };
+  Harness h(touring);
+  const auto table = PlayerKind().topics(h.spec);
+  std::vector<SimControl> pushes;
+  Subscriber<SimControl> control(*h.bus, topic_in(table, "sim_control"),
+                                 [&](const SimControl& c, const SampleInfo&) { pushes.push_back(c); });
+  const learner::ConceptorNetwork net = Network(kSensors);
+  Model model = ModelOf(net, 1);
+  const int K = model.primitives_size();
+  ASSERT_GE(K, 2);
+  (*model.mutable_primitives(0)->mutable_behaviour())["found_at_s"] = 0.4;  // ticks [40, 70)
+  h.models->publish(model);
+  for (uint64_t t = 0; t < 100; ++t) {  // exploration: relayed and recorded
+    h.Sense(t, 0);
+    h.Propose(t, 0.01 * static_cast<double>(t));
+  }
+  h.Sense(100, 0);  // the tour's tick: answered with a reset
+  ASSERT_EQ(h.out.size(), 101u);
+  EXPECT_TRUE(h.out.back().reset_after());
+  EXPECT_EQ(h.counters["bad_tapes"].load(), static_cast<uint64_t>(K - 1));
+
+  std::map<uint64_t, std::vector<double>> first_motor;  // episode -> values(0) per tick
+  for (uint64_t e = 2; e < 2 + 4 * static_cast<uint64_t>(K); ++e) {
+    for (uint64_t t = 0; t < 50; ++t) {
+      h.Sense(t, 0, e);
+      ASSERT_EQ(h.out.back().tick(), t);
+      ASSERT_EQ(h.out.back().episode(), e);
+      first_motor[e].push_back(h.out.back().values(0));
+      EXPECT_EQ(h.out.back().reset_after(), t == 49) << "episode " << e << " tick " << t;
+    }
+  }
+  // Pushes: one per pushed episode (arms 1 and 3), for tick 20, as configured.
+  ASSERT_EQ(pushes.size(), 2u * static_cast<std::size_t>(K));
+  for (int k = 0; k < K; ++k) {
+    for (int arm : {1, 3}) {
+      const uint64_t e = 2 + static_cast<uint64_t>(arm * K + k);
+      int found = 0;
+      for (const SimControl& c : pushes) {
+        if (c.episode() != e) continue;
+        ++found;
+        EXPECT_EQ(c.command(), SimControl::PUSH);
+        EXPECT_EQ(c.tick(), 20u);
+        EXPECT_EQ(c.robot_id(), 0u);
+        EXPECT_EQ(c.push_velocity().x(), 0.7);
+        EXPECT_EQ(c.push_angular_velocity().z(), -2.0);
+      }
+      EXPECT_EQ(found, 1) << "episode " << e;
+    }
+  }
+  for (int k = 0; k < K; ++k) {
+    const uint64_t closed = 2 + k, closed_pushed = 2 + K + k, tape = 2 + 2 * K + k,
+                   tape_pushed = 2 + 3 * K + k;
+    // Closed loop from a reset reservoir: the library's player, and the same in both arms
+    // (the same sensors here; on the robot the push is the only difference).
+    learner::PrimitivePlayer reference(net, kSensors, kMotors);
+    reference.Select(k, 0);
+    Eigen::VectorXd y(kMotors);
+    for (uint64_t t = 0; t < 50; ++t) {
+      reference.Step(X(t, 0), y);
+      EXPECT_EQ(first_motor[closed][t], y[0]) << "primitive " << k << " tick " << t;
+    }
+    EXPECT_EQ(first_motor[closed], first_motor[closed_pushed]);
+    // The tape: 0.01 * (40 + t mod 30) for primitive 0; no tape: rest.
+    for (uint64_t t = 0; t < 50; ++t) {
+      const double want = k == 0 ? 0.01 * static_cast<double>(40 + t % 30) : 0.0;
+      EXPECT_DOUBLE_EQ(first_motor[tape][t], want) << "primitive " << k << " tick " << t;
+    }
+    EXPECT_EQ(first_motor[tape], first_motor[tape_pushed]);
+  }
+  // Then the tour is done and the controller's proposals are relayed again.
+  const uint64_t after = 2 + 4 * static_cast<uint64_t>(K);
+  h.Sense(0, 0, after);
+  h.Propose(0, 0.33);
+  EXPECT_EQ(h.out.back().values(0), 0.33);
+  EXPECT_FALSE(h.out.back().reset_after());
+}
+
+TEST(PlayerComponent, RefusesABadAttractorTest) {
+  auto message = [](const std::function<void(ExperimentSpec&)>& edit) -> std::string {
+    ExperimentSpec spec;
+    spec.mutable_player()->set_tour(true);
+    spec.mutable_player()->set_relay_exploration(true);
+    spec.mutable_player()->set_tour_play_s(40);
+    edit(spec);
+    try {
+      PlayerKind().check(spec);
+    } catch (const std::invalid_argument& e) {
+      return e.what();
+    }
+    return "";
+  };
+  auto pushed = [](ExperimentSpec& s) {
+    s.mutable_player()->mutable_attractor()->set_push_at_s(20);
+    s.mutable_player()->mutable_attractor()->mutable_push_velocity()->set_x(1);
+  };
+  EXPECT_EQ(message(pushed), "");
+  EXPECT_NE(message([&](ExperimentSpec& s) {
+              pushed(s);
+              s.mutable_player()->set_tour(false);
+            }).find("player.tour"),
+            std::string::npos);
+  EXPECT_NE(message([&](ExperimentSpec& s) {
+              pushed(s);
+              s.mutable_player()->mutable_attractor()->set_push_at_s(40);
+            }).find("push_at_s"),
+            std::string::npos);
+  EXPECT_NE(message([&](ExperimentSpec& s) {
+              pushed(s);
+              s.mutable_player()->mutable_attractor()->mutable_push_velocity()->set_y(std::nan(""));
+            }).find("push_velocity"),
+            std::string::npos);
+  EXPECT_NE(message([&](ExperimentSpec& s) {
+              pushed(s);
+              s.mutable_player()->mutable_attractor()->mutable_push_velocity()->set_y(11);
+            }).find("push_velocity"),
+            std::string::npos);
+  EXPECT_NE(message([&](ExperimentSpec& s) {
+              pushed(s);
+              s.mutable_player()->mutable_attractor()->mutable_push_angular_velocity()->set_z(51);
+            }).find("push_angular_velocity"),
+            std::string::npos);
+  EXPECT_NE(message([&](ExperimentSpec& s) {
+              s.mutable_player()->mutable_attractor()->set_push_at_s(20);
+            }).find("the push is zero"),
+            std::string::npos);
 }
 
 TEST(PlayerComponent, RefusesAStrengthThatCannotWin) {
