@@ -103,11 +103,11 @@ struct Harness {
     for (double v : X(t, b)) s.add_values(v);
     sensors->publish(s);
   }
-  void Propose(uint64_t t, double value) {
+  void Propose(uint64_t t, double value, uint64_t episode = 1) {
     MotorCommand m;
     m.set_robot_id(0);
     m.set_tick(t);
-    m.set_episode(1);
+    m.set_episode(episode);
     for (int i = 0; i < kMotors; ++i) m.add_values(value);
     exploration->publish(m);
   }
@@ -342,7 +342,8 @@ TEST(PlayerComponent, TheAttractorTourPlaysPushedAndTapeArmsOnTheSameStart) {
   // Then the tour is done and the controller's proposals are relayed again.
   const uint64_t after = 2 + 4 * static_cast<uint64_t>(K);
   h.Sense(0, 0, after);
-  h.Propose(0, 0.33);
+  h.Propose(0, 0.33, after);
+  EXPECT_EQ(h.out.back().episode(), after);
   EXPECT_EQ(h.out.back().values(0), 0.33);
   EXPECT_FALSE(h.out.back().reset_after());
 }
