@@ -3,12 +3,14 @@
 
 For each seed it runs the settled-behaviours experiment with the player's attractor tour
 (player.attractor, idl/learner_config.proto TourPerturbation): every stored primitive is
-played from rest in four arms on the same start, each for --play seconds,
+played from rest in six arms on the same start, each for --play seconds,
 
   arm 0  closed loop            (the plain replay)
   arm 1  closed loop, pushed    (a SimControl PUSH at --push-at seconds)
   arm 2  tape                   (the hold's recorded motors, open loop, looped)
   arm 3  tape, pushed
+  arm 4  replay tape            (arm 0's own commands, open loop: arm 0 again)
+  arm 5  replay tape, pushed    (the same commands, blind to the push)
 
   direx run SPEC --in-process --quiet --runs-dir OUT --set seed=N --set name=NAME \\
       --set player.tour_play_s=PLAY --set player.attractor.push_at_s=AT \\
@@ -52,7 +54,7 @@ import sys
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from primitives_series import ROOT, seeds, spread  # noqa: E402
 
-ARMS = ["closed", "closed_pushed", "tape", "tape_pushed"]
+ARMS = ["closed", "closed_pushed", "tape", "tape_pushed", "replay_tape", "replay_tape_pushed"]
 SPEED_TOL, AXIS_TOL_DEG = 0.15, 20.0  # the replay test's (monitor/descriptors.h Reproduces)
 
 
@@ -238,7 +240,8 @@ def tour_arms_from_log(run):
     """{episode: (primitive, arm)} from the player's 'tour plays primitive' lines."""
     arms = {}
     names = {"closed loop": "closed", "closed loop, pushed": "closed_pushed", "tape": "tape",
-             "tape, pushed": "tape_pushed"}
+             "tape, pushed": "tape_pushed", "replay tape": "replay_tape",
+             "replay tape, pushed": "replay_tape_pushed"}
     for log in glob.glob(os.path.join(run, "logs", "*.log")):
         with open(log, errors="replace") as f:
             for line in f:
@@ -337,9 +340,9 @@ def main():
                     help="push velocity change, world frame, m/s (1.5 0 0)")
     ap.add_argument("--push-w", type=float, nargs=3, default=[0.0, 0.0, 6.0], metavar=("X", "Y", "Z"),
                     help="push angular velocity change, world frame, rad/s (0 0 6)")
-    ap.add_argument("--duration", type=float, default=1600.0,
-                    help="run duration_s: 600 s exploration + 4 arms x K primitives x play, "
-                         "and a little (1600: K <= 8 at 30 s)")
+    ap.add_argument("--duration", type=float, default=2100.0,
+                    help="run duration_s: 600 s exploration + 6 arms x K primitives x play, "
+                         "and a little (2100: K <= 8 at 30 s)")
     ap.add_argument("--settle", type=float, default=10.0, help="the replay test's settling time, s (10)")
     ap.add_argument("--window", type=float, default=3.0,
                     help="descriptor window, s (3: chosen on the plain replays of tuning seeds 1-5)")

@@ -120,7 +120,7 @@ struct PlayerComponent::RobotPlayer {
   std::vector<OptionChoice> queued;  // for a later tick of this episode
   int tour_k = -1;                   // primitive the tour plays (−1: not started)
   int tour_i = -1;                   // tour episode index: arm * K + tour_k
-  bool tour_tape = false;            // this tour episode plays primitive tour_k's tape
+  int tour_source = 0;               // Arm::Source of this tour episode
   uint64_t tour_start_tick = 0;      // the tape's first tick
   uint64_t tour_episode = 0;         // the episode it plays in
   bool tour_done = false;
@@ -133,6 +133,7 @@ struct PlayerComponent::RobotPlayer {
   uint64_t recorded_ticks = 0;
   std::vector<std::pair<uint64_t, uint64_t>> tapes;
   std::vector<double> found_at_s;  // of the installed model's primitives (−1: none)
+  std::vector<std::vector<double>> replay_tapes;  // per primitive: arm 0's commands, tick-major
 };
 
 PlayerComponent::PlayerComponent(ComponentContext& c)
@@ -157,11 +158,17 @@ PlayerComponent::PlayerComponent(ComponentContext& c)
       static_cast<uint64_t>(std::llround(spec_.player().tour_washout_s() / control_dt_));
   morph_default_ = static_cast<int>(std::lround(spec_.player().morph_time_s() / control_dt_));
   const TourPerturbation& att = spec_.player().attractor();
-  arms_.push_back({false, false});
-  if (att.push_at_s() > 0) arms_.push_back({false, true});
-  if (att.tape()) arms_.push_back({true, false});
-  if (att.tape() && att.push_at_s() > 0) arms_.push_back({true, true});
+  const bool pushes = att.push_at_s() > 0;
+  arms_.push_back({Source::kClosedLoop, false});
+  if (pushes) arms_.push_back({Source::kClosedLoop, true});
+  if (att.tape()) {
+    arms_.push_back({Source::kHoldTape, false});
+    if (pushes) arms_.push_back({Source::kHoldTape, true});
+    arms_.push_back({Source::kReplayTape, false});
+    if (pushes) arms_.push_back({Source::kReplayTape, true});
+  }
   push_tick_ = static_cast<uint64_t>(std::llround(att.push_at_s() / control_dt_));
+  tapes_ = att.tape();
   if (spec_.controller().hold().hold_s() > 0) {
     const double settle = spec_.trainer().settle_s() > 0 ? spec_.trainer().settle_s() : 10.0;
     tape_ticks_ = static_cast<uint64_t>(
@@ -348,7 +355,7 @@ void PlayerComponent::OnSensors(const SensorSample& s) {
       r.player->ResetState();
       r.player->Select(r.tour_k, 0);
       const Arm& arm = arms_[static_cast<std::size_t>(r.tour_i / r.player->primitives())];
-      r.tour_tape = arm.tape;
+      r.tour_source = static_cast<int>(arm.source);
       r.tour_start_tick = washout_ticks_;
       if (arm.pushed) {
         const TourPerturbation& att = spec_.player().attractor();
@@ -414,10 +421,13 @@ void PlayerComponent::TryAnswer(RobotPlayer& r) {
   const bool touring = r.tour_k >= 0 && !r.tour_done && r.episode == r.tour_episode;
   const bool washout = touring && tick < washout_ticks_;
   if (touring && !washout) {
-    if (r.tour_tape) {
+    if (r.tour_source == static_cast<int>(Source::kHoldTape)) {
       PlayTape(r, tick);
+    } else if (r.tour_source == static_cast<int>(Source::kReplayTape)) {
+      PlayReplayTape(r, tick);
     } else {
       r.player->Step(r.x, r.y);
+      if (tapes_ && r.tour_i < r.player->primitives()) RecordReplay(r, tick);  // arm 0
     }
     ++played_;
     if (tick + 1 >= play_ticks_) {
@@ -465,7 +475,7 @@ void PlayerComponent::TryAnswer(RobotPlayer& r) {
   if (e == r.exploration.end()) return;  // the controller's answer is on its way
   for (int i = 0; i < r.m; ++i) r.y[i] = e->second[static_cast<std::size_t>(i)];
   if (washout) r.player->Follow(r.x, r.y);
-  if (!arms_.empty() && arms_.back().tape && r.episode == r.first_episode && r.tour_k < 0)
+  if (tapes_ && r.episode == r.first_episode && r.tour_k < 0)
     Record(r, tick);
   r.exploration.erase(r.exploration.begin(), std::next(e));
   ++relayed_;
@@ -482,8 +492,9 @@ void PlayerComponent::Record(RobotPlayer& r, uint64_t tick) {
 }
 
 void PlayerComponent::CutTapes(RobotPlayer& r) {
-  if (arms_.empty() || !arms_.back().tape) return;
+  if (!tapes_) return;
   r.tapes.clear();
+  r.replay_tapes.assign(r.found_at_s.size(), {});
   for (std::size_t k = 0; k < r.found_at_s.size(); ++k) {
     const double at = r.found_at_s[k];
     uint64_t begin = 0, end = 0;
@@ -513,6 +524,28 @@ void PlayerComponent::PlayTape(RobotPlayer& r, uint64_t tick) {
   const uint64_t at = begin + (tick - r.tour_start_tick) % (end - begin);
   const std::size_t m = static_cast<std::size_t>(r.m);
   for (std::size_t i = 0; i < m; ++i) r.y[static_cast<Eigen::Index>(i)] = r.recorded[at * m + i];
+}
+
+void PlayerComponent::RecordReplay(RobotPlayer& r, uint64_t tick) {
+  const std::size_t k = static_cast<std::size_t>(r.tour_k);
+  if (k >= r.replay_tapes.size()) return;
+  const std::size_t m = static_cast<std::size_t>(r.m);
+  const std::size_t at = static_cast<std::size_t>(tick - r.tour_start_tick);
+  std::vector<double>& tape = r.replay_tapes[k];
+  if (tape.size() < (at + 1) * m) tape.resize((at + 1) * m, 0.0);
+  for (std::size_t i = 0; i < m; ++i) tape[at * m + i] = r.y[static_cast<Eigen::Index>(i)];
+}
+
+void PlayerComponent::PlayReplayTape(RobotPlayer& r, uint64_t tick) {
+  const std::size_t k = static_cast<std::size_t>(r.tour_k);
+  const std::size_t m = static_cast<std::size_t>(r.m);
+  const std::size_t at = static_cast<std::size_t>(tick - r.tour_start_tick);
+  if (k >= r.replay_tapes.size() || (at + 1) * m > r.replay_tapes[k].size()) {
+    r.y.setZero();  // arm 0 did not play this tick (cannot happen in a tour)
+    return;
+  }
+  for (std::size_t i = 0; i < m; ++i)
+    r.y[static_cast<Eigen::Index>(i)] = r.replay_tapes[k][at * m + i];
 }
 
 }  // namespace direx::player

@@ -21,11 +21,13 @@
 //          derive_seed(spec.seed, "player_tour", k)) and plays primitive k = 0, 1, ... for
 //          tour_play_s each on a fresh episode (the first tour_washout_s relayed while the
 //          reservoir follows), then relays again. With player.attractor, each primitive
-//          is played in more arms (closed loop pushed, tape, tape pushed; episode
-//          2 + arm K + k): a pushed arm sends the sim a SimControl PUSH on sim_control
+//          is played in more arms (closed loop pushed, tape, tape pushed, replay tape,
+//          replay tape pushed; episode 2 + arm K + k): a pushed arm sends the sim a SimControl PUSH on sim_control
 //          for its episode's tick push_at_s, and a tape arm plays, open loop and looped,
 //          the motors relayed in the exploration episode from the primitive's found_at_s
-//          for hold_s - settle_s (bad_tapes: a primitive without one; it then rests).
+//          for hold_s - settle_s (bad_tapes: a primitive without one; it then rests); a
+//          replay-tape arm plays the commands of the primitive's own closed-loop arm 0,
+//          tick for tick, open loop (without a push: arm 0 again, bit for bit).
 // A model that does not fit the robot, an option naming a primitive that does not exist,
 // or bad blend weights are logged and counted (bad_models, bad_options) and change
 // nothing: the robot keeps its current behaviour.
@@ -37,6 +39,7 @@
 #include <memory>
 #include <mutex>
 #include <set>
+#include <string>
 #include <vector>
 
 #include "direx/idl/metric.pb.h"
@@ -74,13 +77,24 @@ class PlayerComponent final : public Component {
   void Record(RobotPlayer& r, uint64_t tick);
   void CutTapes(RobotPlayer& r);
   void PlayTape(RobotPlayer& r, uint64_t tick);
+  void RecordReplay(RobotPlayer& r, uint64_t tick);
+  void PlayReplayTape(RobotPlayer& r, uint64_t tick);
 
-  // One arm of the tour (idl/learner_config.proto TourPerturbation): closed loop or tape,
+  // One arm of the tour (idl/learner_config.proto TourPerturbation): what drives the robot,
   // pushed or not.
+  enum class Source {
+    kClosedLoop,  // the primitive, closed loop
+    kHoldTape,    // the motors of its hold in the exploration, open loop, looped
+    kReplayTape,  // the motors of its own closed-loop replay (arm 0), open loop
+  };
   struct Arm {
-    bool tape = false, pushed = false;
-    const char* name() const {
-      return tape ? (pushed ? "tape, pushed" : "tape") : (pushed ? "closed loop, pushed" : "closed loop");
+    Source source = Source::kClosedLoop;
+    bool pushed = false;
+    std::string name() const {
+      const char* base = source == Source::kClosedLoop ? "closed loop"
+                         : source == Source::kHoldTape ? "tape"
+                                                       : "replay tape";
+      return std::string(base) + (pushed ? ", pushed" : "");
     }
   };
 
@@ -93,6 +107,7 @@ class PlayerComponent final : public Component {
   int morph_default_ = 0;
   std::vector<Arm> arms_;   // [0] the plain tour
   uint64_t push_tick_ = 0;  // of a pushed arm's episode
+  bool tapes_ = false;      // player.attractor.tape: the tape arms are played
   uint64_t tape_ticks_ = 0; // a tape's length (hold_s - settle_s); 0 = to the episode's end
   std::atomic<uint64_t>& played_;
   std::atomic<uint64_t>& relayed_;

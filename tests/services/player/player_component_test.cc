@@ -251,12 +251,13 @@ TEST(PlayerComponent, ABlendMorphsTowardsTheMixOfConceptors) {
   EXPECT_EQ(h.counters["bad_options"].load(), 0u);
 }
 
-// The attractor test's tour: every primitive in four arms on the same start (closed loop,
-// closed loop pushed, tape, tape pushed; episode 2 + arm K + k). Pushed arms ask the sim
-// for a PUSH at their tick; the closed-loop arms play the primitive from a reset state;
-// a tape arm plays, open loop and looped, the motors relayed in the exploration from the
-// primitive's found_at_s for hold_s - settle_s; a primitive without found_at_s has no
-// tape (counted, the robot rests).
+// The attractor test's tour: every primitive in six arms on the same start (closed loop,
+// closed loop pushed, tape, tape pushed, replay tape, replay tape pushed; episode
+// 2 + arm K + k). Pushed arms ask the sim for a PUSH at their tick; the closed-loop arms
+// play the primitive from a reset state; a tape arm plays, open loop and looped, the
+// motors relayed in the exploration from the primitive's found_at_s for hold_s -
+// settle_s (a primitive without found_at_s has no tape: counted, the robot rests); a
+// replay-tape arm plays arm 0's commands again, whatever the sensors say.
 TEST(PlayerComponent, TheAttractorTourPlaysPushedAndTapeArmsOnTheSameStart) {
   auto touring = [](ExperimentSpec& spec) {
     spec.mutable_player()->set_tour(true);
@@ -292,19 +293,19 @@ TEST(PlayerComponent, TheAttractorTourPlaysPushedAndTapeArmsOnTheSameStart) {
   EXPECT_EQ(h.counters["bad_tapes"].load(), static_cast<uint64_t>(K - 1));
 
   std::map<uint64_t, std::vector<double>> first_motor;  // episode -> values(0) per tick
-  for (uint64_t e = 2; e < 2 + 4 * static_cast<uint64_t>(K); ++e) {
+  for (uint64_t e = 2; e < 2 + 6 * static_cast<uint64_t>(K); ++e) {
     for (uint64_t t = 0; t < 50; ++t) {
-      h.Sense(t, 0, e);
+      h.Sense(t, e >= 2 + 4 * static_cast<uint64_t>(K) ? 1 : 0, e);  // replay tapes: other x
       ASSERT_EQ(h.out.back().tick(), t);
       ASSERT_EQ(h.out.back().episode(), e);
       first_motor[e].push_back(h.out.back().values(0));
       EXPECT_EQ(h.out.back().reset_after(), t == 49) << "episode " << e << " tick " << t;
     }
   }
-  // Pushes: one per pushed episode (arms 1 and 3), for tick 20, as configured.
-  ASSERT_EQ(pushes.size(), 2u * static_cast<std::size_t>(K));
+  // Pushes: one per pushed episode (arms 1, 3 and 5), for tick 20, as configured.
+  ASSERT_EQ(pushes.size(), 3u * static_cast<std::size_t>(K));
   for (int k = 0; k < K; ++k) {
-    for (int arm : {1, 3}) {
+    for (int arm : {1, 3, 5}) {
       const uint64_t e = 2 + static_cast<uint64_t>(arm * K + k);
       int found = 0;
       for (const SimControl& c : pushes) {
@@ -338,9 +339,12 @@ TEST(PlayerComponent, TheAttractorTourPlaysPushedAndTapeArmsOnTheSameStart) {
       EXPECT_DOUBLE_EQ(first_motor[tape][t], want) << "primitive " << k << " tick " << t;
     }
     EXPECT_EQ(first_motor[tape], first_motor[tape_pushed]);
+    // The replay tapes: arm 0's commands, although the sensors are others now.
+    EXPECT_EQ(first_motor[2 + 4 * K + k], first_motor[closed]);
+    EXPECT_EQ(first_motor[2 + 5 * K + k], first_motor[closed]);
   }
   // Then the tour is done and the controller's proposals are relayed again.
-  const uint64_t after = 2 + 4 * static_cast<uint64_t>(K);
+  const uint64_t after = 2 + 6 * static_cast<uint64_t>(K);
   h.Sense(0, 0, after);
   h.Propose(0, 0.33, after);
   EXPECT_EQ(h.out.back().episode(), after);
