@@ -290,7 +290,8 @@ def analyse(run, args):
                 r = recovery_time(m, args.push_at, args.hold)
                 after = [ok for t, ok in m if t >= args.push_at - 1e-9]
                 res[name] = {"recovery_s": r, "recovered": r is not None and r <= args.bar,
-                             "windows_after_push_matching": sum(after) / len(after) if after else None}
+                             "windows_after_push_matching": sum(after) / len(after) if after else None,
+                             "window_starts_s": [t for t, _ in m], "matches": [ok for _, ok in m]}
             row[arm] = res
         rows.append(row)
     return rows
@@ -351,6 +352,8 @@ def main():
     ap.add_argument("--bar", type=float, default=5.0, help="recovered within, s (5)")
     ap.add_argument("--set", action="append", default=[], help="extra --set PATH=VALUE for every run")
     ap.add_argument("--json", help="write every measurement here")
+    ap.add_argument("--plot", help="PNG: share of replays whose window reproduces the stored "
+                                   "behaviour against time, per arm (gnuplot; FILE.dat and FILE.gp beside it)")
     ap.add_argument("--direx", default=os.path.join(ROOT, "build", "bin", "direx"))
     args = ap.parse_args()
     results = []
@@ -374,7 +377,49 @@ def main():
         with open(args.json, "w") as f:
             json.dump({"args": vars(args), "seeds": results}, f, indent=1)
     summarize(results, args)
+    if args.plot:
+        plot(results, args)
     return 0
+
+
+def plot(results, args):
+    """Per arm and window start: the share of (seed, primitive) replays that reproduce."""
+    base = os.path.splitext(args.plot)[0]
+    shown = ["closed", "closed_pushed", "replay_tape_pushed", "tape_pushed"]
+    titles = {"closed": "closed loop, no push (control)", "closed_pushed": "closed loop, pushed",
+              "replay_tape_pushed": "replay tape, pushed", "tape_pushed": "hold tape, pushed"}
+    series = {}
+    for arm in shown:
+        rows = [p[arm]["target"] for res in results for p in res["primitives"] if "missing" not in p[arm]]
+        if not rows:
+            continue
+        starts = rows[0]["window_starts_s"]
+        n = min(len(r["matches"]) for r in rows)
+        series[arm] = [(starts[i] + args.window / 2, sum(r["matches"][i] for r in rows) / len(rows), len(rows))
+                       for i in range(n)]
+    with open(base + ".dat", "w") as f:
+        for arm in shown:
+            if arm not in series:
+                continue
+            f.write(f"# {arm}: window centre (s), share reproducing, replays\n")
+            for t, share, count in series[arm]:
+                f.write(f"{t:.2f} {share:.4f} {count}\n")
+            f.write("\n\n")
+    plots = [f"'{base}.dat' index {i} with lines lw 2 title '{titles[arm]} (n = {series[arm][0][2]})'"
+             for i, arm in enumerate(a for a in shown if a in series)]
+    with open(base + ".gp", "w") as f:
+        f.write(f"""set terminal pngcairo size 900,480
+set output '{args.plot}'
+set xlabel 'time in the episode (s), centre of a {args.window:g}-s window'
+set ylabel 'share reproducing the stored behaviour'
+set yrange [0:1]
+set key outside bottom center horizontal maxrows 2
+set arrow from {args.push_at},0 to {args.push_at},1 nohead dt 2
+set label 'push' at {args.push_at + 0.3},0.95
+set title 'Attractor, not tape: seeds {args.seeds}, push {args.push_v} m/s + {args.push_w} rad/s'
+plot {', '.join(plots)}
+""")
+    subprocess.run(["gnuplot", base + ".gp"], check=False)
 
 
 def summarize(results, args):
