@@ -443,6 +443,38 @@ def summarize(results, args):
                 times += [v[target]["recovery_s"] for v in vals if v[target]["recovery_s"] is not None]
             print(f"  {arm:14s} recovered {ok} of {total}; seeds where all do {per_seed_all}/{n}; "
                   f"share per seed {spread(per_seed_share)}; recovery time {spread(times)} s")
+    print("\nwhere the unpushed closed loop holds the descriptor over the same window (the control "
+          "recovers at once), the pushed arms of the same primitive:")
+    for target in ("target", "own"):
+        print(f"  against {'the stored behaviour' if target == 'target' else 'its own roll'}:")
+        for arm in ("closed_pushed", "replay_tape_pushed", "tape_pushed"):
+            ok = tot = seeds_with = seeds_all = seeds_any = 0
+            times = []
+            for res in results:
+                held = [p[arm] for p in res["primitives"] if "missing" not in p[arm]
+                        and "missing" not in p["closed"] and p["closed"][target]["recovered"]]
+                if not held:
+                    continue
+                rec = [a[target]["recovered"] for a in held]
+                ok, tot = ok + sum(rec), tot + len(rec)
+                seeds_with, seeds_all, seeds_any = seeds_with + 1, seeds_all + all(rec), seeds_any + any(rec)
+                times += [a[target]["recovery_s"] for a in held if a[target]["recovery_s"] is not None]
+            print(f"    {arm:18s} {ok} of {tot} recover; of the {seeds_with} seeds with such a replay, all "
+                  f"recover in {seeds_all}, one at least in {seeds_any}; recovery time {spread(times)} s")
+    print("\npaired by seed and primitive, pushed (closed loop vs replay tape, the same commands up to "
+          "the push):")
+    for target in ("target", "own"):
+        pairs = [(p["closed_pushed"], p["replay_tape_pushed"]) for res in results for p in res["primitives"]
+                 if "missing" not in p["closed_pushed"] and "missing" not in p["replay_tape_pushed"]]
+        held = [(c, t) for c, t in pairs if c["reproduces_before_push" if target == "target" else "episode"]]
+        both = sum(1 for c, t in held if c[target]["recovered"] and t[target]["recovered"])
+        only_c = sum(1 for c, t in held if c[target]["recovered"] and not t[target]["recovered"])
+        only_t = sum(1 for c, t in held if t[target]["recovered"] and not c[target]["recovered"])
+        print(f"  {'stored behaviour, where it held before the push' if target == 'target' else 'own roll'}: "
+              f"{len(held)} pairs; both recover {both}, only the closed loop {only_c}, only the tape {only_t}")
+    before = [p["closed_pushed"]["reproduces_before_push"] for res in results for p in res["primitives"]
+              if "missing" not in p["closed_pushed"]]
+    print(f"  closed loop reproduced the stored behaviour before the push in {sum(before)} of {len(before)}")
     print("\nknocked off by the push (the window from the push is not the roll before it):")
     for arm in ARMS:
         vals = [p[arm] for res in results for p in res["primitives"] if "missing" not in p[arm]]
