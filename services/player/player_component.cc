@@ -351,10 +351,21 @@ void PlayerComponent::OnSensors(const SensorSample& s) {
     r.episode = s.episode();
     r.queued.clear();
     if (r.tour_k >= 0 && !r.tour_done && r.tour_episode == 0 && r.player) {
+      const std::size_t a = static_cast<std::size_t>(r.tour_i / r.player->primitives());
+      if (a >= arms_.size() || r.tour_k >= r.player->primitives()) {
+        // A model with fewer primitives came in mid-tour: the tour cannot go on.
+        ++bad_models_;
+        r.tour_done = true;
+        log_.error("robot {}: the model changed in mid-tour (primitive {} of {}); tour ended, relaying",
+                   r.id, r.tour_k, r.player->primitives());
+      }
+    }
+    if (r.tour_k >= 0 && !r.tour_done && r.tour_episode == 0 && r.player) {
+      const std::size_t a = static_cast<std::size_t>(r.tour_i / r.player->primitives());
       r.tour_episode = s.episode();
       r.player->ResetState();
       r.player->Select(r.tour_k, 0);
-      const Arm& arm = arms_[static_cast<std::size_t>(r.tour_i / r.player->primitives())];
+      const Arm& arm = arms_[a];
       r.tour_source = static_cast<int>(arm.source);
       r.tour_start_tick = washout_ticks_;
       if (arm.pushed) {

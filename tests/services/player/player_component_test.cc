@@ -352,6 +352,38 @@ TEST(PlayerComponent, TheAttractorTourPlaysPushedAndTapeArmsOnTheSameStart) {
   EXPECT_FALSE(h.out.back().reset_after());
 }
 
+// A model with fewer primitives in mid-tour cannot be toured on: the tour ends (counted
+// in bad_models), the player relays the controller, and nothing crashes.
+TEST(PlayerComponent, AModelWithFewerPrimitivesInMidTourEndsTheTour) {
+  Harness h([](ExperimentSpec& spec) {
+    spec.mutable_player()->set_tour(true);
+    spec.mutable_player()->set_tour_play_s(0.5);
+    spec.mutable_trainer()->set_train_at_s(1.0);
+    TourPerturbation* a = spec.mutable_player()->mutable_attractor();
+    a->set_push_at_s(0.2);
+    a->mutable_push_velocity()->set_x(0.7);
+    a->set_tape(true);
+  });
+  const learner::ConceptorNetwork net = Network(kSensors);
+  Model model = ModelOf(net, 1);
+  ASSERT_GE(model.primitives_size(), 2);
+  h.models->publish(model);
+  for (uint64_t t = 0; t <= 100; ++t) {
+    h.Sense(t, 0);
+    if (t < 100) h.Propose(t, 0.1);
+  }
+  for (uint64_t t = 0; t < 50; ++t) h.Sense(t, 0, 2);  // primitive 0, closed loop
+  ASSERT_TRUE(h.out.back().reset_after());
+  Model fewer = ModelOf(net, 2);
+  fewer.mutable_primitives()->DeleteSubrange(1, fewer.primitives_size() - 1);
+  h.models->publish(fewer);
+  h.Sense(0, 0, 3);  // would be primitive 1: there is none now
+  h.Propose(0, 0.42, 3);
+  EXPECT_EQ(h.out.back().episode(), 3u);
+  EXPECT_EQ(h.out.back().values(0), 0.42);
+  EXPECT_EQ(h.counters["bad_models"].load(), 1u);
+}
+
 TEST(PlayerComponent, RefusesABadAttractorTest) {
   auto message = [](const std::function<void(ExperimentSpec&)>& edit) -> std::string {
     ExperimentSpec spec;
