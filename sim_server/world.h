@@ -191,14 +191,14 @@ struct TaskSignals {
 // passive elements, so mechanical cannot rise.
 struct EnergyAudit {
   double kinetic = 0;
-  double gravitational = 0;           // M g z of the centre of mass (0 at the ground plane)
-  double servo_elastic = 0;           // sum of the servo spring potentials Phi_i(e_i)
-  double elastic = 0;                 // contact springs (Hertz, friction bristles) and end stops
-  double mechanical = 0;              // kinetic + gravitational + servo_elastic + elastic
-  double setpoint_work = 0;           // sum of the jumps of Phi_i when the targets change
-  double servo_loss = 0;              // int -f_damper u dt over the servos
-  double passive_loss = 0;            // contact damping, friction, end-stop, spin and
-                                      // orientation-limit damping
+  double gravitational = 0;  // M g z of the centre of mass (0 at the ground plane)
+  double servo_elastic = 0;  // sum of the servo spring potentials Phi_i(e_i)
+  double elastic = 0;        // contact springs (Hertz, friction bristles) and end stops
+  double mechanical = 0;     // kinetic + gravitational + servo_elastic + elastic
+  double setpoint_work = 0;  // sum of the jumps of Phi_i when the targets change
+  double servo_loss = 0;     // int -f_damper u dt over the servos
+  double passive_loss = 0;   // contact damping, friction, end-stop, spin and
+                             // orientation-limit damping
   // Kinetic energy added by pushes (World::push) since reset(): with pushes the balance
   // is mechanical - mechanical(0) = setpoint_work - servo_loss - passive_loss +
   // external_work. Not in the SensorSample.

@@ -82,15 +82,19 @@ const ComponentKind& PlayerKind() {
         const TourPerturbation& a = p.attractor();
         if (a.push_at_s() > 0 || a.tape()) {
           if (!p.tour())
-            throw std::invalid_argument("player.attractor needs player.tour (its arms are tour episodes)");
+            throw std::invalid_argument(
+                "player.attractor needs player.tour (its arms are tour episodes)");
           if (a.push_at_s() >= play)
-            throw std::invalid_argument("player.attractor.push_at_s must be below player.tour_play_s");
+            throw std::invalid_argument(
+                "player.attractor.push_at_s must be below player.tour_play_s");
           if (!(Norm(a.push_velocity()) <= 10.0))
-            throw std::invalid_argument("player.attractor.push_velocity must be finite, |v| <= 10 m/s");
+            throw std::invalid_argument(
+                "player.attractor.push_velocity must be finite, |v| <= 10 m/s");
           if (!(Norm(a.push_angular_velocity()) <= 50.0))
             throw std::invalid_argument(
                 "player.attractor.push_angular_velocity must be finite, |w| <= 50 rad/s");
-          if (a.push_at_s() > 0 && Norm(a.push_velocity()) == 0 && Norm(a.push_angular_velocity()) == 0)
+          if (a.push_at_s() > 0 && Norm(a.push_velocity()) == 0 &&
+              Norm(a.push_angular_velocity()) == 0)
             throw std::invalid_argument(
                 "player.attractor.push_at_s is set but the push is zero (push_velocity, "
                 "push_angular_velocity)");
@@ -356,8 +360,9 @@ void PlayerComponent::OnSensors(const SensorSample& s) {
         // A model with fewer primitives came in mid-tour: the tour cannot go on.
         ++bad_models_;
         r.tour_done = true;
-        log_.error("robot {}: the model changed in mid-tour (primitive {} of {}); tour ended, relaying",
-                   r.id, r.tour_k, r.player->primitives());
+        log_.error(
+            "robot {}: the model changed in mid-tour (primitive {} of {}); tour ended, relaying",
+            r.id, r.tour_k, r.player->primitives());
       }
     }
     if (r.tour_k >= 0 && !r.tour_done && r.tour_episode == 0 && r.player) {
@@ -486,8 +491,7 @@ void PlayerComponent::TryAnswer(RobotPlayer& r) {
   if (e == r.exploration.end()) return;  // the controller's answer is on its way
   for (int i = 0; i < r.m; ++i) r.y[i] = e->second[static_cast<std::size_t>(i)];
   if (washout) r.player->Follow(r.x, r.y);
-  if (tapes_ && r.episode == r.first_episode && r.tour_k < 0)
-    Record(r, tick);
+  if (tapes_ && r.episode == r.first_episode && r.tour_k < 0) Record(r, tick);
   r.exploration.erase(r.exploration.begin(), std::next(e));
   ++relayed_;
   Publish(r, tick, false, 0);
@@ -515,8 +519,8 @@ void PlayerComponent::CutTapes(RobotPlayer& r) {
     }
     if (end <= begin) {
       ++bad_tapes_;
-      log_.error("robot {}: primitive {} has no tape (found_at_s {}, {} ticks recorded)", r.id,
-                 k, at, r.recorded_ticks);
+      log_.error("robot {}: primitive {} has no tape (found_at_s {}, {} ticks recorded)", r.id, k,
+                 at, r.recorded_ticks);
     } else {
       log_.info("robot {}: primitive {} tape: ticks [{}, {}) of the exploration", r.id, k, begin,
                 end);

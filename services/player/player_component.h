@@ -22,9 +22,9 @@
 //          tour_play_s each on a fresh episode (the first tour_washout_s relayed while the
 //          reservoir follows), then relays again. With player.attractor, each primitive
 //          is played in more arms (closed loop pushed, tape, tape pushed, replay tape,
-//          replay tape pushed; episode 2 + arm K + k): a pushed arm sends the sim a SimControl PUSH on sim_control
-//          for its episode's tick push_at_s, and a tape arm plays, open loop and looped,
-//          the motors relayed in the exploration episode from the primitive's found_at_s
+//          replay tape pushed; episode 2 + arm K + k): a pushed arm sends the sim a SimControl PUSH
+//          on sim_control for its episode's tick push_at_s, and a tape arm plays, open loop and
+//          looped, the motors relayed in the exploration episode from the primitive's found_at_s
 //          for hold_s - settle_s (bad_tapes: a primitive without one; it then rests); a
 //          replay-tape arm plays the commands of the primitive's own closed-loop arm 0,
 //          tick for tick, open loop (without a push: arm 0 again, bit for bit).
@@ -105,10 +105,10 @@ class PlayerComponent final : public Component {
   uint64_t tour_tick_ = 0;
   uint64_t play_ticks_ = 0, washout_ticks_ = 0;
   int morph_default_ = 0;
-  std::vector<Arm> arms_;   // [0] the plain tour
-  uint64_t push_tick_ = 0;  // of a pushed arm's episode
-  bool tapes_ = false;      // player.attractor.tape: the tape arms are played
-  uint64_t tape_ticks_ = 0; // a tape's length (hold_s - settle_s); 0 = to the episode's end
+  std::vector<Arm> arms_;    // [0] the plain tour
+  uint64_t push_tick_ = 0;   // of a pushed arm's episode
+  bool tapes_ = false;       // player.attractor.tape: the tape arms are played
+  uint64_t tape_ticks_ = 0;  // a tape's length (hold_s - settle_s); 0 = to the episode's end
   std::atomic<uint64_t>& played_;
   std::atomic<uint64_t>& relayed_;
   std::atomic<uint64_t>& bad_models_;

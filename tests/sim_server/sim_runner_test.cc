@@ -8,12 +8,12 @@
 #include <cmath>
 #include <condition_variable>
 #include <limits>
+#include <map>
 #include <memory>
 #include <mutex>
-#include <map>
 #include <set>
-#include <tuple>
 #include <thread>
+#include <tuple>
 #include <vector>
 
 #include "direx/idl/episode.pb.h"
@@ -426,15 +426,15 @@ TEST(SimRunnerTest, APushLandsAtItsTickOnItsRobotAndBadOnesAreCounted) {
     SimRunner runner(bus, spec({RobotKind::kSphere, RobotKind::kSphere}), {}, o, counters);
     runner.run([&] { return runner.iterations() >= 5; });
     if (pushes) {
-      control.publish(push(1, 20, 1.5));       // episode 1, tick 20
-      control.publish(push(1, 30, 2.0, 9));    // an episode to come: never reached here
+      control.publish(push(1, 20, 1.5));     // episode 1, tick 20
+      control.publish(push(1, 30, 2.0, 9));  // an episode to come: never reached here
       const double nan = std::numeric_limits<double>::quiet_NaN();
-      control.publish(push(1, 25, nan));       // not finite
-      control.publish(push(2, 25, 11.0));      // beyond 10 m/s
+      control.publish(push(1, 25, nan));   // not finite
+      control.publish(push(2, 25, 11.0));  // beyond 10 m/s
       SimControl spin = push(2, 25, 0);
       spin.mutable_push_angular_velocity()->set_z(60.0);  // beyond 50 rad/s
       control.publish(spin);
-      control.publish(push(7, 25, 1.0));       // no such robot
+      control.publish(push(7, 25, 1.0));  // no such robot
     }
     runner.run([&] { return runner.iterations() >= 40; });
     EXPECT_EQ(counters["lockstep_miss"].load(), 0u);

@@ -275,8 +275,9 @@ TEST(PlayerComponent, TheAttractorTourPlaysPushedAndTapeArmsOnTheSameStart) {
   Harness h(touring);
   const auto table = PlayerKind().topics(h.spec);
   std::vector<SimControl> pushes;
-  Subscriber<SimControl> control(*h.bus, topic_in(table, "sim_control"),
-                                 [&](const SimControl& c, const SampleInfo&) { pushes.push_back(c); });
+  Subscriber<SimControl> control(
+      *h.bus, topic_in(table, "sim_control"),
+      [&](const SimControl& c, const SampleInfo&) { pushes.push_back(c); });
   const learner::ConceptorNetwork net = Network(kSensors);
   Model model = ModelOf(net, 1);
   const int K = model.primitives_size();
