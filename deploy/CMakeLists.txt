@@ -18,3 +18,4 @@ direx_library(direx_security_cli
 add_executable(direx launcher/launcher.cc)
 target_compile_options(direx PRIVATE ${DIREX_WARNINGS})
 target_link_libraries(direx PRIVATE direx_launch direx_sweep direx_security_cli direx_runtime CLI11::CLI11)
+add_subdirectory(experiments)

@@ -41,6 +41,61 @@ def spread(values):
     return f"{statistics.median(values):.2f} [{min(values):.2f}..{max(values):.2f}]"
 
 
+def run_seed(spec, s, out, name="series", sets=(), direx=os.path.join(ROOT, "build", "bin", "direx")):
+    """Runs SPEC for seed s into OUT (unless a run folder NAME-*-sN there has primitives.json);
+    returns that run folder, or None. Importable (deploy/experiments/switch_blend.py)."""
+    pattern = os.path.join(out, f"{name}-*-s{s}", "primitives.json")
+    if not glob.glob(pattern):
+        cmd = [direx, "run", spec, "--in-process", "--quiet", "--runs-dir", out,
+               "--set", f"seed={s}", "--set", f"name={name}"]
+        for extra in sets:
+            cmd += ["--set", extra]
+        done = subprocess.run(cmd, stdout=subprocess.DEVNULL)
+        if done.returncode != 0:
+            print(f"seed {s}: direx run exited {done.returncode}", file=sys.stderr)
+    found = sorted(glob.glob(pattern))
+    if not found:
+        # The run may be complete with its report cut short (direx run gives a report
+        # 5 min): make it.
+        for spec_file in sorted(glob.glob(os.path.join(out, f"{name}-*-s{s}", "spec.pbtxt"))):
+            subprocess.run([os.path.join(os.path.dirname(direx), "direx-monitor"), "report",
+                            os.path.dirname(spec_file)], stdout=subprocess.DEVNULL)
+        found = sorted(glob.glob(pattern))
+    return os.path.dirname(found[-1]) if found else None
+
+
+def seed_row(out, name, s, run):
+    """The per-seed numbers main prints, from run folder RUN of seed s (or None).
+    Importable (deploy/experiments/noise_baseline.py)."""
+    trainer = {}
+    tj = sorted(glob.glob(os.path.join(out, f"{name}-*-s{s}", "trainer_0.json")))
+    if tj:
+        with open(tj[-1]) as f:
+            trainer = json.load(f)
+    prims = {}
+    if run:
+        with open(os.path.join(run, "primitives.json")) as f:
+            prims = json.load(f).get("0", {})
+    replays = [p for p in prims.get("primitives", []) if "replay" in p]
+    row = {
+        "seed": s,
+        "primitives": len(prims.get("primitives", [])),
+        "distinct_rolls": trainer.get("distinct_rolls", 0),
+        "holds_settled": trainer.get("holds_settled"),
+        "holds": len(trainer["holds"]) if "holds" in trainer else None,
+        "reproduced": sum(1 for p in replays if p.get("reproduces")),
+        "replayed": len(replays),
+        "axis_error": statistics.median([p["axis_error_deg"] for p in replays]) if replays else None,
+        "speed_error": statistics.median([abs(p["speed_error"]) for p in replays
+                                          if p.get("speed_error") is not None]) if replays else None,
+        "best": prims.get("best_replay_speed"),
+        "homeokinesis": prims.get("homeokinesis", {}).get("speed"),
+        "coherence": statistics.median([p["behaviour"]["coherence"] for p in prims.get("primitives", [])])
+        if prims.get("primitives") else None,
+    }
+    return row
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("spec", help="experiment spec, e.g. deploy/experiments/sphere_settled.pbtxt")
@@ -52,50 +107,8 @@ def main():
     args = ap.parse_args()
     rows = []
     for s in seeds(args.seeds):
-        pattern = os.path.join(args.out, f"{args.name}-*-s{s}", "primitives.json")
-        if not glob.glob(pattern):
-            cmd = [args.direx, "run", args.spec, "--in-process", "--quiet", "--runs-dir", args.out,
-                   "--set", f"seed={s}", "--set", f"name={args.name}"]
-            for extra in args.set:
-                cmd += ["--set", extra]
-            done = subprocess.run(cmd, stdout=subprocess.DEVNULL)
-            if done.returncode != 0:
-                print(f"seed {s}: direx run exited {done.returncode}", file=sys.stderr)
-        found = sorted(glob.glob(pattern))
-        if not found:
-            # The run may be complete with its report cut short (direx run gives a report
-            # 5 min): make it.
-            for spec in sorted(glob.glob(os.path.join(args.out, f"{args.name}-*-s{s}", "spec.pbtxt"))):
-                subprocess.run([os.path.join(os.path.dirname(args.direx), "direx-monitor"), "report",
-                                os.path.dirname(spec)], stdout=subprocess.DEVNULL)
-            found = sorted(glob.glob(pattern))
-        run = os.path.dirname(found[-1]) if found else None
-        trainer = {}
-        tj = sorted(glob.glob(os.path.join(args.out, f"{args.name}-*-s{s}", "trainer_0.json")))
-        if tj:
-            with open(tj[-1]) as f:
-                trainer = json.load(f)
-        prims = {}
-        if run:
-            with open(found[-1]) as f:
-                prims = json.load(f).get("0", {})
-        replays = [p for p in prims.get("primitives", []) if "replay" in p]
-        row = {
-            "seed": s,
-            "primitives": len(prims.get("primitives", [])),
-            "distinct_rolls": trainer.get("distinct_rolls", 0),
-            "holds_settled": trainer.get("holds_settled"),
-            "holds": len(trainer["holds"]) if "holds" in trainer else None,
-            "reproduced": sum(1 for p in replays if p.get("reproduces")),
-            "replayed": len(replays),
-            "axis_error": statistics.median([p["axis_error_deg"] for p in replays]) if replays else None,
-            "speed_error": statistics.median([abs(p["speed_error"]) for p in replays
-                                              if p.get("speed_error") is not None]) if replays else None,
-            "best": prims.get("best_replay_speed"),
-            "homeokinesis": prims.get("homeokinesis", {}).get("speed"),
-            "coherence": statistics.median([p["behaviour"]["coherence"] for p in prims.get("primitives", [])])
-            if prims.get("primitives") else None,
-        }
+        run = run_seed(args.spec, s, args.out, args.name, args.set, args.direx)
+        row = seed_row(args.out, args.name, s, run)
         rows.append(row)
         held = f"{row['holds_settled']}/{row['holds']} holds settled, " if row["holds"] is not None else ""
         print(f"seed {s}: {held}{row['primitives']} primitives, {row['distinct_rolls']} distinct rolls, "

@@ -1,9 +1,9 @@
 # See the top-level CMakeLists.txt for direx_library().
 # The homeokinetic controller as a library without DDS (specs/homeokinesis.md §1–2).
 direx_library(direx_homeokinesis
-  SOURCES homeokinesis.cc sensor_noise.cc
+  SOURCES homeokinesis.cc sensor_noise.cc motor_noise.cc
   DEPS Eigen3::Eigen
-  TESTS homeokinesis_test.cc homeokinesis_alloc_test.cc sensor_noise_test.cc)
+  TESTS homeokinesis_test.cc homeokinesis_alloc_test.cc sensor_noise_test.cc motor_noise_test.cc)
 
 # ControllerConfig (protobuf) -> Params.
 direx_library(direx_controller_config

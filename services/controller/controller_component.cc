@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cmath>
 #include <sstream>
+#include <stdexcept>
 #include <string>
 #include <thread>
 
@@ -80,6 +81,16 @@ const ComponentKind& ControllerKind() {
         const double dt = spec.sim().control_dt() > 0 ? spec.sim().control_dt() : 0.01;
         ParamsFromConfig(spec.controller(), 1, 1, dt, 0);
         NoiseFromConfig(spec.controller(), 0);
+        if (spec.controller().motor_output() == ControllerConfig::AR_NOISE) {
+          if (!spec.controller().has_motor_noise()) {
+            throw std::invalid_argument(
+                "controller.motor_output AR_NOISE needs controller.motor_noise "
+                "(deploy/experiments/noise_fit.py writes one)");
+          }
+          for (const auto& r : spec.robots()) {
+            MotorNoiseFromConfig(spec.controller(), MotorsOfKind(spec, r.id()), 0);
+          }
+        }
       },
       [](ComponentContext& c) -> std::unique_ptr<Component> {
         return std::make_unique<ControllerComponent>(c);
@@ -93,6 +104,7 @@ struct ControllerComponent::RobotLoop {
   std::unique_ptr<Homeokinesis> controller;
   std::unique_ptr<SensorNoise> noise;
   std::unique_ptr<SensorNoise> motor_noise;  // the noise-alone control, else null
+  std::unique_ptr<MotorNoise> ar_noise;      // the undirected baseline (AR_NOISE), else null
   Eigen::VectorXd x, y;
   MotorCommand command;
   ControllerState state;
@@ -179,6 +191,10 @@ ControllerComponent::RobotLoop* ControllerComponent::LoopFor(const SensorSample&
   if (config.motor_output() == ControllerConfig::COLORED_NOISE) {
     loop->motor_noise = std::make_unique<SensorNoise>(
         NoiseFromConfig(config, derive_seed(spec_.seed(), "motor_noise", sample.robot_id())), m);
+  } else if (config.motor_output() == ControllerConfig::AR_NOISE) {
+    loop->ar_noise = std::make_unique<MotorNoise>(
+        MotorNoiseFromConfig(config, m, derive_seed(spec_.seed(), "motor_noise", sample.robot_id())),
+        m);
   }
   loop->x.resize(n);
   loop->y = Eigen::VectorXd::Zero(m);
@@ -245,6 +261,8 @@ void ControllerComponent::OnSensors(const SensorSample& sample) {
   if (loop->motor_noise) {
     loop->y.setZero();
     loop->motor_noise->Apply(loop->y);
+  } else if (loop->ar_noise) {
+    loop->ar_noise->Next(loop->y);
   }
   if (info.skipped) ++skipped_;
   ++steps_;

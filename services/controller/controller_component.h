@@ -27,7 +27,8 @@
 // SensorNoise (sensor_noise.h), created on the robot's first sample, seeded
 // with derive_seed(spec.seed, "controller" / "sensor_noise", robot); with
 // controller.motor_output COLORED_NOISE the command is a third SensorNoise on a zero
-// vector (derive_seed(spec.seed, "motor_noise", robot)) instead of y. Each tick
+// vector (derive_seed(spec.seed, "motor_noise", robot)) instead of y, and with AR_NOISE
+// it is a MotorNoise (motor_noise.h, controller.motor_noise, the same seed). Each tick
 // is answered once: a repeated or older sample of the same episode (a late
 // joiner's history) is counted as `stale_samples` and not stepped. Samples of
 // robots it does not serve, of the wrong size or without sizes are counted

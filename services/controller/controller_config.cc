@@ -106,6 +106,21 @@ SensorNoiseParams NoiseFromConfig(const direx::ControllerConfig& c, std::uint64_
   return n;
 }
 
+MotorNoiseParams MotorNoiseFromConfig(const direx::ControllerConfig& c, int num_motors,
+                                      std::uint64_t seed) {
+  MotorNoiseParams n;
+  n.ar.assign(c.motor_noise().ar().begin(), c.motor_noise().ar().end());
+  n.innovation_sd = c.motor_noise().innovation_sd();
+  n.mean.assign(c.motor_noise().mean().begin(), c.motor_noise().mean().end());
+  n.seed = seed;
+  try {
+    n.Validate(num_motors);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(std::string("controller.motor_noise: ") + e.what());
+  }
+  return n;
+}
+
 #undef DIREX_COPY
 
 }  // namespace direx::controller

@@ -8,6 +8,7 @@
 
 #include "direx/idl/controller_config.pb.h"
 #include "services/controller/homeokinesis.h"
+#include "services/controller/motor_noise.h"
 #include "services/controller/sensor_noise.h"
 
 namespace direx::controller {
@@ -17,6 +18,11 @@ Params ParamsFromConfig(const direx::ControllerConfig& config, int num_sensors, 
                         double control_dt, std::uint64_t seed);
 
 SensorNoiseParams NoiseFromConfig(const direx::ControllerConfig& config, std::uint64_t seed);
+
+// controller.motor_noise -> MotorNoiseParams; validated for num_motors (a `mean` needs one
+// value per motor). Throws std::invalid_argument naming "controller.motor_noise".
+MotorNoiseParams MotorNoiseFromConfig(const direx::ControllerConfig& config, int num_motors,
+                                      std::uint64_t seed);
 
 }  // namespace direx::controller
 

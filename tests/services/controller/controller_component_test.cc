@@ -12,10 +12,13 @@
 #include <cmath>
 #include <limits>
 #include <map>
+#include <stdexcept>
+#include <string>
 #include <vector>
 
 #include "services/controller/controller_config.h"
 #include "services/controller/homeokinesis.h"
+#include "services/controller/motor_noise.h"
 #include "services/controller/sensor_noise.h"
 #include "services/runtime/memory_bus.h"
 #include "services/runtime/seed.h"
@@ -204,6 +207,50 @@ TEST(ControllerComponentTest, NoiseAloneSendsSeededColouredNoiseOfTheSensorNoise
   // Not the controller's output in disguise: it would be tanh(C x) with |x| ~ 0.3.
   EXPECT_GT(sum_sq, 0.0);
   EXPECT_LT(std::sqrt(sum_sq / 600), 0.05);  // s.d. sigma / sqrt(3 (2 - tau)) = 0.022
+}
+
+TEST(ControllerComponentTest, ArNoiseSendsTheSeededMotorNoiseStream) {
+  // The undirected baseline: the command is controller.motor_noise's AR process.
+  ExperimentSpec spec = SphereSpec(false);
+  spec.mutable_controller()->set_motor_output(ControllerConfig::AR_NOISE);
+  spec.mutable_controller()->mutable_motor_noise()->add_ar(1.5);
+  spec.mutable_controller()->mutable_motor_noise()->add_ar(-0.7);
+  spec.mutable_controller()->mutable_motor_noise()->set_innovation_sd(0.2);
+  EXPECT_NO_THROW(ControllerKind().check(spec));
+  Harness h(spec);
+  for (uint64_t t = 0; t < 200; ++t) h.sensors->publish(Sample(0, t, 6, 0.0));
+  ASSERT_EQ(h.proposals.size(), 200u);
+  MotorNoise reference(
+      MotorNoiseFromConfig(spec.controller(), 3, derive_seed(spec.seed(), "motor_noise", 0)), 3);
+  for (uint64_t t = 0; t < 200; ++t) {
+    Eigen::VectorXd y(3);
+    reference.Next(y);
+    for (int i = 0; i < 3; ++i) EXPECT_EQ(h.proposals[t].values(i), y[i]) << "tick " << t;
+  }
+}
+
+TEST(ControllerComponentTest, ArNoiseSpecErrorsNameTheField) {
+  ExperimentSpec spec = SphereSpec(false);
+  spec.mutable_controller()->set_motor_output(ControllerConfig::AR_NOISE);
+  try {
+    ControllerKind().check(spec);
+    ADD_FAILURE() << "AR_NOISE without motor_noise accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("needs controller.motor_noise"), std::string::npos)
+        << e.what();
+  }
+  spec.mutable_controller()->mutable_motor_noise()->add_ar(1.2);  // not stationary
+  try {
+    ControllerKind().check(spec);
+    ADD_FAILURE() << "a unit-root AR accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("controller.motor_noise: motor noise: 'ar'"),
+              std::string::npos)
+        << e.what();
+  }
+  spec.mutable_controller()->mutable_motor_noise()->clear_ar();
+  spec.mutable_controller()->mutable_motor_noise()->add_mean(0.1);  // 1 value, 3 motors
+  EXPECT_THROW(ControllerKind().check(spec), std::invalid_argument);
 }
 
 TEST(ControllerComponentTest, LearnForFreezesTheControllerAfterItsTime) {
