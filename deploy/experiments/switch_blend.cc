@@ -10,7 +10,8 @@
 //
 //   replay  primitive k from rest for tour_play_s (60 s), described after 10 s: the tour's
 //           own episode (same reset seed, same steps), so it checks the harness against the
-//           run's primitives.json;
+//           run's primitives.json; and the time from rest until the window rule below
+//           first holds (the control for a switch's reach time);
 //   switch  for every ordered pair (a, b): a from rest for --before-s (30 s), then
 //           Select(b, morph) and --after-s (30 s) more. Every 0.1 s the descriptor of the
 //           last --window-s (1 s) is compared with b's behaviour (the trainer's descriptor)
@@ -180,6 +181,27 @@ class Episode {
   Eigen::VectorXd x_, y_;
 };
 
+// The first window end (steps after `from`) from which the window descriptor of the last
+// `window` steps matches `target` at every check (each `every` steps) for `stay` steps;
+// null if never within [from, until].
+json ReachTime(const Trajectory& tr, int from, int until, int window, int stay, int every,
+               const Descriptor& target, double body_length_m, double dt) {
+  std::vector<int> ends;
+  std::vector<char> match;
+  for (int end = std::max(from, window); end <= until; end += every) {
+    ends.push_back(end);
+    match.push_back(direx::monitor::Reproduces(
+        direx::monitor::DescribeSphereRange(tr, end - window, end, body_length_m), target));
+  }
+  const std::size_t checks = static_cast<std::size_t>(stay / every);
+  for (std::size_t i = 0; i + checks < match.size(); ++i) {
+    bool all = true;
+    for (std::size_t j = 0; j <= checks && all; ++j) all = match[i + j];
+    if (all) return (ends[i] - from) * dt;
+  }
+  return nullptr;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -228,6 +250,9 @@ int main(int argc, char** argv) {
                 {"stay_s", o.stay_s},
                 {"settle_s", settle_s},
                 {"play_s", play_s}};
+    const int window = std::max(1, static_cast<int>(std::lround(o.window_s / dt)));
+    const int stay = static_cast<int>(std::lround(o.stay_s / dt));
+    const int every = std::max(1, static_cast<int>(std::lround(o.check_every_s / dt)));
     std::vector<Descriptor> targets, replays;
     json prims = json::array();
     for (int k = 0; k < K; ++k) {
@@ -241,7 +266,10 @@ int main(int argc, char** argv) {
                        {"behaviour", DescriptorJson(targets.back())},
                        {"replay", DescriptorJson(r)},
                        {"reproduces", direx::monitor::Reproduces(r, targets.back())},
-                       {"axis_error_deg", direx::monitor::AxisAngleDeg(r, targets.back())}});
+                       {"axis_error_deg", direx::monitor::AxisAngleDeg(r, targets.back())},
+                       // The control for a switch's reach time: the same rule from rest.
+                       {"reach_from_rest_s", ReachTime(e.trajectory(), 0, e.steps(), window, stay,
+                                                       every, targets.back(), L, dt)}});
     }
     out["replays"] = prims;
 
@@ -249,9 +277,6 @@ int main(int argc, char** argv) {
     json switches = json::array();
     const int before = static_cast<int>(std::lround(o.before_s / dt));
     const int after = static_cast<int>(std::lround(o.after_s / dt));
-    const int window = std::max(1, static_cast<int>(std::lround(o.window_s / dt)));
-    const int stay = static_cast<int>(std::lround(o.stay_s / dt));
-    const int every = std::max(1, static_cast<int>(std::lround(o.check_every_s / dt)));
     for (int a = 0; a < K; ++a) {
       for (int b = 0; b < K; ++b) {
         if (a == b) continue;

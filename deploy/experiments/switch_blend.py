@@ -78,7 +78,13 @@ def blend_judgement(points):
                      for i in range(len(speeds) - 1))
     flat = not axis_change and not speed_change
     mono = (not flat) and (axis_mono or not axis_change) and (speed_mono or not speed_change)
-    return {"theta": theta, "speeds": speeds, "coherence": [p["descriptor"]["coherence"] for p in points],
+    # How graded the change is: the largest single step's share of the end-to-end change
+    # (1/4 for an even ramp, about 1 for a jump at one mu). Reported, not part of the verdict.
+    axis_step = max(abs(theta[i + 1] - theta[i]) for i in range(len(theta) - 1)) / theta[-1] \
+        if theta[-1] > 1e-9 else None
+    speed_step = max(abs(speeds[i + 1] - speeds[i]) for i in range(len(speeds) - 1)) / abs(s1 - s0) \
+        if abs(s1 - s0) > 1e-9 else None
+    return {"axis_step": axis_step, "speed_step": speed_step, "theta": theta, "speeds": speeds, "coherence": [p["descriptor"]["coherence"] for p in points],
             "off_arc": off_arc, "axis_change": axis_change, "axis_mono": axis_mono,
             "speed_change": speed_change, "speed_mono": speed_mono, "flat": flat, "monotonic": mono,
             "on_arc": max(off_arc[1:-1]) <= 20.0}
@@ -111,6 +117,10 @@ def main():
             rows.append({"seed": s, "k": k})
             continue
         out = os.path.join(run, f"switch_blend_m{args.morph_s:g}.json")
+        if os.path.exists(out):
+            with open(out) as f:
+                if "reach_from_rest_s" not in f.read():
+                    os.remove(out)  # made by an older direx-switch-blend
         if not os.path.exists(out):
             done = subprocess.run([tool, run, "--morph-s", str(args.morph_s), "--out", out])
             if done.returncode != 0:
@@ -133,6 +143,7 @@ def main():
         within_reach = sum(1 for x in reach_sw
                            if x["reach_behaviour_s"] is not None and x["reach_behaviour_s"] <= bar + 1e-9)
         ever_reach = sum(1 for x in reach_sw if x["reach_behaviour_s"] is not None)
+        rest = [p["reach_from_rest_s"] for p in sb["replays"] if p["index"] in reproducible]
         blends = []
         for b in sb["blends"]:
             j = blend_judgement(b["points"])
@@ -147,16 +158,20 @@ def main():
             if any(r is not None for r in reach_b) else None,
             "reach_r_median": statistics.median([r for r in reach_r if r is not None])
             if any(r is not None for r in reach_r) else None,
+            "rest_median": statistics.median([r for r in rest if r is not None])
+            if any(r is not None for r in rest) else None,
             "blend_pairs": len(blends),
             "mono_pairs": sum(1 for j in blends if j["monotonic"]),
             "flat_pairs": sum(1 for j in blends if j["flat"]),
             "chosen": chosen,
+            "blends": blends,
         }
         rows.append(row)
         plot_rows.append((s, chosen))
         print(f"seed {s}: {k} primitives ({len(reproducible)} replay as themselves); harness vs tour replay "
               f"axis <= {row['harness_vs_tour_deg']:.1f} deg; switches reaching b's behaviour within "
               f"{bar:g} s: {within_b}/{len(sw)} (into reproducible b: {within_reach}/{len(reach_sw)}, "
+              f"median {row['reach_b_median']} s; from rest {row['rest_median']} s; "
               f"ever {ever_reach}/{len(reach_sw)}), b's replay within {bar:g} s: {within_r}/{len(sw)}; "
               f"blends monotonic {row['mono_pairs']}/{len(blends)} (flat {row['flat_pairs']}); "
               f"pair {chosen['a']}-{chosen['b']}: theta "
@@ -164,6 +179,7 @@ def main():
               + "/".join(f"{v:.2f}" for v in chosen["speeds"]) + " L/s, coherence "
               + "/".join(f"{c:.2f}" for c in chosen["coherence"])
               + f" -> {'monotonic' if chosen['monotonic'] else ('flat' if chosen['flat'] else 'not monotonic')}"
+              + (f", largest axis step {chosen['axis_step']:.2f} of the change" if chosen["axis_step"] else "")
               + ("" if chosen["on_arc"] else " (off the arc)"))
     tested = [r for r in rows if "switches" in r]
     n = len(rows)
@@ -179,6 +195,7 @@ def main():
           f"{sum(r['switches'] for r in tested)}")
     print(f"  reach time to b's behaviour (s, median per seed) {spread([r['reach_b_median'] for r in tested])}")
     print(f"  reach time to b's replay (s, median per seed)    {spread([r['reach_r_median'] for r in tested])}")
+    print(f"  control: reproducible b from rest, same rule (s) {spread([r['rest_median'] for r in tested])}")
     print(f"  seeds whose every switch into a reproducible b meets the bar: "
           f"{sum(1 for r in tested if r['reachable'] and r['within_reachable'] == r['reachable'])}/{len(tested)}"
           f" (seeds with such a switch: {sum(1 for r in tested if r['reachable'])})")
@@ -188,6 +205,14 @@ def main():
           f"{sum(1 for r in tested if r['chosen']['monotonic'])}/{len(tested)} (bar: >= 8 of 10 seeds); "
           f"on the arc too: {sum(1 for r in tested if r['chosen']['monotonic'] and r['chosen']['on_arc'])}")
     print(f"  the pair's end-to-end axis angle (deg)           {spread([r['chosen']['theta'][-1] for r in tested])}")
+    print(f"  the pair's largest axis step / its change        {spread([r['chosen']['axis_step'] for r in tested])}"
+          " (0.25: an even ramp, 1: one jump)")
+    print(f"  the pair's largest speed step / its change       {spread([r['chosen']['speed_step'] for r in tested])}")
+    print("  every pair: axis monotonic where it changes      "
+          f"{sum(1 for r in tested for j in r['blends'] if j['axis_change'] and j['axis_mono'])} of "
+          f"{sum(1 for r in tested for j in r['blends'] if j['axis_change'])}; speed "
+          f"{sum(1 for r in tested for j in r['blends'] if j['speed_change'] and j['speed_mono'])} of "
+          f"{sum(1 for r in tested for j in r['blends'] if j['speed_change'])}")
     print(f"  harness vs tour replay axis (deg, max per seed)  {spread([r['harness_vs_tour_deg'] for r in tested])}")
     if args.plot and plot_rows:
         dat = args.plot + ".dat"
@@ -198,14 +223,17 @@ def main():
                     f.write(f"{mu} {t:.3f} {v:.4f} {t / c['theta'][-1] if c['theta'][-1] > 1e-6 else 0:.4f}\n")
                 f.write("\n\n")
         blocks = len(plot_rows)
+        names = " ".join(str(s) for s, _ in plot_rows)
         script = (
+            f"names = '{names}'\n"
             f"set terminal pngcairo size 1100,420 font ',10'\nset output '{args.plot}'\n"
-            "set multiplot layout 1,2\nset xlabel 'blend weight mu (0 = A, 1 = B)'\nset key off\n"
+            "set multiplot layout 1,2\nset xlabel 'blend weight mu (0 = A, 1 = B)'\n"
+            "set key outside right top title 'seed'\n"
             "set xtics 0,0.25,1\nset grid\n"
             "set ylabel 'axis progress theta(mu) / theta(1)'\nset title 'rolling axis along A -> B'\n"
-            f"plot for [i=0:{blocks - 1}] '{dat}' index i using 1:4 with linespoints\n"
+            f"plot for [i=0:{blocks - 1}] '{dat}' index i using 1:4 with linespoints title word(names, i + 1)\n"
             "set ylabel 'speed (L/s)'\nset title 'speed'\n"
-            f"plot for [i=0:{blocks - 1}] '{dat}' index i using 1:3 with linespoints\n"
+            f"plot for [i=0:{blocks - 1}] '{dat}' index i using 1:3 with linespoints title word(names, i + 1)\n"
             "unset multiplot\n")
         subprocess.run(["gnuplot"], input=script.encode(), check=False)
         os.remove(dat)
