@@ -192,9 +192,17 @@ ControllerComponent::RobotLoop* ControllerComponent::LoopFor(const SensorSample&
     loop->motor_noise = std::make_unique<SensorNoise>(
         NoiseFromConfig(config, derive_seed(spec_.seed(), "motor_noise", sample.robot_id())), m);
   } else if (config.motor_output() == ControllerConfig::AR_NOISE) {
-    loop->ar_noise = std::make_unique<MotorNoise>(
-        MotorNoiseFromConfig(config, m, derive_seed(spec_.seed(), "motor_noise", sample.robot_id())),
-        m);
+    // The spec check validated motor_noise for the robot's kind; a sample claiming another
+    // motor count (a `mean` of the wrong size) is refused like a sample of the wrong size.
+    try {
+      loop->ar_noise = std::make_unique<MotorNoise>(
+          MotorNoiseFromConfig(config, m,
+                               derive_seed(spec_.seed(), "motor_noise", sample.robot_id())),
+          m);
+    } catch (const std::invalid_argument& e) {
+      log_.error("robot {}: {} motors: {}", sample.robot_id(), m, e.what());
+      return nullptr;
+    }
   }
   loop->x.resize(n);
   loop->y = Eigen::VectorXd::Zero(m);

@@ -229,6 +229,22 @@ TEST(ControllerComponentTest, ArNoiseSendsTheSeededMotorNoiseStream) {
   }
 }
 
+TEST(ControllerComponentTest, ArNoiseRefusesASampleWithAnotherMotorCountAndKeepsWorking) {
+  ExperimentSpec spec = SphereSpec(false);
+  spec.mutable_controller()->set_motor_output(ControllerConfig::AR_NOISE);
+  spec.mutable_controller()->mutable_motor_noise()->set_innovation_sd(0.2);
+  for (int i = 0; i < 3; ++i) spec.mutable_controller()->mutable_motor_noise()->add_mean(0.1);
+  Harness h(spec);
+  SensorSample four = Sample(0, 0, 6, 0.0);
+  four.set_num_motors(4);  // `mean` has 3 values
+  h.sensors->publish(four);
+  EXPECT_EQ(h.counters["bad_sample_size"].load(), 1u);
+  EXPECT_TRUE(h.proposals.empty());
+  h.sensors->publish(Sample(0, 1, 6, 0.0));
+  ASSERT_EQ(h.proposals.size(), 1u);
+  EXPECT_EQ(h.proposals[0].values_size(), 3);
+}
+
 TEST(ControllerComponentTest, ArNoiseSpecErrorsNameTheField) {
   ExperimentSpec spec = SphereSpec(false);
   spec.mutable_controller()->set_motor_output(ControllerConfig::AR_NOISE);
