@@ -221,8 +221,8 @@ int main(int argc, char** argv) {
       throw std::runtime_error("the switch and blend tests need a sphere as robot 0");
     }
     const uint32_t robot = spec.robots(0).id();
-    const direx::Model model = direx::learner::LoadModelFile(
-        o.run_dir + "/model_" + std::to_string(robot) + ".pb");
+    const direx::Model model =
+        direx::learner::LoadModelFile(o.run_dir + "/model_" + std::to_string(robot) + ".pb");
     const double dt = spec.sim().control_dt() > 0 ? spec.sim().control_dt() : 0.01;
     const double L = spec.sim().sphere().diameter() > 0 ? spec.sim().sphere().diameter() : 1.0;
     const double play_s = spec.player().tour_play_s() > 0 ? spec.player().tour_play_s() : 60.0;
@@ -237,18 +237,13 @@ int main(int argc, char** argv) {
     direx::learner::PrimitivePlayer player(direx::learner::NetworkFromProto(model),
                                            world.numSensors(), world.numMotors());
     auto tour_seed = [&](uint64_t k) {
-      return direx::derive_seed(spec.seed(), "player_tour", static_cast<uint64_t>(robot) * 1000 + k);
+      return direx::derive_seed(spec.seed(), "player_tour",
+                                static_cast<uint64_t>(robot) * 1000 + k);
     };
 
-    json out = {{"run", o.run_dir},
-                {"seed", spec.seed()},
-                {"primitives", K},
-                {"morph_s", o.morph_s},
-                {"before_s", o.before_s},
-                {"after_s", o.after_s},
-                {"window_s", o.window_s},
-                {"stay_s", o.stay_s},
-                {"settle_s", settle_s},
+    json out = {{"run", o.run_dir},       {"seed", spec.seed()},    {"primitives", K},
+                {"morph_s", o.morph_s},   {"before_s", o.before_s}, {"after_s", o.after_s},
+                {"window_s", o.window_s}, {"stay_s", o.stay_s},     {"settle_s", settle_s},
                 {"play_s", play_s}};
     const int window = std::max(1, static_cast<int>(std::lround(o.window_s / dt)));
     const int stay = static_cast<int>(std::lround(o.stay_s / dt));
@@ -260,7 +255,8 @@ int main(int argc, char** argv) {
       player.Select(k, 0);
       Episode e(world, player, tour_seed(static_cast<uint64_t>(k)), dt);
       e.Play(play);
-      const Descriptor r = direx::monitor::DescribeSphereRange(e.trajectory(), settle, e.steps(), L);
+      const Descriptor r =
+          direx::monitor::DescribeSphereRange(e.trajectory(), settle, e.steps(), L);
       replays.push_back(r);
       prims.push_back({{"index", k},
                        {"behaviour", DescriptorJson(targets.back())},
@@ -295,35 +291,37 @@ int main(int argc, char** argv) {
           const Descriptor w =
               direx::monitor::DescribeSphereRange(e.trajectory(), end - window, end, L);
           ends.push_back(end);
-          to_behaviour.push_back(direx::monitor::Reproduces(w, targets[static_cast<std::size_t>(b)]));
+          to_behaviour.push_back(
+              direx::monitor::Reproduces(w, targets[static_cast<std::size_t>(b)]));
           to_replay.push_back(direx::monitor::Reproduces(w, replays[static_cast<std::size_t>(b)]));
           if ((end - before) % (5 * every) == 0) {
-            trace.push_back({(end - before) * dt, w.speed,
-                             direx::monitor::AxisAngleDeg(w, targets[static_cast<std::size_t>(b)]),
-                             direx::monitor::AxisAngleDeg(w, replays[static_cast<std::size_t>(b)])});
+            trace.push_back(
+                {(end - before) * dt, w.speed,
+                 direx::monitor::AxisAngleDeg(w, targets[static_cast<std::size_t>(b)]),
+                 direx::monitor::AxisAngleDeg(w, replays[static_cast<std::size_t>(b)])});
           }
         }
         auto reach = [&](const std::vector<char>& match) -> json {
           const int stay_checks = stay / every;
           for (std::size_t i = 0; i + static_cast<std::size_t>(stay_checks) < match.size(); ++i) {
             bool all = true;
-            for (int j = 0; j <= stay_checks && all; ++j) all = match[i + static_cast<std::size_t>(j)];
+            for (int j = 0; j <= stay_checks && all; ++j)
+              all = match[i + static_cast<std::size_t>(j)];
             if (all) return (ends[i] - before) * dt;
           }
           return nullptr;
         };
         const Descriptor post = direx::monitor::DescribeSphereRange(
             e.trajectory(), before + after - 10 * window, before + after, L);
-        switches.push_back(
-            {{"from", a},
-             {"to", b},
-             {"before_switch", DescriptorJson(pre)},
-             {"from_reproduced_before_switch",
-              direx::monitor::Reproduces(pre, targets[static_cast<std::size_t>(a)])},
-             {"end", DescriptorJson(post)},
-             {"reach_behaviour_s", reach(to_behaviour)},
-             {"reach_replay_s", reach(to_replay)},
-             {"trace", trace}});
+        switches.push_back({{"from", a},
+                            {"to", b},
+                            {"before_switch", DescriptorJson(pre)},
+                            {"from_reproduced_before_switch",
+                             direx::monitor::Reproduces(pre, targets[static_cast<std::size_t>(a)])},
+                            {"end", DescriptorJson(post)},
+                            {"reach_behaviour_s", reach(to_behaviour)},
+                            {"reach_replay_s", reach(to_replay)},
+                            {"trace", trace}});
       }
     }
     out["switches"] = switches;

@@ -50,9 +50,7 @@ bool IsStationary(const std::vector<double>& ar) {
 }
 
 void MotorNoiseParams::Validate(int num_motors) const {
-  auto fail = [](const std::string& what) {
-    throw std::invalid_argument("motor noise: " + what);
-  };
+  auto fail = [](const std::string& what) { throw std::invalid_argument("motor noise: " + what); };
   if (ar.size() > static_cast<std::size_t>(kMaxOrder)) {
     fail("'ar' has " + std::to_string(ar.size()) + " coefficients, at most " +
          std::to_string(kMaxOrder));
@@ -71,8 +69,8 @@ void MotorNoiseParams::Validate(int num_motors) const {
     fail(out.str());
   }
   if (!mean.empty() && static_cast<int>(mean.size()) != num_motors) {
-    fail("'mean' has " + std::to_string(mean.size()) + " values for " +
-         std::to_string(num_motors) + " motors (give one per motor, or none)");
+    fail("'mean' has " + std::to_string(mean.size()) + " values for " + std::to_string(num_motors) +
+         " motors (give one per motor, or none)");
   }
   for (std::size_t i = 0; i < mean.size(); ++i) {
     if (!(mean[i] >= -1.0 && mean[i] <= 1.0)) {
@@ -100,7 +98,8 @@ const MotorNoiseParams& Validated(const MotorNoiseParams& p, int num_motors) {
 
 MotorNoise::MotorNoise(const MotorNoiseParams& params, int num_motors)
     : params_(Validated(params, num_motors)),
-      history_(Eigen::MatrixXd::Zero(num_motors, std::max<int>(1, static_cast<int>(params.ar.size())))),
+      history_(
+          Eigen::MatrixXd::Zero(num_motors, std::max<int>(1, static_cast<int>(params.ar.size())))),
       mean_(Eigen::VectorXd::Zero(num_motors)),
       rng_(params.seed) {
   for (std::size_t i = 0; i < params_.mean.size(); ++i) {

@@ -2,7 +2,8 @@
 // docs/primitives.md "Known limits", docs/RESULTS.md "Undirected baseline"): per motor
 // channel an autoregressive process
 //
-//   z_t = sum_k ar[k] z_(t-k) + innovation_sd e_t,   e_t ~ N(0, 1),   y_t = clamp(mean + z_t, -1, 1)
+//   z_t = sum_k ar[k] z_(t-k) + innovation_sd e_t,   e_t ~ N(0, 1),   y_t = clamp(mean + z_t, -1,
+//   1)
 //
 // with its coefficients fitted to a recorded motor stream (deploy/experiments/noise_fit.py),
 // so the noise has that stream's spectrum; no coefficients is white noise. Seeded. No DDS.

@@ -80,7 +80,8 @@ TEST(MotorNoise, LongOrderReachesItsLastLag) {
   }
   auto acf = [&](int lag) {
     double c0 = 0, c = 0;
-    for (int t = 0; t < kSteps; ++t) c0 += v[static_cast<std::size_t>(t)] * v[static_cast<std::size_t>(t)];
+    for (int t = 0; t < kSteps; ++t)
+      c0 += v[static_cast<std::size_t>(t)] * v[static_cast<std::size_t>(t)];
     for (int t = lag; t < kSteps; ++t) {
       c += v[static_cast<std::size_t>(t)] * v[static_cast<std::size_t>(t - lag)];
     }
@@ -152,8 +153,8 @@ TEST(MotorNoise, RefusesBadParameters) {
               ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("at most 1024")));
   p.ar = {};
   p.mean = {0.1};
-  EXPECT_THAT([&] { MotorNoise(p, 2); },
-              ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("'mean' has 1 values for 2")));
+  EXPECT_THAT([&] { MotorNoise(p, 2); }, ::testing::ThrowsMessage<std::invalid_argument>(
+                                             HasSubstr("'mean' has 1 values for 2")));
   p.mean = {0.1, 1.5};
   EXPECT_THAT([&] { MotorNoise(p, 2); },
               ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("mean[1]")));
