@@ -1,7 +1,7 @@
-// direx-switch-blend: the switch and blend tests of issue 13 on a trained run
+// switch_blend: the switch and blend tests of issue 13 on a trained run
 // (docs/RESULTS.md "Switch and blend (issue 13)", docs/primitives.md).
 //
-//   direx-switch-blend RUN_DIR [--morph-s 1] [--out FILE]
+//   switch_blend RUN_DIR [--morph-s 1] [--out FILE]
 //
 // It reads RUN_DIR/spec.pbtxt and RUN_DIR/model_0.pb (the trainer's network) and plays the
 // primitives closed loop on the run's own sphere (sim_server/world.h, the same World the
@@ -65,8 +65,8 @@ struct Options {
 };
 
 [[noreturn]] void Usage(const std::string& why) {
-  std::cerr << "direx-switch-blend: " << why << "\n"
-            << "usage: direx-switch-blend RUN_DIR [--morph-s S] [--before-s S] [--after-s S]\n"
+  std::cerr << "switch_blend: " << why << "\n"
+            << "usage: switch_blend RUN_DIR [--morph-s S] [--before-s S] [--after-s S]\n"
                "       [--window-s S] [--stay-s S] [--out FILE]\n";
   std::exit(2);
 }
@@ -360,7 +360,7 @@ int main(int argc, char** argv) {
       if (!f) throw std::runtime_error("cannot write " + o.out);
     }
   } catch (const std::exception& e) {
-    std::cerr << "direx-switch-blend: " << e.what() << "\n";
+    std::cerr << "switch_blend: " << e.what() << "\n";
     return 1;
   }
   return 0;

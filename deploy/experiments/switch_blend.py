@@ -3,7 +3,7 @@
 
 For each seed it takes the settled run that primitives_series.py makes (the same run folder
 NAME-*-sN under OUT, run if missing) and, when the trainer stored at least two primitives,
-runs build/bin/direx-switch-blend on it (deploy/experiments/switch_blend.cc: switches
+runs build/bin/switch_blend on it (deploy/experiments/switch_blend.cc: switches
 a -> b at a tick, blends from rest) and judges:
 
   switch  reached when the 1-s window descriptor matches b's by the replay test (speed
@@ -100,7 +100,7 @@ def main():
     ap.add_argument("--plot", help="PNG: blend mu against theta and speed, the seeds' pairs (gnuplot)")
     ap.add_argument("--direx", default=os.path.join(ROOT, "build", "bin", "direx"))
     args = ap.parse_args()
-    tool = os.path.join(os.path.dirname(args.direx), "direx-switch-blend")
+    tool = os.path.join(os.path.dirname(args.direx), "switch_blend")
     bar = args.morph_s + 1.0
     rows = []
     plot_rows = []
@@ -120,11 +120,11 @@ def main():
         if os.path.exists(out):
             with open(out) as f:
                 if "reach_from_rest_s" not in f.read():
-                    os.remove(out)  # made by an older direx-switch-blend
+                    os.remove(out)  # made by an older switch_blend
         if not os.path.exists(out):
             done = subprocess.run([tool, run, "--morph-s", str(args.morph_s), "--out", out])
             if done.returncode != 0:
-                print(f"seed {s}: direx-switch-blend exited {done.returncode}", file=sys.stderr)
+                print(f"seed {s}: switch_blend exited {done.returncode}", file=sys.stderr)
                 continue
         with open(out) as f:
             sb = json.load(f)
