@@ -3,6 +3,7 @@
 // files end with exit code 2 and a message naming file, line and column.
 #include <gtest/gtest.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <cmath>
 #include <cstdlib>
@@ -26,7 +27,11 @@ struct CliRun {
   std::string out, err;
 };
 
-std::string Temp(const std::string& name) { return ::testing::TempDir() + "/esn_cli_" + name; }
+// Per process: ctest runs each test of this file as its own process, two at a time,
+// and they shared the captured stdout/stderr files (a flaky failure under -j2).
+std::string Temp(const std::string& name) {
+  return ::testing::TempDir() + "/esn_cli_" + std::to_string(getpid()) + "_" + name;
+}
 
 std::string Slurp(const std::string& path) {
   std::ifstream in(path);
