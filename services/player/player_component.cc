@@ -273,7 +273,11 @@ void PlayerComponent::OnOption(const OptionChoice& o) {
   if (served_.count(o.robot_id()) == 0) return;
   std::lock_guard<std::mutex> lock(mutex_);
   RobotPlayer& r = PlayerFor(o.robot_id());
-  if (o.tick() > 0 && r.waiting && o.tick() > r.tick) {
+  // The next tick to answer: r.tick while its sample waits, else the one after it.
+  // An option for a later tick waits for it (before, one that came between two
+  // samples was applied at once).
+  const uint64_t next = r.waiting ? r.tick : r.tick + 1;
+  if (o.tick() > 0 && o.tick() > next) {
     r.queued.push_back(o);
     return;
   }

@@ -166,6 +166,36 @@ TEST(PlayerComponent, RelaysTheControllerUntilItPlaysThenPlaysLikeTheLibrary) {
   EXPECT_EQ(h.reports[0].labels().at("primitive"), "1");
 }
 
+// An option for a later tick is applied at that tick, also when it arrives between
+// two samples (after the player answered one, before the next came).
+TEST(PlayerComponent, AnOptionForALaterTickWaitsForThatTick) {
+  Harness h;
+  const learner::ConceptorNetwork net = Network(kSensors);
+  h.Sense(0, 0);
+  h.Propose(0, 0.25);
+  ASSERT_EQ(h.out.size(), 1u);
+  h.models->publish(ModelOf(net, 1));
+  h.Choose(0);
+  learner::PrimitivePlayer reference(net, kSensors, kMotors);
+  reference.Select(0, 0);
+  Eigen::VectorXd y(kMotors);
+  for (uint64_t t = 1; t < 200; ++t) {
+    if (t == 50) {  // tick 49 is answered, 50 not sensed yet
+      OptionChoice later;
+      later.set_robot_id(0);
+      later.set_option(1);
+      later.set_tick(120);
+      h.options->publish(later);
+    }
+    if (t == 120) reference.Select(1, 0);
+    h.Sense(t, 1);
+    reference.Step(X(t, 1), y);
+    ASSERT_EQ(h.out.size(), t + 1);
+    ASSERT_EQ(h.out.back().values(0), y[0]) << "tick " << t;
+    ASSERT_EQ(h.out.back().values(1), y[1]) << "tick " << t;
+  }
+}
+
 // The tour waits at its tick for the trainer's model (lock-step holds the run meanwhile);
 // a model with no primitive (the trainer found no behaviour) ends that wait: the player
 // relays the controller on, and no episode is reset.
