@@ -269,110 +269,89 @@ struct NamedWriter {
   Subscriber<SensorSample> sensors;
 };
 
-TEST(SimRunnerTest, AWriterLostDuringALockStepWaitHandsOverAtTheNextTick) {
+// A lock-step run of `max_ticks` in which a weak writer (strength 1, leaving `weak_skips`
+// unanswered) and a strong one (9) drive; the strong one goes quiet at tick 5 and, once
+// the sim waits for it, is destroyed (its loss). With `restart`, a writer of strength 5
+// named "restarted" matches just before the loss. The sim's timeout is 60 s: the
+// hand-over must not wait for it.
+struct LossRun {
+  bool stalled = false;
+  std::chrono::steady_clock::duration after_loss{};  // from the loss to the run's end
+  uint64_t writer_lost = 0, misses = 0;
+  std::vector<std::string> sources;  // per tick: the writer of the step before it
+};
+
+LossRun RunWithALoss(uint64_t max_ticks, std::set<uint64_t> weak_skips, bool restart = false) {
   auto bus = make_memory_bus();
   direx::Counters counters;
+  LossRun out;
   std::mutex mutex;
-  std::vector<std::string> sources;  // per tick
   Subscriber<SensorSample> seen(*bus, topic("sensors"),
                                 [&](const SensorSample& s, const SampleInfo&) {
                                   std::lock_guard<std::mutex> lock(mutex);
-                                  sources.push_back(s.command_source());
+                                  out.sources.push_back(s.command_source());
                                 });
-  NamedWriter weak(*bus, 1, "weak", 1000);
+  NamedWriter weak(*bus, 1, "weak", 1000, std::move(weak_skips));
   auto strong = std::make_unique<NamedWriter>(*bus, 9, "strong", 5);
+  std::unique_ptr<NamedWriter> restarted;
   RunnerOptions o = quick();
-  o.lockstep_timeout_s = 60;  // the hand-over must not wait for it
-  o.max_ticks = 10;
+  o.lockstep_timeout_s = 60;
+  o.max_ticks = max_ticks;
   SimRunner runner(*bus, spec({RobotKind::kSphere}), {}, o, counters);
   std::thread loop([&] { runner.run(never); });
   // The strong writer dies while the sim waits for its command of tick 5.
-  const bool stalled =
+  out.stalled =
       direx::testing::wait_until([&] { return strong->stalled.load(); }, std::chrono::seconds(30));
+  if (restart) restarted = std::make_unique<NamedWriter>(*bus, 5, "restarted", 1000);
   const auto lost = std::chrono::steady_clock::now();
   strong.reset();
   loop.join();
-  ASSERT_TRUE(stalled);
-  EXPECT_LT(std::chrono::steady_clock::now() - lost, std::chrono::seconds(5));
-  EXPECT_EQ(counters["lockstep_writer_lost"].load(), 1u);
-  EXPECT_EQ(counters["lockstep_miss"].load(), 1u);
+  out.after_loss = std::chrono::steady_clock::now() - lost;
+  out.writer_lost = counters["lockstep_writer_lost"].load();
+  out.misses = counters["lockstep_miss"].load();
   std::lock_guard<std::mutex> lock(mutex);
+  return out;
+}
+
+TEST(SimRunnerTest, AWriterLostDuringALockStepWaitHandsOverAtTheNextTick) {
+  const LossRun r = RunWithALoss(10, {});
+  ASSERT_TRUE(r.stalled);
+  EXPECT_LT(r.after_loss, std::chrono::seconds(5));
+  EXPECT_EQ(r.writer_lost, 1u);
+  EXPECT_EQ(r.misses, 1u);
   // Sample t names the writer of step t - 1: tick 5 was held, tick 6 on the weak one's.
-  ASSERT_EQ(sources.size(), 10u);
-  EXPECT_EQ(sources[0], "");
-  for (int t = 1; t <= 5; ++t) EXPECT_EQ(sources[t], "strong") << t;
-  EXPECT_EQ(sources[6], "") << "step 5 holds the last command";
-  for (int t = 7; t < 10; ++t) EXPECT_EQ(sources[t], "weak") << t;
+  ASSERT_EQ(r.sources.size(), 10u);
+  EXPECT_EQ(r.sources[0], "");
+  for (int t = 1; t <= 5; ++t) EXPECT_EQ(r.sources[t], "strong") << t;
+  EXPECT_EQ(r.sources[6], "") << "step 5 holds the last command";
+  for (int t = 7; t < 10; ++t) EXPECT_EQ(r.sources[t], "weak") << t;
 }
 
 // A supervised restart: the new writer matches before the dead one is noticed, so
 // the count of writers never drops; the loss still ends the wait.
 TEST(SimRunnerTest, AWriterLostAfterItsReplacementMatchedStillEndsTheWait) {
-  auto bus = make_memory_bus();
-  direx::Counters counters;
-  std::mutex mutex;
-  std::vector<std::string> sources;  // per tick
-  Subscriber<SensorSample> seen(*bus, topic("sensors"),
-                                [&](const SensorSample& s, const SampleInfo&) {
-                                  std::lock_guard<std::mutex> lock(mutex);
-                                  sources.push_back(s.command_source());
-                                });
-  NamedWriter weak(*bus, 1, "weak", 1000);
-  auto strong = std::make_unique<NamedWriter>(*bus, 9, "strong", 5);
-  RunnerOptions o = quick();
-  o.lockstep_timeout_s = 60;
-  o.max_ticks = 10;
-  SimRunner runner(*bus, spec({RobotKind::kSphere}), {}, o, counters);
-  std::thread loop([&] { runner.run(never); });
-  const bool stalled =
-      direx::testing::wait_until([&] { return strong->stalled.load(); }, std::chrono::seconds(30));
-  NamedWriter restarted(*bus, 5, "restarted", 1000);
-  const auto lost = std::chrono::steady_clock::now();
-  strong.reset();
-  loop.join();
-  ASSERT_TRUE(stalled);
-  EXPECT_LT(std::chrono::steady_clock::now() - lost, std::chrono::seconds(5));
-  EXPECT_EQ(counters["lockstep_writer_lost"].load(), 1u);
-  EXPECT_EQ(counters["lockstep_miss"].load(), 1u);
-  std::lock_guard<std::mutex> lock(mutex);
-  ASSERT_EQ(sources.size(), 10u);
-  EXPECT_EQ(sources[6], "") << "step 5 holds the last command";
-  for (int t = 7; t < 10; ++t) EXPECT_EQ(sources[t], "restarted") << t;
+  const LossRun r = RunWithALoss(10, {}, /*restart=*/true);
+  ASSERT_TRUE(r.stalled);
+  EXPECT_LT(r.after_loss, std::chrono::seconds(5));
+  EXPECT_EQ(r.writer_lost, 1u);
+  EXPECT_EQ(r.misses, 1u);
+  ASSERT_EQ(r.sources.size(), 10u);
+  EXPECT_EQ(r.sources[6], "") << "step 5 holds the last command";
+  for (int t = 7; t < 10; ++t) EXPECT_EQ(r.sources[t], "restarted") << t;
 }
 
 // Fast DDS may drop the next writer's first answers after the owner is lost (its
 // ownership outlives its match by a moment). Those ticks are held after a short
 // wait, not after lockstep_timeout_s, until a command is taken again.
 TEST(SimRunnerTest, AnswersDroppedRightAfterALostWriterDoNotStallTheRobot) {
-  auto bus = make_memory_bus();
-  direx::Counters counters;
-  std::mutex mutex;
-  std::vector<std::string> sources;  // per tick
-  Subscriber<SensorSample> seen(*bus, topic("sensors"),
-                                [&](const SensorSample& s, const SampleInfo&) {
-                                  std::lock_guard<std::mutex> lock(mutex);
-                                  sources.push_back(s.command_source());
-                                });
-  NamedWriter weak(*bus, 1, "weak", 1000, /*skip=*/{6, 7});
-  auto strong = std::make_unique<NamedWriter>(*bus, 9, "strong", 5);
-  RunnerOptions o = quick();
-  o.lockstep_timeout_s = 60;
-  o.max_ticks = 12;
-  SimRunner runner(*bus, spec({RobotKind::kSphere}), {}, o, counters);
-  std::thread loop([&] { runner.run(never); });
-  const bool stalled =
-      direx::testing::wait_until([&] { return strong->stalled.load(); }, std::chrono::seconds(30));
-  const auto lost = std::chrono::steady_clock::now();
-  strong.reset();
-  loop.join();
-  ASSERT_TRUE(stalled);
-  EXPECT_LT(std::chrono::steady_clock::now() - lost, std::chrono::seconds(5));
-  EXPECT_EQ(counters["lockstep_writer_lost"].load(), 1u);
-  EXPECT_EQ(counters["lockstep_miss"].load(), 3u);  // ticks 5, 6 and 7
-  std::lock_guard<std::mutex> lock(mutex);
-  ASSERT_EQ(sources.size(), 12u);
-  for (int t = 6; t <= 8; ++t) EXPECT_EQ(sources[t], "") << t;
-  for (int t = 9; t < 12; ++t) EXPECT_EQ(sources[t], "weak") << t;
+  const LossRun r = RunWithALoss(12, /*weak_skips=*/{6, 7});
+  ASSERT_TRUE(r.stalled);
+  EXPECT_LT(r.after_loss, std::chrono::seconds(5));
+  EXPECT_EQ(r.writer_lost, 1u);
+  EXPECT_EQ(r.misses, 3u);  // ticks 5, 6 and 7
+  ASSERT_EQ(r.sources.size(), 12u);
+  for (int t = 6; t <= 8; ++t) EXPECT_EQ(r.sources[t], "") << t;
+  for (int t = 9; t < 12; ++t) EXPECT_EQ(r.sources[t], "weak") << t;
 }
 
 TEST(SimRunnerTest, ControlsResetPauseAndStep) {
