@@ -34,11 +34,12 @@ using direx::testing::Process;
 using direx::testing::wait_until;
 
 constexpr double kLeaseS = 1.0;
-// Lease expiry is checked on Fast DDS's timer, then one round trip: 1.01 s here with a
-// busy loop on one core, 2.34 s once with the machine's load at 25 (2 cores). The
-// margin covers that; without the sim's writer-lost wait the hand-back would take the
-// 120 s lock-step timeout.
-constexpr double kMarginS = 2.0;
+// Lease expiry is checked on Fast DDS's timer, then one round trip: 1.00-1.02 s here
+// with a busy loop on one core, but 2.34 s at load 25 and 4.03 s with a busy loop and
+// the chaos test beside it (2 cores). The margin covers a loaded machine and still
+// tells the mechanism from its absence: without the sim's writer-lost wait the
+// hand-back would take the 120 s lock-step timeout.
+constexpr double kMarginS = 9.0;
 
 struct Step {
   uint64_t tick = 0;
