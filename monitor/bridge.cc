@@ -164,8 +164,11 @@ void Bridge::SubscribePending() {
     const std::uint32_t channel = server_.AddChannel(ad);
     const bool keyed = spec.keyed;
     const bool state = spec.name == "controller_state", replies = spec.name == "parameter_replies";
-    auto reader =
-        bus_.create_reader(spec, [this, channel, keyed, state, replies](const RawSample& s) {
+    ReaderOptions reading;
+    if (spec.qos == Qos::kStream) reading.max_rate_hz = options_.max_rate_hz;
+    auto reader = bus_.create_reader(
+        spec,
+        [this, channel, keyed, state, replies](const RawSample& s) {
           ++received_;
           if (state && s.valid) {
             std::lock_guard<std::mutex> lock(state_mutex_);
@@ -175,7 +178,8 @@ void Bridge::SubscribePending() {
           // Reception time, as the recorder logs it (monitor/recorder.h).
           server_.Publish(channel, static_cast<std::uint64_t>(s.info.reception_time_ns), s.payload,
                           keyed ? RobotIdOf(s.payload) : 0);
-        });
+        },
+        reading);
     std::lock_guard<std::mutex> lock(mutex_);
     pending_.erase(spec.name);
     subscribed_.insert(spec.name);

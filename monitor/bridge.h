@@ -47,6 +47,11 @@ struct BridgeOptions {
   // A setParameters waits this long for the controller's replies (one per
   // robot seen on controller_state).
   double parameter_timeout_s = 3;
+  // Streams (Qos::kStream) are read at most this often per writer and robot
+  // (ReaderOptions::max_rate_hz): the run's writers skip the rest for the
+  // bridge. 0: every sample. The server's per-client max_rate_hz can only
+  // thin this further.
+  double max_rate_hz = 0;
 };
 
 struct BridgeStats {

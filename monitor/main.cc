@@ -564,7 +564,8 @@ int BridgeCommand(int argc, char** argv) {
   server_options.max_rate_hz = 200;
   cli.add_option("--max-rate", server_options.max_rate_hz,
                  "Per client: at most this many messages per second of each topic and robot, "
-                 "in bursts of a second's worth (0: every message)")
+                 "in bursts of a second's worth; the run's writers send the bridge no more "
+                 "of each stream (0: every message)")
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
   server_options.flush_interval_ms = 20;
@@ -599,6 +600,8 @@ int BridgeCommand(int argc, char** argv) {
     if (nice > 0 && NiceEveryThread(nice) != 0) {
       ctx.log().warn("could not set niceness {} on every thread", nice);
     }
+    // What no client gets, the run's writers need not send the bridge either.
+    bridge_options.max_rate_hz = server_options.max_rate_hz;
     server_options.static_dir = static_dir.empty() ? BundledPage() : static_dir;
     server_options.metadata["partition"] = ctx.spec().partition();
     server_options.metadata["domain_id"] = std::to_string(ctx.spec().domain_id());

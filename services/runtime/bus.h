@@ -101,6 +101,16 @@ struct WriterOptions {
   bool asynchronous = false;
 };
 
+struct ReaderOptions {
+  // At most this many samples per second of each writer and robot, in bursts
+  // of a second's worth (services/runtime/rate_gate.h). Over DDS a direx writer leaves the others
+  // out before it sends (a content filter evaluated by the writer), so a decimating viewer costs
+  // neither the writers nor itself the samples it does not want; from other writers, and on the
+  // in-memory bus, the reader skips them on arrival. Skipped samples are not losses. 0: every
+  // sample.
+  double max_rate_hz = 0;
+};
+
 class Writer {
  public:
   virtual ~Writer() = default;
@@ -160,7 +170,8 @@ class Bus {
   // `on_sample` runs on a bus thread (for the in-memory bus: the writer's
   // thread) and must not block for long. Samples of one reader are delivered
   // one at a time, in order.
-  virtual std::unique_ptr<Reader> create_reader(const TopicSpec& topic, RawCallback on_sample) = 0;
+  virtual std::unique_ptr<Reader> create_reader(const TopicSpec& topic, RawCallback on_sample,
+                                                const ReaderOptions& options = {}) = 0;
   // Every remote or local endpoint known so far.
   virtual std::vector<DiscoveredEndpoint> discovered_endpoints() const = 0;
   // Calls `on_endpoint` for every endpoint discovered from now on (and, once,

@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cmath>
 #include <condition_variable>
 #include <cstdlib>
 #include <cstring>
@@ -21,6 +22,9 @@
 #include <fastdds/dds/subscriber/DataReaderListener.hpp>
 #include <fastdds/dds/subscriber/SampleInfo.hpp>
 #include <fastdds/dds/subscriber/Subscriber.hpp>
+#include <fastdds/dds/topic/ContentFilteredTopic.hpp>
+#include <fastdds/dds/topic/IContentFilter.hpp>
+#include <fastdds/dds/topic/IContentFilterFactory.hpp>
 #include <fastdds/dds/topic/Topic.hpp>
 #include <fastdds/dds/topic/TopicDataType.hpp>
 #include <fastdds/dds/topic/TypeSupport.hpp>
@@ -30,6 +34,7 @@
 #include <stdexcept>
 
 #include "services/runtime/envelope.h"
+#include "services/runtime/rate_gate.h"
 #include "services/runtime/security.h"
 #include "services/runtime/syscall_shim.h"
 
@@ -168,6 +173,68 @@ Guid to_guid(const rtps::GUID_t& guid) {
   std::memcpy(out.data(), guid.guidPrefix.value, 12);
   std::memcpy(out.data() + 12, guid.entityId.value, 4);
   return out;
+}
+
+// ReaderOptions::max_rate_hz as a DDS content filter of its own class. Every
+// direx participant registers the factory, so a direx writer evaluates the
+// filter of each matched reader before it sends: what a decimating reader
+// skips costs neither side a delivery (Fast DDS sends the reader a GAP
+// instead). Expression "max_rate_hz = %0", the one parameter the rate in Hz.
+constexpr const char* kRateFilterClass = "DIREX_RATE";
+
+// Fast DDS's filter interfaces have no virtual destructor; direx deletes its
+// filters only as the derived class (delete_content_filter).
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wnon-virtual-dtor"
+
+class RateFilter final : public dds::IContentFilter {
+ public:
+  RateFilter(double max_rate_hz, bool keyed) : gate_(max_rate_hz), keyed_(keyed) {}
+
+  bool evaluate(const SerializedPayload& payload, const FilterSampleInfo& info,
+                const GUID_t&) const override {
+    std::string_view body;
+    const uint32_t robot = keyed_ && decode_envelope(payload.data, payload.length, &body)
+                               ? robot_id_of_bytes(body)
+                               : 0;
+    return gate_.pass(to_guid(info.sample_identity.writer_guid()), robot);
+  }
+
+ private:
+  mutable RateGate gate_;  // evaluate() is const in the interface
+  bool keyed_;
+};
+
+class RateFilterFactory final : public dds::IContentFilterFactory {
+ public:
+  ReturnCode_t create_content_filter(const char*, const char*, const dds::TopicDataType* type,
+                                     const char*, const ParameterSeq& parameters,
+                                     dds::IContentFilter*& instance) override {
+    if (parameters.length() != 1 || parameters[0] == nullptr) {
+      return ReturnCode_t::RETCODE_BAD_PARAMETER;
+    }
+    char* end = nullptr;
+    const double rate = std::strtod(parameters[0], &end);
+    if (end == parameters[0] || *end != '\0' || !(rate > 0) || !std::isfinite(rate)) {
+      return ReturnCode_t::RETCODE_BAD_PARAMETER;
+    }
+    auto* replaced = static_cast<RateFilter*>(instance);  // an update replaces the filter
+    instance = new RateFilter(rate, type != nullptr && type->m_isGetKeyDefined);
+    delete replaced;
+    return ReturnCode_t::RETCODE_OK;
+  }
+
+  ReturnCode_t delete_content_filter(const char*, dds::IContentFilter* instance) override {
+    delete static_cast<RateFilter*>(instance);
+    return ReturnCode_t::RETCODE_OK;
+  }
+};
+
+#pragma GCC diagnostic pop
+
+RateFilterFactory& rate_filter_factory() {
+  static RateFilterFactory factory;
+  return factory;
 }
 
 Duration_t seconds(double s) {
@@ -331,9 +398,12 @@ class DdsReader final : public Reader, public dds::DataReaderListener {
       : topic_(std::move(topic)), on_sample_(std::move(on_sample)), registry_(registry) {}
 
   // Called with the registry's mutex held.
-  void attach(dds::Subscriber* subscriber, dds::DataReader* reader) {
+  void attach(dds::Subscriber* subscriber, dds::DataReader* reader,
+              dds::DomainParticipant* participant, dds::ContentFilteredTopic* filtered) {
     subscriber_ = subscriber;
     reader_ = reader;
+    participant_ = participant;
+    filtered_ = filtered;
     registry_->readers.insert(this);
   }
 
@@ -343,6 +413,7 @@ class DdsReader final : public Reader, public dds::DataReaderListener {
     registry_->readers.erase(this);
     reader_->set_listener(nullptr);
     subscriber_->delete_datareader(reader_);
+    if (filtered_ != nullptr) participant_->delete_contentfilteredtopic(filtered_);
   }
 
   size_t matched_writers() const override { return matched_.get(); }
@@ -385,6 +456,8 @@ class DdsReader final : public Reader, public dds::DataReaderListener {
   LocalRegistry* registry_;
   dds::Subscriber* subscriber_ = nullptr;
   dds::DataReader* reader_ = nullptr;
+  dds::DomainParticipant* participant_ = nullptr;
+  dds::ContentFilteredTopic* filtered_ = nullptr;  // ReaderOptions::max_rate_hz
   std::mutex take_mutex_;
   SampleData sample_;
   MatchCount matched_;
@@ -452,6 +525,12 @@ class DdsBus final : public Bus, public dds::DomainParticipantListener {
       pub_qos.partition().push_back(options.partition.c_str());
       sub_qos.partition().push_back(options.partition.c_str());
     }
+    // Before any writer exists: a writer filters for the readers it matches
+    // only with the factory of their filter class (ReaderOptions).
+    if (participant_->register_content_filter_factory(kRateFilterClass, &rate_filter_factory()) !=
+        ReturnCode_t::RETCODE_OK) {
+      throw std::runtime_error("cannot register the DDS rate filter");
+    }
     publisher_ = participant_->create_publisher(pub_qos);
     subscriber_ = participant_->create_subscriber(sub_qos);
     if (publisher_ == nullptr || subscriber_ == nullptr) {
@@ -502,22 +581,42 @@ class DdsBus final : public Bus, public dds::DomainParticipantListener {
     return writer;
   }
 
-  std::unique_ptr<Reader> create_reader(const TopicSpec& topic, RawCallback on_sample) override {
+  std::unique_ptr<Reader> create_reader(const TopicSpec& topic, RawCallback on_sample,
+                                        const ReaderOptions& options) override {
+    if (!(options.max_rate_hz >= 0) || !std::isfinite(options.max_rate_hz)) {
+      throw std::invalid_argument("reader of topic " + topic.name + ": max_rate_hz " +
+                                  std::to_string(options.max_rate_hz) +
+                                  " (allowed: 0 = every sample, or a finite rate > 0)");
+    }
     auto reader = std::make_unique<DdsReader>(topic, std::move(on_sample), &registry_);
     std::lock_guard<std::mutex> lock(registry_.mutex);
     dds::Topic* dds_topic = topic_for(topic);
+    dds::TopicDescription* description = dds_topic;
+    dds::ContentFilteredTopic* filtered = nullptr;
+    if (options.max_rate_hz > 0) {
+      char rate[32];
+      std::snprintf(rate, sizeof rate, "%.17g", options.max_rate_hz);
+      filtered = participant_->create_contentfilteredtopic(
+          topic.name + "/max_rate_" + std::to_string(++filtered_topics_), dds_topic,
+          "max_rate_hz = %0", {rate}, kRateFilterClass);
+      if (filtered == nullptr) {
+        throw std::runtime_error("cannot create the rate filter of topic " + topic.name);
+      }
+      description = filtered;
+    }
     dds::DataReaderQos q = dds::DATAREADER_QOS_DEFAULT;
     apply_common(q, topic, policies_of(topic.qos).reader_depth);
     dds::DataReader* r = subscriber_->create_datareader(
-        dds_topic, q, reader.get(),
+        description, q, reader.get(),
         dds::StatusMask::data_available() << dds::StatusMask::subscription_matched());
+    if (r == nullptr && filtered != nullptr) participant_->delete_contentfilteredtopic(filtered);
     if (r == nullptr && options_.security.enabled()) {
       throw std::runtime_error("cannot create DDS reader on topic " + topic.name +
                                ": the permissions of identity '" + options_.security.identity() +
                                "' do not allow subscribing to it (docs/security.md)");
     }
     if (r == nullptr) throw std::runtime_error("cannot create DDS reader on topic " + topic.name);
-    reader->attach(subscriber_, r);
+    reader->attach(subscriber_, r, participant_, filtered);
     return reader;
   }
 
@@ -656,6 +755,7 @@ class DdsBus final : public Bus, public dds::DomainParticipantListener {
   // Entity creation and deletion (its mutex), and the live endpoints.
   mutable LocalRegistry registry_;
   std::map<std::string, dds::Topic*> topics_;
+  uint64_t filtered_topics_ = 0;  // names of the readers' rate filters
 
   mutable std::mutex discovery_mutex_;
   std::map<Guid, DiscoveredEndpoint> endpoints_;

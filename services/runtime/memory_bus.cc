@@ -9,12 +9,18 @@
 #include <utility>
 #include <vector>
 
+#include "services/runtime/envelope.h"
+#include "services/runtime/rate_gate.h"
+
 namespace direx {
 namespace {
 
 struct ReaderState {
+  ReaderState(const TopicSpec& t, RawCallback callback, const ReaderOptions& options)
+      : topic(t), on_sample(std::move(callback)), gate(options.max_rate_hz) {}
   TopicSpec topic;
   RawCallback on_sample;
+  RateGate gate;             // ReaderOptions::max_rate_hz, on arrival
   std::mutex deliver_mutex;  // one delivery at a time per reader
 };
 
@@ -97,10 +103,9 @@ class MemoryBus final : public Bus {
     return std::make_unique<MemoryWriter>(this, state);
   }
 
-  std::unique_ptr<Reader> create_reader(const TopicSpec& topic, RawCallback on_sample) override {
-    auto state = std::make_shared<ReaderState>();
-    state->topic = topic;
-    state->on_sample = std::move(on_sample);
+  std::unique_ptr<Reader> create_reader(const TopicSpec& topic, RawCallback on_sample,
+                                        const ReaderOptions& options) override {
+    auto state = std::make_shared<ReaderState>(topic, std::move(on_sample), options);
     std::vector<std::pair<std::string, SampleInfo>> history;
     {
       std::lock_guard<std::mutex> lock(mutex_);
@@ -207,6 +212,9 @@ class MemoryBus final : public Bus {
   static bool is_latched(Qos qos) { return qos == Qos::kLatched || qos == Qos::kBulk; }
 
   static void deliver_to(ReaderState& reader, std::string_view payload, const SampleInfo& info) {
+    if (!reader.gate.pass(info.writer, reader.topic.keyed ? robot_id_of_bytes(payload) : 0)) {
+      return;
+    }
     RawSample raw;
     raw.topic = reader.topic.name;
     raw.type = reader.topic.type;

@@ -3,10 +3,14 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <atomic>
+#include <cmath>
+#include <map>
 #include <mutex>
 #include <random>
 #include <stdexcept>
+#include <thread>
 #include <vector>
 
 #include "direx/idl/common.pb.h"
@@ -14,6 +18,7 @@
 #include "direx/idl/sensor.pb.h"
 #include "services/runtime/dds_bus.h"
 #include "services/runtime/memory_bus.h"
+#include "services/runtime/rate_gate.h"
 #include "services/runtime/topic.h"
 #include "tests/support/domain.h"
 #include "tests/support/wait.h"
@@ -92,6 +97,119 @@ TEST(DdsBus, DeliversEveryMessageInOrderBetweenParticipants) {
   auto a = dds_bus(kDomain(), "a");
   auto b = dds_bus(kDomain(), "b");
   exchange_in_order(*a, *b);
+}
+
+TEST(RateGate, PassesASecondsWorthThenTheRatePerWriterAndRobot) {
+  using Clock = RateGate::Clock;
+  const Clock::time_point t0{};
+  const Guid a{1}, b{2};
+  RateGate gate(100);
+  // 1 kHz for 3 s: a burst of 100, then 100 per second.
+  int passed_a = 0, passed_b = 0;
+  for (int i = 0; i < 3000; ++i) {
+    const auto now = t0 + std::chrono::milliseconds(i);
+    passed_a += gate.pass(a, 7, now);
+    passed_b += gate.pass(b, 7, now);  // another writer: its own bucket
+  }
+  EXPECT_NEAR(passed_a, 100 + 300, 2);
+  EXPECT_EQ(passed_b, passed_a);
+  EXPECT_TRUE(gate.pass(a, 8, t0 + 3s)) << "another robot: its own bucket";
+
+  // A 100 Hz stream with up to 4 ms of jitter passes whole at 200 Hz.
+  RateGate viewer(200);
+  std::mt19937 rng(3);
+  std::uniform_int_distribution<int> jitter(-4000, 4000);
+  int passed = 0;
+  for (int i = 0; i < 1000; ++i) {
+    passed += viewer.pass(a, 0, t0 + std::chrono::microseconds(10000 * i + jitter(rng)));
+  }
+  EXPECT_EQ(passed, 1000);
+
+  RateGate every(0);
+  for (int i = 0; i < 100; ++i) EXPECT_TRUE(every.pass(a, 0, t0));
+}
+
+// ReaderOptions::max_rate_hz: a decimating reader gets a second's worth, then
+// the rate, per robot; a plain reader beside it still gets every sample.
+void decimates_by_rate(Bus& writer_bus, Bus& reader_bus) {
+  const auto topic = topic_of<Ping>("rated", Qos::kStream);
+  constexpr double kRate = 20;
+  constexpr uint64_t kPerRobot = 400;
+  std::mutex mutex;
+  std::map<uint32_t, std::vector<uint64_t>> rated, all;
+  auto collect = [&](auto& into) {
+    return [&](const RawSample& s) {
+      Ping p;
+      ASSERT_TRUE(p.ParseFromArray(s.payload.data(), static_cast<int>(s.payload.size())));
+      std::lock_guard<std::mutex> lock(mutex);
+      into[p.robot_id()].push_back(p.seq());
+    };
+  };
+  auto rated_reader = reader_bus.create_reader(topic, collect(rated), ReaderOptions{kRate});
+  auto plain_reader = reader_bus.create_reader(topic, collect(all));
+  Publisher<Ping> pub(writer_bus, topic);
+  ASSERT_TRUE(pub.writer().wait_for_readers(2, 5s));
+  ASSERT_TRUE(rated_reader->wait_for_writers(1, 5s));
+  ASSERT_TRUE(plain_reader->wait_for_writers(1, 5s));
+  const auto start = std::chrono::steady_clock::now();
+  Ping p;
+  for (uint64_t seq = 0; seq < kPerRobot; ++seq) {
+    for (uint32_t robot = 0; robot < 2; ++robot) {
+      p.set_robot_id(robot);
+      p.set_seq(seq);
+      ASSERT_TRUE(pub.publish(p));
+    }
+  }
+  const double burst_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  // After a pause the bucket has tokens again: the last sample passes, and
+  // since a reader gets a writer's samples in order, all before it are in.
+  std::this_thread::sleep_for(std::chrono::milliseconds(static_cast<int>(3e3 / kRate)));
+  for (uint32_t robot = 0; robot < 2; ++robot) {
+    p.set_robot_id(robot);
+    p.set_seq(kPerRobot);
+    ASSERT_TRUE(pub.publish(p));
+  }
+  const auto last_in = [&](auto& got) {
+    std::lock_guard<std::mutex> lock(mutex);
+    return got[0].size() > 0 && got[0].back() == kPerRobot && got[1].size() > 0 &&
+           got[1].back() == kPerRobot;
+  };
+  ASSERT_TRUE(wait_until([&] { return last_in(all); }, 10s));
+  ASSERT_TRUE(wait_until([&] { return last_in(rated); }, 10s));
+  std::lock_guard<std::mutex> lock(mutex);
+  for (uint32_t robot = 0; robot < 2; ++robot) {
+    EXPECT_EQ(all[robot].size(), kPerRobot + 1) << "robot " << robot;
+    const auto& got = rated[robot];
+    // The burst (kRate), what refilled while writing, and the last sample.
+    EXPECT_GE(got.size(), static_cast<size_t>(kRate) + 1) << "robot " << robot;
+    EXPECT_LE(got.size(), static_cast<size_t>(kRate * (1 + burst_s)) + 2)
+        << "robot " << robot << ", " << burst_s << " s of writing";
+    EXPECT_TRUE(std::is_sorted(got.begin(), got.end()));
+    EXPECT_EQ(got.front(), 0u);
+  }
+}
+
+TEST(MemoryBus, AReaderWithAMaximumRateGetsThatRatePerRobot) {
+  auto bus = make_memory_bus();
+  decimates_by_rate(*bus, *bus);
+}
+
+TEST(DdsBus, AReaderWithAMaximumRateGetsThatRatePerRobot) {
+  auto a = dds_bus(kDomain(), "rated-writer");
+  auto b = dds_bus(kDomain(), "rated-reader");
+  decimates_by_rate(*a, *b);
+}
+
+TEST(DdsBus, AReaderRateMustBeFiniteAndNotNegative) {
+  auto bus = dds_bus(kDomain(), "rated-bad");
+  const auto topic = topic_of<Ping>("rated", Qos::kStream);
+  for (double bad : {-1.0, std::nan(""), HUGE_VAL}) {
+    EXPECT_THROW(bus->create_reader(
+                     topic, [](const RawSample&) {}, ReaderOptions{bad}),
+                 std::invalid_argument)
+        << bad;
+  }
 }
 
 void late_joiner_gets_latched_state(Bus& bus) {
