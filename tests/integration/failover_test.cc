@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 #include <signal.h>
 
+#include <algorithm>
 #include <map>
 #include <mutex>
 
@@ -70,14 +71,21 @@ TEST(Failover, WeakerControllerTakesOverWhenTheStrongerIsKilled) {
     std::lock_guard<std::mutex> lock(mutex);
     return std::make_pair(last_writer, commands_by_writer.size());
   };
-  // Both controllers answer. Until both are discovered either may own the
-  // topic; from then on only one writer's commands pass the exclusive reader.
-  ASSERT_TRUE(wait_until([&] { return tick() > 200; }, 30s)) << sim.describe();
+  // Both controllers answer. Until this reader has matched both writers either
+  // may own the topic (on a busy machine discovery can take seconds); from
+  // then on only one writer's commands pass the exclusive reader.
+  ASSERT_TRUE(wait_until([&] { return motors.reader().matched_writers() == 2; }, 30s))
+      << motors.reader().matched_writers() << " writers matched; " << sim.describe();
+  const uint64_t both_matched_at = tick();
+  ASSERT_TRUE(
+      wait_until([&] { return tick() > std::max<uint64_t>(200, both_matched_at + 50); }, 30s))
+      << sim.describe();
+  const uint64_t window_from = tick();
   {
     std::lock_guard<std::mutex> lock(mutex);
     commands_by_writer.clear();
   }
-  ASSERT_TRUE(wait_until([&] { return tick() > 300; }, 30s)) << sim.describe();
+  ASSERT_TRUE(wait_until([&] { return tick() > window_from + 100; }, 30s)) << sim.describe();
   const auto [strong_guid, writers_seen] = owner();
   EXPECT_EQ(writers_seen, 1u) << "both writers passed an exclusive reader";
   strong.signal(SIGKILL);
