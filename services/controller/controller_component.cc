@@ -29,7 +29,7 @@ TopicDecl Optional(TopicDecl d) {
 std::vector<TopicDecl> TopicsFor(const ExperimentSpec& spec) {
   std::vector<TopicDecl> t = {
       subscribes<SensorSample>("sensors", Qos::kStream, 100, "x_t of every robot"),
-      publishes<MotorCommand>("exploration", Qos::kCommand, 100, "homeokinetic motor proposal y_t"),
+      publishes<MotorCommand>("exploration", Qos::kStream, 100, "homeokinetic motor proposal y_t"),
       publishes<ControllerState>("controller_state", Qos::kStream, 100,
                                  "TLE, |xi|^2, running means, runtime parameters; C, A, h at a "
                                  "decimation"),

@@ -30,7 +30,7 @@ std::vector<TopicDecl> TopicsFor(const ExperimentSpec& spec) {
       subscribes<SensorSample>("sensors", Qos::kStream, 100, "x_t of every robot"),
       Optional(subscribes<Model>("models", Qos::kBulk, 0, "the trainer's network and primitives")),
       Optional(subscribes<OptionChoice>("options", Qos::kCommand, 0, "primitive k or a blend")),
-      Optional(subscribes<MotorCommand>("exploration", Qos::kCommand, 100,
+      Optional(subscribes<MotorCommand>("exploration", Qos::kStream, 100,
                                         "the controller's proposal, relayed until playing")),
       publishes<MotorCommand>("motors", Qos::kCommand, 100, "y_t with player.ownership_strength",
                               /*exclusive_ownership=*/true),

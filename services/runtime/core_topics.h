@@ -28,7 +28,7 @@ namespace direx {
 inline std::vector<TopicSpec> core_topics() {
   return {topic_of<SensorSample>("sensors", Qos::kStream),
           topic_of<MotorCommand>("motors", Qos::kCommand, /*exclusive_ownership=*/true),
-          topic_of<MotorCommand>("exploration", Qos::kCommand),
+          topic_of<MotorCommand>("exploration", Qos::kStream),
           topic_of<ControllerState>("controller_state", Qos::kStream),
           topic_of<Model>("models", Qos::kBulk),
           topic_of<Metric>("metrics", Qos::kStream),

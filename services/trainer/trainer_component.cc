@@ -14,6 +14,7 @@
 #include "learner/primitives.h"
 #include "monitor/behaviour.h"
 #include "monitor/descriptors.h"
+#include "services/runtime/core_topics.h"
 #include "services/runtime/seed.h"
 #include "services/trainer/schedule.h"
 
@@ -30,7 +31,7 @@ std::vector<TopicDecl> TopicsFor(const ExperimentSpec& spec) {
   const std::string motors = MotorTopic(spec);
   return {
       subscribes<SensorSample>("sensors", Qos::kStream, 100, "x_t of every robot"),
-      subscribes<MotorCommand>(motors, Qos::kCommand, 100, "y_t that answered x_t",
+      subscribes<MotorCommand>(motors, core_topic(motors).qos, 100, "y_t that answered x_t",
                                /*exclusive_ownership=*/motors == "motors"),
       publishes<Model>("models", Qos::kBulk, 0, "the trained network and its primitives"),
       publishes<Metric>("metrics", Qos::kStream, 0, "nrmse per primitive, counts, agreement"),
