@@ -3,9 +3,11 @@
 #include <unistd.h>
 #include <zlib.h>
 
+#include <algorithm>
 #include <cassert>
 #include <cerrno>
 #include <cstring>
+#include <filesystem>
 #include <stdexcept>
 
 #include "monitor/mcap_bytes.h"
@@ -119,6 +121,7 @@ Writer::~Writer() {
     std::fclose(file_);
     file_ = nullptr;
   }
+  CloseIndexFile();
 }
 
 void Writer::CheckOpen(const char* what) const {
@@ -214,13 +217,7 @@ void Writer::Write(std::uint16_t channel_id, std::uint32_t sequence, std::uint64
 
 void Writer::CloseChunk() {
   if (chunk_messages_ == 0) return;
-  ChunkIndex index;
-  index.message_start_time = chunk_start_time_;
-  index.message_end_time = chunk_end_time_;
-  index.chunk_start_offset = offset_;
-  index.compression = "";
-  index.compressed_size = chunk_records_.size();
-  index.uncompressed_size = chunk_records_.size();
+  const std::uint64_t chunk_start = offset_;
 
   // Chunk record: fields, then the records themselves (written without copying).
   scratch_.clear();
@@ -235,15 +232,19 @@ void Writer::CloseChunk() {
   a.U64(chunk_records_.size());
   Put(scratch_);
   Put(chunk_records_);
-  index.chunk_length = offset_ - index.chunk_start_offset;
+  const std::uint64_t chunk_length = offset_ - chunk_start;
 
-  // One message index per channel with messages in this chunk.
+  // One message index per channel with messages in this chunk, by channel id
+  // (the order of ChunkIndex.message_index_offsets).
   const std::uint64_t indexes_start = offset_;
+  index_offsets_.clear();
+  ByteAppender offsets(&index_offsets_);
   for (std::size_t i = 0; i < chunk_message_index_.size(); ++i) {
     auto& entries = chunk_message_index_[i];
     if (entries.empty()) continue;
     const auto channel_id = static_cast<std::uint16_t>(i + 1);
-    index.message_index_offsets[channel_id] = offset_;
+    offsets.U16(channel_id);
+    offsets.U64(offset_);
     scratch_.clear();
     ByteAppender m(&scratch_);
     const auto at = m.BeginRecord(U8(Opcode::kMessageIndex));
@@ -257,13 +258,65 @@ void Writer::CloseChunk() {
     Put(scratch_);
     entries.clear();
   }
-  index.message_index_length = offset_ - indexes_start;
-
+  const std::uint64_t indexes_length = offset_ - indexes_start;
   committed_ = offset_;
-  chunk_indexes_.push_back(std::move(index));
+
+  // Its ChunkIndex record for the summary, serialized at once.
+  {
+    ByteAppender c(&index_records_);
+    const auto at = c.BeginRecord(U8(Opcode::kChunkIndex));
+    c.U64(chunk_start_time_);
+    c.U64(chunk_end_time_);
+    c.U64(chunk_start);
+    c.U64(chunk_length);
+    c.U32(static_cast<std::uint32_t>(index_offsets_.size()));
+    c.Raw(index_offsets_.data(), index_offsets_.size());
+    c.U64(indexes_length);
+    c.String("");                  // compression
+    c.U64(chunk_records_.size());  // compressed size
+    c.U64(chunk_records_.size());  // uncompressed size
+    c.EndRecord(at);
+  }
   ++statistics_.chunk_count;
   chunk_records_.clear();
   chunk_messages_ = 0;
+  if (index_records_.size() >= options_.index_memory) SpillIndex();
+}
+
+void Writer::SpillIndex() {
+  if (index_records_.empty()) return;
+  if (index_fd_ < 0) {
+    // Beside the recording, hidden, and unlinked at once: only this
+    // descriptor refers to it, so it goes with the process, however it ends.
+    const std::filesystem::path target(path_);
+    std::string name =
+        (target.parent_path() / ("." + target.filename().string() + ".index-XXXXXX")).string();
+    index_fd_ = mkstemp(name.data());
+    if (index_fd_ < 0) {
+      throw std::runtime_error("cannot create the chunk index side file '" + name +
+                               "' of MCAP file '" + path_ + "': " + std::strerror(errno));
+    }
+    ::unlink(name.c_str());
+  }
+  const char* p = index_records_.data();
+  std::size_t left = index_records_.size();
+  while (left > 0) {
+    const ssize_t n = ::write(index_fd_, p, left);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      throw std::runtime_error("cannot write the chunk index side file of MCAP file '" + path_ +
+                               "': " + std::strerror(n < 0 ? errno : ENOSPC));
+    }
+    p += n;
+    left -= static_cast<std::size_t>(n);
+  }
+  index_spilled_ += index_records_.size();
+  index_records_.clear();
+}
+
+void Writer::CloseIndexFile() {
+  if (index_fd_ >= 0) ::close(index_fd_);
+  index_fd_ = -1;
 }
 
 void Writer::Flush() {
@@ -275,6 +328,7 @@ void Writer::Flush() {
 }
 
 bool Writer::Abandon() {
+  CloseIndexFile();
   if (file_ == nullptr) return true;
   std::FILE* f = file_;
   file_ = nullptr;
@@ -318,14 +372,21 @@ void Writer::Close() {
   }
   Put(scratch_);
 
-  // Summary, grouped by opcode; each group gets a summary offset.
+  // Summary, grouped by opcode; each group gets a summary offset. It goes to
+  // the file as it is made, with its CRC (summary, summary offsets and footer
+  // up to the CRC field) kept running, so that its chunk indexes need no
+  // memory.
   const std::uint64_t summary_start = offset_;
-  std::string summary;
+  std::uint32_t summary_crc = 0;
+  auto emit = [&](const void* data, std::size_t size) {
+    Put(data, size);
+    summary_crc = Crc32(summary_crc, data, size);
+  };
   std::vector<SummaryOffset> groups;
   auto group = [&](Opcode op, const std::string& bytes) {
     if (bytes.empty()) return;
-    groups.push_back({U8(op), summary_start + summary.size(), bytes.size()});
-    summary += bytes;
+    groups.push_back({U8(op), offset_, bytes.size()});
+    emit(bytes.data(), bytes.size());
   };
   std::string bytes;
   for (const Schema& s : schemas_) AppendSchema(&bytes, s);
@@ -351,26 +412,31 @@ void Writer::Close() {
     a.EndRecord(at);
   }
   group(Opcode::kStatistics, bytes);
-  bytes.clear();
-  for (const ChunkIndex& c : chunk_indexes_) {
-    ByteAppender a(&bytes);
-    const auto at = a.BeginRecord(U8(Opcode::kChunkIndex));
-    a.U64(c.message_start_time);
-    a.U64(c.message_end_time);
-    a.U64(c.chunk_start_offset);
-    a.U64(c.chunk_length);
-    a.U16U64Map(c.message_index_offsets);
-    a.U64(c.message_index_length);
-    a.String(c.compression);
-    a.U64(c.compressed_size);
-    a.U64(c.uncompressed_size);
-    a.EndRecord(at);
-  }
-  group(Opcode::kChunkIndex, bytes);
 
-  const std::uint64_t summary_offset_start = summary_start + summary.size();
+  // Chunk indexes: those of the side file, in blocks, then those held.
+  if (index_spilled_ + index_records_.size() > 0) {
+    groups.push_back({U8(Opcode::kChunkIndex), offset_, index_spilled_ + index_records_.size()});
+    std::string block(std::min<std::uint64_t>(index_spilled_, 64 << 10), '\0');
+    for (std::uint64_t at = 0; at < index_spilled_;) {
+      const auto want =
+          static_cast<std::size_t>(std::min<std::uint64_t>(block.size(), index_spilled_ - at));
+      const ssize_t n = ::pread(index_fd_, block.data(), want, static_cast<off_t>(at));
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0) {
+        throw std::runtime_error("cannot read the chunk index side file of MCAP file '" + path_ +
+                                 "': " + (n < 0 ? std::strerror(errno) : "it is short"));
+      }
+      emit(block.data(), static_cast<std::size_t>(n));
+      at += static_cast<std::uint64_t>(n);
+    }
+    emit(index_records_.data(), index_records_.size());
+  }
+  CloseIndexFile();
+
+  const std::uint64_t summary_offset_start = offset_;
+  bytes.clear();
   for (const SummaryOffset& g : groups) {
-    ByteAppender a(&summary);
+    ByteAppender a(&bytes);
     const auto at = a.BeginRecord(U8(Opcode::kSummaryOffset));
     a.U8(g.group_opcode);
     a.U64(g.group_start);
@@ -381,19 +447,20 @@ void Writer::Close() {
   // Footer: its CRC covers the summary, the summary offsets and the footer
   // up to (excluding) the CRC field.
   {
-    ByteAppender a(&summary);
+    ByteAppender a(&bytes);
     a.U8(U8(Opcode::kFooter));
     a.U64(kFooterContentSize);
     a.U64(summary_start);
     a.U64(summary_offset_start);
   }
-  const std::uint32_t summary_crc = Crc32(0, summary.data(), summary.size());
+  emit(bytes.data(), bytes.size());
+  bytes.clear();
   {
-    ByteAppender a(&summary);
+    ByteAppender a(&bytes);
     a.U32(summary_crc);
     a.Raw(kMagic, kMagicSize);
   }
-  Put(summary);
+  Put(bytes);
 
   std::FILE* f = file_;
   file_ = nullptr;

@@ -10,6 +10,14 @@
 // last Flush() as complete records, and Reader::Scan reads it back; a clean
 // Close() adds the summary and footer so that indexed readers work too.
 //
+// Memory stays bounded however long the recording (issue 15, the soak): the
+// summary needs one ChunkIndex record per chunk (~8,000 an hour for the soak's
+// 4.7 GB), so the writer keeps them serialized, and beyond
+// WriterOptions::index_memory bytes appends them to a side file beside the
+// recording that Close() copies into the summary. The side file is unlinked
+// as soon as it is created: nothing is left behind, even after a kill -9, and
+// it is on the recording's file system (not /tmp, which may be memory).
+//
 // Not thread-safe: a recorder that writes from several threads serializes
 // its calls.
 #pragma once
@@ -29,6 +37,8 @@ struct WriterOptions {
   std::string profile;  // Header.profile; empty = none
   std::string library = "direx-monitor";
   std::size_t chunk_size = 1 << 20;  // close a chunk when its records reach this size
+  // Serialized chunk index records held in memory; more go to the side file.
+  std::size_t index_memory = 64 << 10;
 };
 
 class Writer {
@@ -69,13 +79,21 @@ class Writer {
   bool Abandon();
 
   std::uint64_t message_count() const { return statistics_.message_count; }
+  std::uint64_t chunk_count() const { return statistics_.chunk_count; }
   std::uint64_t bytes_written() const { return offset_; }
+  // Bytes of chunk index records in memory (at most index_memory plus one
+  // record) and in the side file.
+  std::size_t index_bytes_in_memory() const { return index_records_.size(); }
+  std::uint64_t index_bytes_spilled() const { return index_spilled_; }
   const std::string& path() const { return path_; }
 
  private:
   void Put(const void* data, std::size_t size);
   void Put(const std::string& bytes) { Put(bytes.data(), bytes.size()); }
   void CloseChunk();
+  // Appends the held chunk index records to the side file (created on first use).
+  void SpillIndex();
+  void CloseIndexFile();
   void CheckOpen(const char* what) const;
 
   std::string path_;
@@ -88,7 +106,11 @@ class Writer {
   std::vector<Schema> schemas_;    // id = index + 1
   std::vector<Channel> channels_;  // id = index + 1
   Statistics statistics_;
-  std::vector<ChunkIndex> chunk_indexes_;
+  // The summary's ChunkIndex records: the first index_spilled_ bytes in the
+  // (unlinked) side file, the rest in index_records_.
+  std::string index_records_;
+  int index_fd_ = -1;
+  std::uint64_t index_spilled_ = 0;
 
   // The open chunk: its records, time range and per-channel message index
   // (log_time, offset in the records) reused from chunk to chunk.
@@ -98,6 +120,7 @@ class Writer {
   std::uint64_t chunk_messages_ = 0;
   std::vector<std::vector<std::pair<std::uint64_t, std::uint64_t>>> chunk_message_index_;
   std::string scratch_;
+  std::string index_offsets_;  // the open chunk's ChunkIndex.message_index_offsets
 };
 
 }  // namespace direx::monitor::mcap
