@@ -98,6 +98,12 @@ Writer::Writer(const std::string& path, WriterOptions options)
   if (file_ == nullptr) {
     throw std::runtime_error("cannot create MCAP file '" + path + "': " + std::strerror(errno));
   }
+  // Unbuffered: a record that Put() returned from is in the kernel, so that
+  // Abandon() can cut the file at the end of the last one. With a stdio
+  // buffer, records counted complete could still be in it when the disk
+  // filled, and the cut left a chunk of zeros (a CRC mismatch). Records are
+  // put whole (a chunk is two writes), so this costs a few calls per chunk.
+  std::setvbuf(file_, nullptr, _IONBF, 0);
   chunk_records_.reserve(options_.chunk_size + (64 << 10));
   Put(kMagic, kMagicSize);
   scratch_.clear();

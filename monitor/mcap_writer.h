@@ -100,7 +100,7 @@ class Writer {
   WriterOptions options_;
   std::FILE* file_ = nullptr;
   std::uint64_t offset_ = 0;     // bytes written to the file so far
-  std::uint64_t committed_ = 0;  // end of the last complete record
+  std::uint64_t committed_ = 0;  // end of the last complete record (in the kernel)
   std::uint32_t data_crc_ = 0;   // running CRC of the data section
 
   std::vector<Schema> schemas_;    // id = index + 1
