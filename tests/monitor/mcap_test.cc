@@ -1,9 +1,17 @@
 #include <gtest/gtest.h>
+#include <malloc.h>
+#include <sched.h>
+#include <sys/mount.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <limits>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -14,6 +22,37 @@ namespace direx::monitor::mcap {
 namespace {
 
 namespace fs = std::filesystem;
+
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+constexpr bool kGlibcHeap = false;  // the sanitizer's allocator owns malloc: mallinfo2 says nothing
+#else
+constexpr bool kGlibcHeap = true;
+#endif
+
+// Bytes the process holds from malloc, small blocks and mmapped ones alike.
+std::size_t HeapInUse() {
+  const struct mallinfo2 m = mallinfo2();
+  return m.uordblks + m.hblkhd;
+}
+
+// This process's open descriptors on files under `dir` (a deleted file's
+// link reads "<path> (deleted)").
+std::vector<std::string> OpenFilesUnder(const fs::path& dir) {
+  std::vector<std::string> out;
+  for (const auto& fd : fs::directory_iterator("/proc/self/fd")) {
+    std::error_code ec;
+    const std::string target = fs::read_symlink(fd.path(), ec).string();
+    if (!ec && target.rfind(dir.string() + "/", 0) == 0) out.push_back(target);
+  }
+  return out;
+}
+
+std::vector<std::string> FilesIn(const fs::path& dir) {
+  std::vector<std::string> out;
+  for (const auto& f : fs::directory_iterator(dir)) out.push_back(f.path().filename().string());
+  std::sort(out.begin(), out.end());
+  return out;
+}
 
 struct Received {
   std::string topic;
@@ -293,6 +332,147 @@ TEST_F(McapTest, RejectsNonMcapAndBadCalls) {
   EXPECT_THROW(writer.AddChannel(3, "t", "protobuf"), std::invalid_argument);
   writer.Close();
   EXPECT_THROW(writer.AddSchema("a", "b", "c"), std::logic_error);
+}
+
+// Chunks of three messages on three channels, one per Flush() as the recorder
+// makes them; `first` numbers the messages.
+void WriteChunks(Writer& writer, const std::vector<std::uint16_t>& channels, int first, int n) {
+  for (int i = first; i < first + n; ++i) {
+    for (const std::uint16_t c : channels) {
+      const auto t = static_cast<std::uint64_t>(i) * 10 + c;
+      writer.Write(c, static_cast<std::uint32_t>(i), t, t, "payload-" + std::to_string(i));
+    }
+    writer.Flush();
+  }
+}
+
+std::vector<std::uint16_t> ThreeChannels(Writer& writer) {
+  const auto s = writer.AddSchema("direx.A", "protobuf", "schema-bytes");
+  return {writer.AddChannel(s, "sensors", "protobuf"), writer.AddChannel(s, "motors", "protobuf"),
+          writer.AddChannel(s, "poses", "protobuf")};
+}
+
+// Issue 15 (the soak): the writer kept every chunk's ChunkIndex, with a
+// std::map of its message index offsets, for the summary: about 700 bytes of
+// heap a chunk, 5 MiB an hour of the soak's 8,000 chunks. Its heap must not
+// grow with the number of chunks.
+TEST_F(McapTest, HeapDoesNotGrowWithTheChunkCount) {
+  if (!kGlibcHeap) GTEST_SKIP() << "a sanitizer's allocator owns malloc in this build";
+  const std::string path = Path("long.mcap");
+  Writer writer(path);
+  const auto channels = ThreeChannels(writer);
+  // Past the first spill, every buffer has its steady capacity.
+  WriteChunks(writer, channels, 0, 2000);
+  const std::size_t before = HeapInUse();
+  WriteChunks(writer, channels, 2000, 20000);
+  const std::size_t after = HeapInUse();
+  EXPECT_LT(static_cast<double>(after) - static_cast<double>(before), 4096.0)
+      << "the heap grew from " << before << " to " << after << " bytes over 20,000 chunks";
+  EXPECT_EQ(writer.chunk_count(), 22000u);
+  EXPECT_LE(writer.index_bytes_in_memory(), WriterOptions{}.index_memory + 256);
+  EXPECT_GT(writer.index_bytes_spilled(), 0u);
+  writer.Close();
+
+  // Every chunk is in the summary, and the index reads every message.
+  Reader reader(path);
+  const auto summary = reader.ReadSummary();
+  ASSERT_TRUE(summary.has_value());
+  ASSERT_EQ(summary->chunk_indexes.size(), 22000u);
+  EXPECT_EQ(summary->chunk_indexes.back().message_index_offsets.size(), 3u);
+  int at = 0;
+  bool in_order = true;
+  const auto n = reader.ReadIndexed([&](const Channel&, const Schema*, const MessageView& m) {
+    in_order &= m.data == "payload-" + std::to_string(at++ / 3);
+  });
+  EXPECT_EQ(n, 66000u);
+  EXPECT_TRUE(in_order);
+}
+
+// The chunk indexes of the side file make the same bytes as those held in
+// memory; the side file is open but unlinked while the writer runs (nothing
+// in the folder) and closed by Close().
+TEST_F(McapTest, ChunkIndexesFromTheSideFileMakeTheSameFile) {
+  WriterOptions spill_all;
+  spill_all.index_memory = 0;
+  WriterOptions in_memory;
+  in_memory.index_memory = std::numeric_limits<std::size_t>::max();
+  Writer spilled(Path("spilled.mcap"), spill_all);
+  Writer held(Path("held.mcap"), in_memory);
+  const auto a = ThreeChannels(spilled);
+  const auto b = ThreeChannels(held);
+  EXPECT_TRUE(OpenFilesUnder(dir_).size() == 2u) << "the two recordings only";
+  for (int round = 0; round < 5; ++round) {
+    WriteChunks(spilled, a, 100 * round, 100);
+    WriteChunks(held, b, 100 * round, 100);
+    // Different chunks on different channels too.
+    spilled.Write(a[round % 3], 0, 100000 + round, 0, "odd");
+    held.Write(b[round % 3], 0, 100000 + round, 0, "odd");
+  }
+  EXPECT_EQ(spilled.index_bytes_in_memory(), 0u);
+  EXPECT_GT(spilled.index_bytes_spilled(), 0u);
+  EXPECT_EQ(held.index_bytes_spilled(), 0u);
+  EXPECT_EQ(FilesIn(dir_), (std::vector<std::string>{"held.mcap", "spilled.mcap"}));
+  int side_files = 0;
+  for (const std::string& open : OpenFilesUnder(dir_)) {
+    if (open.find(".spilled.mcap.index-") != std::string::npos) {
+      EXPECT_NE(open.find("(deleted)"), std::string::npos) << open;
+      ++side_files;
+    }
+  }
+  EXPECT_EQ(side_files, 1);
+  spilled.Close();
+  held.Close();
+  EXPECT_TRUE(OpenFilesUnder(dir_).empty());
+  EXPECT_EQ(FilesIn(dir_), (std::vector<std::string>{"held.mcap", "spilled.mcap"}));
+  const std::string bytes = ReadFile(Path("spilled.mcap"));
+  EXPECT_TRUE(bytes == ReadFile(Path("held.mcap"))) << "the files differ";
+  Reader reader(Path("spilled.mcap"));
+  const auto summary = reader.ReadSummary();
+  ASSERT_TRUE(summary.has_value());
+  EXPECT_EQ(summary->chunk_indexes.size(), 501u);
+  EXPECT_EQ(reader.ReadIndexed([](const Channel&, const Schema*, const MessageView&) {}), 1505u);
+}
+
+// A disk that fills while chunk indexes go to the side file: the writer
+// throws, Abandon() ends the file at its last complete chunk (the side
+// file's space is given back first) and nothing else is left.
+TEST_F(McapTest, AFullDiskWhileSpillingLeavesAReadableFileAndNoSideFile) {
+  if (::unshare(CLONE_NEWNS) != 0)
+    GTEST_SKIP() << "needs a mount namespace: " << std::strerror(errno);
+  ASSERT_EQ(::mount(nullptr, "/", nullptr, MS_REC | MS_PRIVATE, nullptr), 0)
+      << std::strerror(errno);
+  const fs::path disk = dir_ / "disk";
+  fs::create_directories(disk);
+  ASSERT_EQ(::mount("tmpfs", disk.c_str(), "tmpfs", 0, "size=256k"), 0) << std::strerror(errno);
+  const std::string path = (disk / "recording.mcap").string();
+  WriterOptions options;
+  options.index_memory = 0;
+  std::string error;
+  int written = 0;
+  {
+    Writer writer(path, options);
+    const auto channels = ThreeChannels(writer);
+    try {
+      for (; written < 100000; ++written) WriteChunks(writer, channels, written, 1);
+    } catch (const std::runtime_error& e) {
+      error = e.what();
+    }
+    EXPECT_GT(writer.index_bytes_spilled(), 0u);
+    EXPECT_TRUE(writer.Abandon());
+  }
+  EXPECT_NE(error.find("No space left on device"), std::string::npos) << error;
+  EXPECT_TRUE(OpenFilesUnder(disk).empty());
+  EXPECT_EQ(FilesIn(disk), std::vector<std::string>{"recording.mcap"});
+  Reader reader(path);
+  ScanResult result;
+  const auto got = ScanAll(reader, &result);
+  EXPECT_TRUE(result.complete) << result.stop_reason;
+  EXPECT_GT(got.size(), 300u);
+  EXPECT_LE(got.size(), 3u * static_cast<unsigned>(written + 1));
+  for (std::size_t i = 0; i < got.size(); ++i) {
+    ASSERT_EQ(got[i].data, "payload-" + std::to_string(i / 3)) << i;
+  }
+  ::umount2(disk.c_str(), MNT_DETACH);
 }
 
 // Found by the fuzzer (tests/fuzz/regressions/mcap/): a cleanly closed file
