@@ -1,5 +1,6 @@
 #include "monitor/mcap_writer.h"
 
+#include <fcntl.h>
 #include <unistd.h>
 #include <zlib.h>
 
@@ -297,24 +298,24 @@ void Writer::SpillIndex() {
     const std::filesystem::path target(path_);
     std::string name =
         (target.parent_path() / ("." + target.filename().string() + ".index-XXXXXX")).string();
-    index_fd_ = mkstemp(name.data());
+    index_fd_ = mkostemp(name.data(), O_CLOEXEC);
     if (index_fd_ < 0) {
       throw std::runtime_error("cannot create the chunk index side file '" + name +
                                "' of MCAP file '" + path_ + "': " + std::strerror(errno));
     }
     ::unlink(name.c_str());
   }
-  const char* p = index_records_.data();
-  std::size_t left = index_records_.size();
-  while (left > 0) {
-    const ssize_t n = ::write(index_fd_, p, left);
+  // At its end as counted: a write cut short by a full disk is written over.
+  for (std::size_t done = 0; done < index_records_.size();) {
+    const ssize_t n =
+        ::pwrite(index_fd_, index_records_.data() + done, index_records_.size() - done,
+                 static_cast<off_t>(index_spilled_ + done));
     if (n < 0 && errno == EINTR) continue;
     if (n <= 0) {
       throw std::runtime_error("cannot write the chunk index side file of MCAP file '" + path_ +
                                "': " + std::strerror(n < 0 ? errno : ENOSPC));
     }
-    p += n;
-    left -= static_cast<std::size_t>(n);
+    done += static_cast<std::size_t>(n);
   }
   index_spilled_ += index_records_.size();
   index_records_.clear();
