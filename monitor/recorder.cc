@@ -1,6 +1,7 @@
 #include "monitor/recorder.h"
 
 #include <google/protobuf/descriptor.h>
+#include <malloc.h>
 
 #include <algorithm>
 #include <chrono>
@@ -16,6 +17,10 @@ namespace direx::monitor {
 
 namespace {
 constexpr std::size_t kSummaryReserve = 256 << 10;
+// A queued batch keeps at most this much capacity between drains: 50 ms of
+// samples at 300,000 a second, or 2 MiB of payload.
+constexpr std::size_t kKeptBatchSamples = 16 << 10;
+constexpr std::size_t kKeptBatchBytes = 2 << 20;
 
 std::string HexOf(const void* data, std::size_t size) {
   static const char* const kDigits = "0123456789abcdef";
@@ -360,9 +365,20 @@ void Recorder::Drain() {
       Fail(e.what());
     }
   }
-  // Keep the capacity: no allocation per batch once the rate is steady.
+  // Keep the capacity of a steady batch: no allocation per batch once the
+  // rate is steady. A backlog (the loop held up by a slow disk or a busy
+  // machine: 45 MiB after a 9 s stall at 34,000 samples/s) gives its memory
+  // back, or every stall of a long run would leave its peak resident
+  // (issue 15, the soak).
   draining_.items.clear();
   draining_.bytes.clear();
+  if (draining_.items.capacity() > kKeptBatchSamples ||
+      draining_.bytes.capacity() > kKeptBatchBytes) {
+    // (Not `= Batch{}`: moving an empty string in keeps the old buffer.)
+    draining_.items.shrink_to_fit();
+    draining_.bytes.shrink_to_fit();
+    malloc_trim(0);
+  }
 }
 
 void Recorder::Loop() {

@@ -3,11 +3,15 @@
 // recorded once the schema topic announces it; a replay republishes it all.
 #include "monitor/recorder.h"
 
+#include <fcntl.h>
 #include <gmock/gmock.h>
 #include <google/protobuf/descriptor.pb.h>
 #include <gtest/gtest.h>
+#include <malloc.h>
 #include <sched.h>
+#include <sys/ioctl.h>
 #include <sys/mount.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -16,6 +20,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <thread>
 
 #include "direx/idl/controller.pb.h"
 #include "direx/idl/schema.pb.h"
@@ -229,6 +234,71 @@ TEST_F(RecorderTest, AFullDiskEndsTheRecordingCleanlyWithItsSummary) {
               ::testing::HasSubstr("No space left"));
   EXPECT_EQ(summary["topics"]["sensors"]["count"].get<std::uint64_t>(), published);
   ::umount2(disk.c_str(), MNT_DETACH);
+}
+
+// Issue 15 (the soak): samples wait in a queue while the loop writes, and the
+// queue kept the capacity of its largest backlog for the rest of the run; on
+// a busy machine each longer stall added its peak (45 MiB after one 9 s stall
+// at 34,000 samples/s). The recording goes to a pipe that the test fills, so
+// the loop blocks in a write while 200,000 samples queue; once the pipe flows
+// and they are all written, that memory is given back.
+TEST_F(RecorderTest, ABacklogGivesItsMemoryBack) {
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+  GTEST_SKIP() << "a sanitizer's allocator owns malloc in this build: mallinfo2 says nothing";
+#endif
+  const fs::path pipe = dir_ / "recording.mcap";
+  ASSERT_EQ(::mkfifo(pipe.c_str(), 0600), 0) << std::strerror(errno);
+  const int read_end = ::open(pipe.c_str(), O_RDONLY | O_NONBLOCK);
+  ASSERT_GE(read_end, 0) << std::strerror(errno);
+  auto heap = [] {
+    const struct mallinfo2 m = mallinfo2();
+    return static_cast<double>(m.uordblks + m.hblkhd);
+  };
+  std::uint64_t published = 0, piped = 0;
+  std::thread reader;
+  {
+    auto bus = make_memory_bus();
+    Publisher<SensorSample> sensors(*bus, topic_of<SensorSample>("sensors", Qos::kStream));
+    RecorderOptions o = Options();
+    o.flush_period_s = 0.02;
+    o.chunk_size = 4 << 10;
+    Recorder recorder(*bus, o);
+    ASSERT_TRUE(recorder.WaitForTopics(1, milliseconds(5000)));
+    SensorSample s;
+    s.set_robot_id(0);
+    for (int i = 0; i < 4; ++i) s.add_values(0.25 * i);
+    // Fill the pipe to its last byte: the loop's next write blocks.
+    const int filler = ::open(pipe.c_str(), O_WRONLY | O_NONBLOCK);
+    ASSERT_GE(filler, 0) << std::strerror(errno);
+    while (::write(filler, "x", 1) == 1) {
+    }
+    ASSERT_EQ(errno, EAGAIN);
+    ::close(filler);
+    const double before = heap();
+    for (int i = 0; i < 200000; ++i) {
+      s.set_tick(published++);
+      sensors.publish(s);
+    }
+    const double queued = heap() - before;
+    // The pipe flows again.
+    ::fcntl(read_end, F_SETFL, 0);
+    reader = std::thread([&] {
+      char buffer[1 << 16];
+      ssize_t n;
+      while ((n = ::read(read_end, buffer, sizeof(buffer))) > 0)
+        piped += static_cast<std::uint64_t>(n);
+    });
+    ASSERT_TRUE(direx::testing::wait_until([&] { return recorder.stats().written == published; },
+                                           std::chrono::seconds(60)));
+    const double after = heap();
+    EXPECT_GT(queued, 16e6) << "the backlog took memory";
+    EXPECT_LT(after - before, 4e6)
+        << "kept " << after - before << " of the backlog's " << queued << " bytes";
+    recorder.Stop();  // closes the pipe: the reader sees its end
+  }
+  reader.join();
+  ::close(read_end);
+  EXPECT_GT(piped, 200000u * 20);
 }
 
 TEST_F(RecorderTest, RecordsAForeignTypeOnceItsSchemaIsAnnounced) {
