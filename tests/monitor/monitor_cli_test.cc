@@ -315,7 +315,9 @@ TEST_F(MonitorCli, TopicListEchoAndHz) {
   EXPECT_GT(last["rate_hz"].get<double>(), 300);
   EXPECT_LT(last["rate_hz"].get<double>(), 700);
 
-  auto list = Start("list", {Monitor(), "topic", "list", "--json", "--wait", "1"});
+  // `topic list` lists what it discovered within --wait: on a busy machine
+  // discovering the publisher's endpoints took longer than 1 s.
+  auto list = Start("list", {Monitor(), "topic", "list", "--json", "--wait", "4"});
   ASSERT_EQ(list->Wait(60), 0) << list->err();
   const json topics = json::parse(list->out());
   bool found = false;
