@@ -1,5 +1,7 @@
 #include "monitor/bridge_server.h"
 
+#include "services/runtime/rate_gate.h"
+
 // Standalone asio (Debian libasio-dev), not Boost.
 #ifndef ASIO_STANDALONE
 #define ASIO_STANDALONE
@@ -108,12 +110,7 @@ struct BridgeServer::Impl {
     bool closed = false;
     std::uint64_t sent = 0, dropped = 0, decimated = 0;
     // max_rate_hz: the token bucket of each (channel, key).
-    struct Bucket {
-      double tokens = 0;
-      std::chrono::steady_clock::time_point last;
-      bool started = false;
-    };
-    std::unordered_map<std::uint64_t, Bucket> buckets;
+    std::unordered_map<std::uint64_t, direx::TokenBucket> buckets;
   };
 
   explicit Impl(BridgeServerOptions o) : options(std::move(o)) {}
@@ -617,19 +614,10 @@ void BridgeServer::Publish(std::uint32_t channel, std::uint64_t log_time_ns,
     if (rate > 0) {
       // A second's worth of burst, refilled at `rate`.
       const double burst = std::max(1.0, rate);
-      auto& b = c->buckets[static_cast<std::uint64_t>(channel) << 32 | key];
-      b.tokens =
-          b.started
-              ? std::min(burst,
-                         b.tokens + rate * std::chrono::duration<double>(now - b.last).count())
-              : burst;
-      b.started = true;
-      b.last = now;
-      if (b.tokens < 1) {
+      if (!c->buckets[static_cast<std::uint64_t>(channel) << 32 | key].take(rate, burst, now)) {
         ++c->decimated;
         continue;
       }
-      b.tokens -= 1;
     }
     std::string frame(13 + payload.size(), '\0');
     frame[0] = static_cast<char>(kMessageData);

@@ -18,6 +18,26 @@
 
 namespace direx {
 
+// One token bucket: refilled at `rate` per second up to `burst`, full at its
+// first sample. Also the live view server's per-client decimation.
+struct TokenBucket {
+  double tokens = 0;
+  std::chrono::steady_clock::time_point last;
+  bool started = false;
+
+  // Whether a sample at `now` may pass (and spends a token if so).
+  bool take(double rate, double burst, std::chrono::steady_clock::time_point now) {
+    tokens =
+        started ? std::min(burst, tokens + rate * std::chrono::duration<double>(now - last).count())
+                : burst;
+    started = true;
+    last = now;
+    if (tokens < 1) return false;
+    tokens -= 1;
+    return true;
+  }
+};
+
 class RateGate {
  public:
   using Clock = std::chrono::steady_clock;
@@ -31,27 +51,14 @@ class RateGate {
   bool pass(const Guid& writer, std::uint32_t robot, Clock::time_point now = Clock::now()) {
     if (rate_ == 0) return true;
     std::lock_guard<std::mutex> lock(mutex_);
-    auto [it, first] = buckets_.try_emplace({writer, robot}, Bucket{burst_, now});
-    Bucket& b = it->second;
-    if (!first) {
-      b.tokens =
-          std::min(burst_, b.tokens + rate_ * std::chrono::duration<double>(now - b.last).count());
-      b.last = now;
-    }
-    if (b.tokens < 1) return false;
-    b.tokens -= 1;
-    return true;
+    return buckets_[{writer, robot}].take(rate_, burst_, now);
   }
 
  private:
-  struct Bucket {
-    double tokens;
-    Clock::time_point last;
-  };
   const double rate_;
   const double burst_;
   std::mutex mutex_;
-  std::map<std::pair<Guid, std::uint32_t>, Bucket> buckets_;
+  std::map<std::pair<Guid, std::uint32_t>, TokenBucket> buckets_;
 };
 
 }  // namespace direx
