@@ -232,9 +232,11 @@ class RateFilterFactory final : public dds::IContentFilterFactory {
 
 #pragma GCC diagnostic pop
 
+// Never destroyed: a participant that outlives static destruction (a
+// process that exits without deleting its bus) still calls into it.
 RateFilterFactory& rate_filter_factory() {
-  static RateFilterFactory factory;
-  return factory;
+  static auto* factory = new RateFilterFactory;
+  return *factory;
 }
 
 Duration_t seconds(double s) {
